@@ -1,0 +1,97 @@
+cmake_minimum_required(VERSION 3.20)
+project(zhskin VERSION 0.1.0 LANGUAGES CXX)
+
+# zhskin: shadowed relighting of skinned characters with 1D BRDFs (Nowrouzezahrai et al. 2008).
+#   zhskin_runtime : SH/ZH math, BRDF operators, lighting, runtime character, skinning, shading.
+#                    No assimp, no Embree.
+#   zhskin_offline : import (assimp), bake (Embree), fit.  Depends on zhskin_runtime.
+#   zhskin         : the command-line tool (apps/zhskin).
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+# Portable x86-64 baseline for what users build: x86-64-v3 (AVX2 + FMA), never -march=native.
+set(ZHSKIN_ARCH_FLAGS "-march=x86-64-v3" CACHE STRING "Target ISA flags")
+option(BUILD_SHARED_LIBS "Build zhskin's libraries as shared libraries" ON)
+option(ZHSKIN_BUILD_TESTS "Build the test suite" ON)
+option(ZHSKIN_BUILD_BENCH "Build the benchmarks" ON)
+option(ZHSKIN_BUILD_OFFLINE "Build the offline library (assimp, Embree)" ON)
+
+add_compile_options(${ZHSKIN_ARCH_FLAGS} -fopenmp-simd -Wall -Wextra -Wno-unused-parameter)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)
+find_package(tinyexr REQUIRED)   # writing EXR (tests)
+find_package(OpenEXR REQUIRED)   # reading EXR: Blender's maps are DWAB-compressed
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+
+include(GNUInstallDirs)
+
+# ---- runtime library -------------------------------------------------------
+file(GLOB ZHSKIN_RUNTIME_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/runtime/*.cpp)
+add_library(zhskin_runtime ${ZHSKIN_RUNTIME_SOURCES})
+add_library(zhskin::runtime ALIAS zhskin_runtime)
+target_include_directories(zhskin_runtime PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# Eigen's fixed-size alignment must not depend on the consumer's ISA flags (AVX changes it
+# from 16 to 32 bytes), or structs holding Eigen members would differ across the ABI.
+target_compile_definitions(zhskin_runtime PUBLIC EIGEN_MAX_STATIC_ALIGN_BYTES=16)
+target_link_libraries(zhskin_runtime PUBLIC Eigen3::Eigen TBB::tbb
+  PRIVATE OpenEXR::OpenEXR PkgConfig::STB)
+set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
+
+set(ZHSKIN_EXPORT_TARGETS zhskin_runtime)
+
+# ---- offline library -------------------------------------------------------
+if(ZHSKIN_BUILD_OFFLINE)
+  find_package(assimp REQUIRED)
+  find_package(embree 3 REQUIRED)
+  file(GLOB ZHSKIN_OFFLINE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/offline/*.cpp)
+  add_library(zhskin_offline ${ZHSKIN_OFFLINE_SOURCES})
+  add_library(zhskin::offline ALIAS zhskin_offline)
+  target_include_directories(zhskin_offline PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(zhskin_offline PUBLIC zhskin_runtime PRIVATE assimp::assimp embree TBB::tbb)
+  set_target_properties(zhskin_offline PROPERTIES EXPORT_NAME offline)
+  list(APPEND ZHSKIN_EXPORT_TARGETS zhskin_offline)
+
+  # ---- command-line tool ---------------------------------------------------
+  find_package(CLI11 REQUIRED)
+  find_package(nlohmann_json REQUIRED)
+  file(GLOB ZHSKIN_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/zhskin/*.cpp)
+  add_executable(zhskin ${ZHSKIN_APP_SOURCES})
+  target_link_libraries(zhskin PRIVATE zhskin_offline zhskin_runtime CLI11::CLI11
+    nlohmann_json::nlohmann_json PkgConfig::STB TBB::tbb)
+  install(TARGETS zhskin RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+
+# ---- install / package -----------------------------------------------------
+install(TARGETS ${ZHSKIN_EXPORT_TARGETS} EXPORT zhskinTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/zhskin DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT zhskinTargets NAMESPACE zhskin:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/zhskin)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/zhskinConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/zhskinConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/zhskin)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/zhskinConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/zhskinConfig.cmake ${PROJECT_BINARY_DIR}/zhskinConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/zhskin)
+
+# ---- tests and benchmarks --------------------------------------------------
+if(ZHSKIN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ZHSKIN_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,46 @@
+// zhskin command-line tool: `zhskin <command> --help` for each command.
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <iostream>
+
+#include "command.hpp"
+#include "zhskin/error.hpp"
+
+namespace zhskin::cli {
+
+std::vector<CommandSetup>& command_registry() {
+  static std::vector<CommandSetup> registry;
+  return registry;
+}
+
+bool interactive_terminal() {
+  const char* ci = std::getenv("CI");
+  if (ci && *ci && std::string(ci) != "0" && std::string(ci) != "false") return false;
+  return ::isatty(STDERR_FILENO) == 1;
+}
+
+}  // namespace zhskin::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{"zhskin: real-time self-shadowing of skinned characters with 1D BRDFs"};
+  app.require_subcommand(1);
+  for (auto& setup : zhskin::cli::command_registry()) setup(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const zhskin::Error& e) {
+    std::fprintf(stderr, "zhskin: error: %s\n", e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "zhskin: error: out of memory\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "zhskin: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,125 @@
+// Binary file primitives shared by every zhskin file format (docs/formats.md):
+// little-endian, 8-byte magic + u32 version header, length-checked reads, and
+// atomic writes (temporary name, flush, fsync, rename) so that no reader ever sees
+// a half-written file.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "zhskin/error.hpp"
+
+namespace zhskin {
+
+// Writes bytes to path atomically: path.tmp.<pid> is written, flushed, fsync'd and
+// renamed over path. Throws Error (naming path) on any failure, full disk included.
+void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes);
+
+// Reads a whole file; throws Error naming path when it is missing or unreadable.
+std::vector<std::uint8_t> read_file(const std::string& path);
+
+// Appends plain little-endian values to a byte buffer.
+class BinaryWriter {
+ public:
+  template <class T>
+  void put(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const auto* p = reinterpret_cast<const std::uint8_t*>(&v);
+    bytes_.insert(bytes_.end(), p, p + sizeof(T));
+  }
+  template <class T>
+  void put_array(const T* v, std::size_t n) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const auto* p = reinterpret_cast<const std::uint8_t*>(v);
+    bytes_.insert(bytes_.end(), p, p + sizeof(T) * n);
+  }
+  template <class T>
+  void put_vector(const std::vector<T>& v) {
+    put<std::uint64_t>(v.size());
+    put_array(v.data(), v.size());
+  }
+  void put_string(const std::string& s) {
+    put<std::uint64_t>(s.size());
+    put_array(s.data(), s.size());
+  }
+  // Magic is exactly 8 bytes, e.g. "ZHSKBAKE".
+  void put_header(const char (&magic)[9], std::uint32_t version) {
+    put_array(magic, 8);
+    put(version);
+  }
+  const std::vector<std::uint8_t>& bytes() const { return bytes_; }
+  std::vector<std::uint8_t>& bytes() { return bytes_; }
+
+ private:
+  std::vector<std::uint8_t> bytes_;
+};
+
+// Bounds-checked reader over a byte buffer: every failure is an Error naming the
+// file, and no count read from the file is trusted before it is checked against the
+// bytes that remain (so an allocation bomb is refused before allocating).
+class BinaryReader {
+ public:
+  BinaryReader(const std::uint8_t* data, std::size_t size, std::string path)
+      : data_(data), size_(size), path_(std::move(path)) {}
+  explicit BinaryReader(const std::vector<std::uint8_t>& bytes, std::string path)
+      : BinaryReader(bytes.data(), bytes.size(), std::move(path)) {}
+
+  template <class T>
+  T get() {
+    static_assert(std::is_trivially_copyable_v<T>);
+    need(sizeof(T));
+    T v;
+    std::memcpy(&v, data_ + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return v;
+  }
+  template <class T>
+  void get_array(T* out, std::size_t n) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    if (n != 0 && sizeof(T) > 0 && n > (size_ - pos_) / sizeof(T)) truncated();
+    std::memcpy(out, data_ + pos_, sizeof(T) * n);
+    pos_ += sizeof(T) * n;
+  }
+  // Reads a u64 count then that many elements; refuses counts above max_count or
+  // beyond the remaining bytes.
+  template <class T>
+  std::vector<T> get_vector(std::uint64_t max_count = UINT64_MAX) {
+    const auto n = get<std::uint64_t>();
+    if (n > max_count) fail(path_, "corrupt file: array of " + std::to_string(n) + " elements exceeds limit " + std::to_string(max_count));
+    if (n > (size_ - pos_) / sizeof(T)) truncated();
+    std::vector<T> v(n);
+    get_array(v.data(), n);
+    return v;
+  }
+  std::string get_string(std::uint64_t max_len = 1 << 20) {
+    auto v = get_vector<char>(max_len);
+    return std::string(v.begin(), v.end());
+  }
+  // Checks the 8-byte magic and returns the version; throws on mismatch.
+  std::uint32_t expect_header(const char (&magic)[9], const char* what);
+  // Throws unless version is in [min_version, max_version].
+  void expect_version(std::uint32_t version, std::uint32_t min_version, std::uint32_t max_version,
+                      const char* what) const;
+  std::size_t remaining() const { return size_ - pos_; }
+  std::size_t position() const { return pos_; }
+  const std::string& path() const { return path_; }
+  [[noreturn]] void corrupt(const std::string& why) const { fail(path_, "corrupt file: " + why); }
+  [[noreturn]] void truncated() const { fail(path_, "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(size_) + ")"); }
+  void need(std::size_t n) const {
+    if (n > size_ - pos_) truncated();
+  }
+
+ private:
+  const std::uint8_t* data_;
+  std::size_t size_;
+  std::size_t pos_ = 0;
+  std::string path_;
+};
+
+// 64-bit FNV-1a, used for settings fingerprints and cache keys.
+std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t seed = 1469598103934665603ull);
+
+}  // namespace zhskin

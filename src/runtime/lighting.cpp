@@ -1,0 +1,204 @@
+// Environment maps and their SH projection (METHOD.md §1, DEVELOPERS.md lighting).
+#include "zhskin/lighting.hpp"
+
+#include <stb/stb_image.h>
+#include <ImfRgbaFile.h>
+#include <ImfArray.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "zhskin/error.hpp"
+
+namespace zhskin {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string lower_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+
+void check_dimensions(const std::string& path, long long w, long long h) {
+  if (w <= 0 || h <= 0) fail(path, "environment map is empty (" + std::to_string(w) + "x" + std::to_string(h) + ")");
+  if (w * h > kMaxEnvironmentTexels)
+    fail(path, "environment map is absurdly large (" + std::to_string(w) + "x" + std::to_string(h) + " texels)");
+}
+
+EnvironmentMap from_rgba_or_rgb(const std::string& path, const float* data, int w, int h, int channels) {
+  EnvironmentMap env;
+  env.width = w;
+  env.height = h;
+  env.rgb.resize(static_cast<std::size_t>(w) * h * 3);
+  for (std::size_t t = 0; t < static_cast<std::size_t>(w) * h; ++t) {
+    for (int c = 0; c < 3; ++c) {
+      const float v = data[t * channels + std::min(c, channels - 1)];
+      if (!std::isfinite(v))
+        fail(path, "environment map has a non-finite texel at (" + std::to_string(t % w) + ", " +
+                       std::to_string(t / w) + ")");
+      env.rgb[t * 3 + c] = std::max(v, 0.0f);
+    }
+  }
+  return env;
+}
+
+EnvironmentMap load_exr(const std::string& path) {
+  // OpenEXR (not tinyexr) reads EXR: Blender's maps are DWAB-compressed, which tinyexr
+  // cannot decode. The header's data window is checked before any pixel is allocated.
+  try {
+    Imf::RgbaInputFile file(path.c_str());
+    const Imath::Box2i dw = file.dataWindow();
+    const long long w = static_cast<long long>(dw.max.x) - dw.min.x + 1;
+    const long long h = static_cast<long long>(dw.max.y) - dw.min.y + 1;
+    check_dimensions(path, w, h);
+    std::vector<Imf::Rgba> px(static_cast<std::size_t>(w * h));
+    file.setFrameBuffer(px.data() - dw.min.x - dw.min.y * w, 1, static_cast<std::size_t>(w));
+    file.readPixels(dw.min.y, dw.max.y);
+    std::vector<float> rgb(static_cast<std::size_t>(w * h) * 3);
+    for (std::size_t t = 0; t < px.size(); ++t) {
+      rgb[t * 3 + 0] = px[t].r;
+      rgb[t * 3 + 1] = px[t].g;
+      rgb[t * 3 + 2] = px[t].b;
+    }
+    return from_rgba_or_rgb(path, rgb.data(), static_cast<int>(w), static_cast<int>(h), 3);
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    std::string msg = e.what();
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    fail(path, "cannot read OpenEXR image: " + msg);
+  }
+}
+
+EnvironmentMap load_hdr(const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) fail(path, std::string("cannot open: ") + std::strerror(errno));
+  if (!stbi_is_hdr_from_file(f)) {
+    std::fclose(f);
+    fail(path, "not a floating-point (Radiance .hdr) image; environment maps must be HDR (.exr or .hdr)");
+  }
+  int w = 0, h = 0, comp = 0;
+  if (!stbi_info_from_file(f, &w, &h, &comp)) {
+    std::fclose(f);
+    fail(path, std::string("cannot read Radiance header: ") + stbi_failure_reason());
+  }
+  check_dimensions(path, w, h);
+  float* data = stbi_loadf_from_file(f, &w, &h, &comp, 3);
+  std::fclose(f);
+  if (!data) fail(path, std::string("cannot decode Radiance image: ") + stbi_failure_reason());
+  try {
+    EnvironmentMap env = from_rgba_or_rgb(path, data, w, h, 3);
+    stbi_image_free(data);
+    return env;
+  } catch (...) {
+    stbi_image_free(data);
+    throw;
+  }
+}
+
+// ∫_{c0}^{1} P_l(t) dt: 1 - c0 for l = 0, (P_{l-1}(c0) - P_{l+1}(c0)) / (2l+1) otherwise.
+double legendre_tail_integral(int l, double c0) {
+  if (l == 0) return 1.0 - c0;
+  return (std::legendre(l - 1, c0) - std::legendre(l + 1, c0)) / (2.0 * l + 1.0);
+}
+
+}  // namespace
+
+EnvironmentMap load_environment(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) fail(path, "environment map does not exist");
+  if (std::filesystem::is_directory(path, ec)) fail(path, "is a directory, not an environment map");
+  const std::string ext = lower_extension(path);
+  if (ext == ".exr") return load_exr(path);
+  if (ext == ".hdr" || ext == ".pic") return load_hdr(path);
+  // Unknown extension: sniff the magic.
+  std::ifstream in(path, std::ios::binary);
+  char magic[4] = {};
+  in.read(magic, 4);
+  if (in.gcount() == 4 && static_cast<unsigned char>(magic[0]) == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 &&
+      magic[3] == 0x01)
+    return load_exr(path);
+  return load_hdr(path);
+}
+
+Vec3 equirect_direction(double u, double v) {
+  const double theta = kPi * v, phi = 2.0 * kPi * (u - 0.5);
+  return {std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
+}
+
+Eigen::Vector2d equirect_uv(const Vec3& s) {
+  const Vec3 d = s.normalized();
+  const double theta = std::acos(std::clamp(d.y(), -1.0, 1.0));
+  const double phi = std::atan2(d.x(), -d.z());
+  return {phi / (2.0 * kPi) + 0.5, theta / kPi};
+}
+
+Eigen::Vector3f sample_environment(const EnvironmentMap& env, const Vec3& s) {
+  const Eigen::Vector2d uv = equirect_uv(s);
+  const double fx = uv.x() * env.width - 0.5, fy = std::clamp(uv.y() * env.height - 0.5, 0.0, env.height - 1.0);
+  const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
+  const float ax = static_cast<float>(fx - x0), ay = static_cast<float>(fy - y0);
+  auto wrap = [&](int x) { return ((x % env.width) + env.width) % env.width; };
+  const int y1 = std::min(y0 + 1, env.height - 1);
+  const Eigen::Vector3f top = (1 - ax) * env.texel(wrap(x0), y0) + ax * env.texel(wrap(x0 + 1), y0);
+  const Eigen::Vector3f bot = (1 - ax) * env.texel(wrap(x0), y1) + ax * env.texel(wrap(x0 + 1), y1);
+  return (1 - ay) * top + ay * bot;
+}
+
+ShLighting project_environment(const EnvironmentMap& env) {
+  if (env.width <= 0 || env.height <= 0 || env.rgb.size() != static_cast<std::size_t>(env.width) * env.height * 3)
+    throw Error("environment projection: empty or inconsistent map");
+  ShLighting L = ShLighting::Zero();
+  const double dphi = 2.0 * kPi / env.width;
+  double y[kShCoeffs];
+  for (int row = 0; row < env.height; ++row) {
+    const double t0 = kPi * row / env.height, t1 = kPi * (row + 1) / env.height;
+    const double omega = dphi * (std::cos(t0) - std::cos(t1));  // true texel solid angle
+    ShLighting row_sum = ShLighting::Zero();
+    for (int col = 0; col < env.width; ++col) {
+      const Vec3 s = equirect_direction((col + 0.5) / env.width, (row + 0.5) / env.height);
+      sh_eval_unit(s.x(), s.y(), s.z(), y);
+      const Eigen::Vector3f c = env.texel(col, row);
+      for (int i = 0; i < kShCoeffs; ++i)
+        for (int k = 0; k < 3; ++k) row_sum(i, k) += y[i] * c[k];
+    }
+    L += omega * row_sum;
+  }
+  return L;
+}
+
+ShLighting rotate_lighting(const ShLighting& L, const Mat3& R) {
+  const ShMatrix D = sh_rotation(R).dense();
+  return D * L;
+}
+
+ShLighting directional_light(const Vec3& d, const Eigen::Vector3d& E) {
+  const ShVector y = sh_eval(d);
+  return y * E.transpose();
+}
+
+ShLighting disc_light(const Vec3& d, double radius, const Eigen::Vector3d& radiance) {
+  if (!(radius > 0 && radius <= kPi)) throw Error("disc light: radius must be in (0, π]");
+  // Zonal coefficients of the cap indicator about z: g_l = 2π sqrt((2l+1)/4π) ∫_{cos r}^1 P_l;
+  // rotated to axis d: L_lm = sqrt(4π/(2l+1)) g_l y_lm(d) = 2π ∫ P_l · y_lm(d).
+  const ShVector y = sh_eval(d);
+  const double c0 = std::cos(radius);
+  ShVector cap;
+  for (int i = 0; i < kShCoeffs; ++i) cap(i) = 2.0 * kPi * legendre_tail_integral(sh_band(i), c0) * y(i);
+  return cap * radiance.transpose();
+}
+
+ShLighting constant_lighting(const Eigen::Vector3d& c) {
+  ShLighting L = ShLighting::Zero();
+  L.row(0) = std::sqrt(4.0 * kPi) * c.transpose();
+  return L;
+}
+
+Eigen::Vector3d eval_lighting(const ShLighting& L, const Vec3& s) { return L.transpose() * sh_eval(s); }
+
+}  // namespace zhskin

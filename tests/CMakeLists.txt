@@ -1,0 +1,38 @@
+# Every tests/<area>/*_test.cpp is its own GoogleTest executable, registered with ctest.
+# Tests under tests/offline link the offline library; the rest only the runtime.
+find_package(GTest REQUIRED)
+
+function(zhskin_add_tests dir libs)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
+  foreach(src ${srcs})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/support/test_support.cpp)
+    target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+    target_link_libraries(${name} PRIVATE ${libs} GTest::gtest GTest::gtest_main tinyexr::tinyexr PkgConfig::STB)
+    target_compile_definitions(${name} PRIVATE
+      ZHSKIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+      ZHSKIN_BINARY_DIR="${PROJECT_BINARY_DIR}"
+      ZHSKIN_CLI="$<$<TARGET_EXISTS:zhskin>:$<TARGET_FILE:zhskin>>")
+    add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(${name} PROPERTIES TIMEOUT 900)
+  endforeach()
+endfunction()
+
+zhskin_add_tests(runtime zhskin_runtime)
+if(ZHSKIN_BUILD_OFFLINE)
+  zhskin_add_tests(offline "zhskin_offline;zhskin_runtime;nlohmann_json::nlohmann_json")
+  zhskin_add_tests(apps "zhskin_offline;zhskin_runtime;nlohmann_json::nlohmann_json")
+  foreach(t IN ITEMS cli_test)
+    if(TARGET ${t})
+      add_dependencies(${t} zhskin)
+    endif()
+  endforeach()
+endif()
+
+# find_package(zhskin) from a tiny consumer project, against a real `cmake --install`.
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)

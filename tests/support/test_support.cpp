@@ -1,0 +1,43 @@
+#include "test_support.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+
+namespace zhskin::test {
+
+std::string source_dir() { return ZHSKIN_SOURCE_DIR; }
+std::string binary_dir() { return ZHSKIN_BINARY_DIR; }
+std::string cli_path() { return ZHSKIN_CLI; }
+
+std::string temp_dir() {
+  static std::string dir = [] {
+    auto p = std::filesystem::temp_directory_path() / ("zhskin_test_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(p);
+    std::filesystem::create_directories(p);
+    return p.string();
+  }();
+  return dir;
+}
+
+std::string assimp_model(const std::string& rel) { return "/usr/share/assimp/models/" + rel; }
+std::string blender_world(const std::string& name) {
+  return "/usr/share/blender/datafiles/studiolights/world/" + name;
+}
+
+CommandResult run_command(const std::string& command) {
+  CommandResult r;
+  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf;
+  std::size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
+  const int st = ::pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+}  // namespace zhskin::test
