@@ -25,5 +25,5 @@ bool interactive_terminal();
 
 #define ZHSKIN_CONCAT_INNER(a, b) a##b
 #define ZHSKIN_CONCAT(a, b) ZHSKIN_CONCAT_INNER(a, b)
-#define ZHSKIN_COMMAND(fn) \
-  static ::zhskin::cli::CommandRegistrar ZHSKIN_CONCAT(zhskin_command_, __LINE__)(fn)
+#define ZHSKIN_COMMAND(...) \
+  static ::zhskin::cli::CommandRegistrar ZHSKIN_CONCAT(zhskin_command_, __LINE__)(__VA_ARGS__)

@@ -1,0 +1,79 @@
+// zhskin bake FILE -o OUT: ray-cast SH visibility over a character's animation frames.
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <thread>
+
+#include "command.hpp"
+#include "stages.hpp"
+#include "zhskin/bake.hpp"
+#include "zhskin/character_import.hpp"
+#include "zhskin/error.hpp"
+
+namespace zhskin::cli {
+
+BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int threads, bool resume,
+                     const std::string& output, bool quiet) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Character character = load_any_character(input);
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  BakeRun run;
+  run.checkpoint = output + ".partial";
+  run.resume = resume;
+  run.progress = !quiet && interactive_terminal();
+  BakeResult result = bake_visibility(character, settings, run);
+  save_bake(output, result.bake);
+  std::error_code ec;
+  std::filesystem::remove(run.checkpoint, ec);
+
+  BakeSummary sum;
+  sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  sum.frames = result.bake.frame_count();
+  sum.vertices = result.bake.vertex_count();
+  sum.resumed_frames = result.resumed_frames;
+  const double traced = double(sum.frames - sum.resumed_frames) * sum.vertices * (result.bake.settings.rays / 2);
+  sum.rays_per_second = sum.seconds > 0 ? traced / sum.seconds : 0;
+  if (!quiet) {
+    std::printf("baked %s: %zu frames (%zu resumed) x %zu vertices, %d rays (%d traced) per vertex, "
+                "%zu moving joints\n",
+                input.c_str(), sum.frames, sum.resumed_frames, sum.vertices, result.bake.settings.rays,
+                result.bake.settings.rays / 2, result.bake.feature_spec.joints.size());
+    std::printf("  %.2f s, %.1f M rays/s on %d threads -> %s\n", sum.seconds, sum.rays_per_second / 1e6,
+                threads > 0 ? threads : hw, output.c_str());
+  }
+  return sum;
+}
+
+}  // namespace zhskin::cli
+
+namespace {
+
+ZHSKIN_COMMAND([](CLI::App& app) {
+  auto* cmd = app.add_subcommand("bake", "Ray-cast per-vertex SH visibility over animation frames");
+  struct Args {
+    std::string input, output;
+    zhskin::BakeSettings settings;
+    int threads = 0;
+    bool resume = false;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("FILE", a->input, "Character: any assimp-readable skinned mesh, or a zhskin character file")
+      ->required();
+  cmd->add_option("-o,--output", a->output, "Bake file to write")->required();
+  cmd->add_option("--animation", a->settings.animations, "Clip to bake (exact name as `zhskin info` prints; repeatable; default: all)");
+  cmd->add_option("--frames", a->settings.frames, "Frames per animation, t_k = k*duration/N")->capture_default_str();
+  cmd->add_option("--rays", a->settings.rays, "Directions over the whole sphere per vertex (half are traced)")
+      ->capture_default_str();
+  cmd->add_option("--threads", a->threads, "Threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--seed", a->settings.seed, "Seed of the per-vertex direction twist")->capture_default_str();
+  cmd->add_option("--offset", a->settings.offset_fraction, "Ray origin offset along n, x bounding-box diagonal")
+      ->capture_default_str();
+  cmd->add_flag("--resume", a->resume, "Continue a stopped bake from OUTPUT.partial (same settings only)");
+  cmd->callback([a] { zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false); });
+});
+
+}  // namespace

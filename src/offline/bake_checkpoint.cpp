@@ -1,0 +1,137 @@
+#include "bake_checkpoint.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+
+#include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
+
+namespace zhskin {
+namespace {
+
+constexpr char kCheckpointMagic[9] = "ZHSKPART";
+constexpr std::uint32_t kCheckpointVersion = 1;
+constexpr std::size_t kHeaderBytes = 8 + 4 + 8 * 4;
+
+void write_all(int fd, const std::uint8_t* p, std::size_t n, const std::string& path) {
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      fail(path, std::string("cannot write checkpoint: ") + std::strerror(errno));
+    }
+    p += w;
+    n -= static_cast<std::size_t>(w);
+  }
+}
+
+}  // namespace
+
+std::uint64_t bake_fingerprint(const Bake& bake) {
+  BinaryWriter w;
+  const BakeSettings& s = bake.settings;
+  w.put<std::int32_t>(s.frames);
+  w.put<std::int32_t>(s.rays);
+  w.put(s.offset_fraction);
+  w.put(s.seed);
+  w.put<std::int32_t>(static_cast<std::int32_t>(s.encoding));
+  for (const auto& a : s.animations) w.put_string(a);
+  for (const auto& f : bake.frames) {
+    w.put(f.animation);
+    w.put(f.index);
+    w.put(f.time);
+  }
+  for (int j : bake.feature_spec.joints) w.put<std::int32_t>(j);
+  write_character(w, bake.character);
+  return fnv1a64(w.bytes().data(), w.bytes().size());
+}
+
+BakeCheckpoint::BakeCheckpoint(std::string path, std::uint64_t fingerprint, std::size_t frames, std::size_t vertices,
+                               std::size_t feature_width)
+    : path_(std::move(path)), fingerprint_(fingerprint), frames_(frames), vertices_(vertices),
+      feature_width_(feature_width) {}
+
+BakeCheckpoint::~BakeCheckpoint() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+std::size_t BakeCheckpoint::record_bytes() const {
+  return 4 + feature_width_ * 8 + vertices_ * kShCoeffs * 4 * 2 + 8;
+}
+
+void BakeCheckpoint::start() {
+  BinaryWriter w;
+  w.put_header(kCheckpointMagic, kCheckpointVersion);
+  w.put(fingerprint_);
+  w.put<std::uint64_t>(frames_);
+  w.put<std::uint64_t>(vertices_);
+  w.put<std::uint64_t>(feature_width_);
+  write_file_atomic(path_, w.bytes());
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  if (fd_ < 0) fail(path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
+}
+
+std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path_, ec)) {
+    start();
+    return 0;
+  }
+  const std::vector<std::uint8_t> bytes = read_file(path_);
+  BinaryReader r(bytes, path_);
+  const std::uint32_t version = r.expect_header(kCheckpointMagic, "zhskin bake checkpoint");
+  r.expect_version(version, kCheckpointVersion, kCheckpointVersion, "checkpoint");
+  const auto fp = r.get<std::uint64_t>();
+  const auto nf = r.get<std::uint64_t>(), nv = r.get<std::uint64_t>(), fw = r.get<std::uint64_t>();
+  if (fp != fingerprint_ || nf != frames_ || nv != vertices_ || fw != feature_width_)
+    fail(path_, "checkpoint was made with other settings or another character; refusing to resume "
+                "(run without --resume to start over)");
+  const std::size_t rb = record_bytes();
+  std::size_t good = kHeaderBytes, count = 0;
+  while (r.remaining() >= rb) {
+    const std::uint8_t* rec = bytes.data() + r.position();
+    const std::uint64_t sum = fnv1a64(rec, rb - 8);
+    const auto frame = r.get<std::uint32_t>();
+    std::uint64_t stored;
+    std::memcpy(&stored, rec + rb - 8, 8);
+    if (stored != sum || frame >= frames_) break;  // torn or damaged record: stop here
+    r.get_array(&bake.features[frame * fw], fw);
+    r.get_array(&bake.visibility[frame * nv * kShCoeffs], nv * kShCoeffs);
+    r.get_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
+    (void)r.get<std::uint64_t>();
+    if (!done[frame]) ++count;
+    done[frame] = true;
+    good = r.position();
+  }
+  if (::truncate(path_.c_str(), static_cast<off_t>(good)) != 0)
+    fail(path_, std::string("cannot truncate checkpoint: ") + std::strerror(errno));
+  fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  if (fd_ < 0) fail(path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
+  return count;
+}
+
+void BakeCheckpoint::append(const Bake& bake, std::size_t frame) {
+  BinaryWriter w;
+  const std::size_t nv = vertices_, fw = feature_width_;
+  w.put<std::uint32_t>(static_cast<std::uint32_t>(frame));
+  w.put_array(&bake.features[frame * fw], fw);
+  w.put_array(&bake.visibility[frame * nv * kShCoeffs], nv * kShCoeffs);
+  w.put_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
+  w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
+  write_all(fd_, w.bytes().data(), w.bytes().size(), path_);
+  if (::fsync(fd_) != 0) fail(path_, std::string("cannot sync checkpoint: ") + std::strerror(errno));
+}
+
+void BakeCheckpoint::remove() {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+  std::error_code ec;
+  std::filesystem::remove(path_, ec);
+}
+
+}  // namespace zhskin

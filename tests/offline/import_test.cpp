@@ -1,0 +1,424 @@
+// Import of the assimp test models into the runtime character (character_import.hpp).
+// References are computed here straight from assimp's scene (no weld, its own
+// interpolation helpers, the textbook skinning formula), never from our importer.
+#include <assimp/cimport.h>
+#include <assimp/config.h>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+#include <dlfcn.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+
+#include "test_support.hpp"
+#include "zhskin/character.hpp"
+#include "zhskin/character_import.hpp"
+#include "zhskin/error.hpp"
+
+using namespace zhskin;
+
+namespace {
+
+const char* kDefault = "X/BCN_Epileptic.X";
+
+std::string model(const std::string& rel) { return test::assimp_model(rel); }
+
+// assimp's C API, reached with dlopen: the test executables link only zhskin's libraries
+// (assimp is a private dependency of zhskin_offline), and the reference must come from
+// assimp itself, not from our importer. Struct layouts and the inline math (aiMatrix4x4,
+// aiQuaternion::Interpolate) come from the headers.
+class AssimpScene {
+ public:
+  AssimpScene(const std::string& path, unsigned flags) {
+    static void* lib = ::dlopen("libassimp.so.5", RTLD_NOW | RTLD_LOCAL);
+    if (!lib) throw std::runtime_error("cannot dlopen libassimp.so.5");
+    auto sym = [](const char* n) {
+      void* f = ::dlsym(lib, n);
+      if (!f) throw std::runtime_error(std::string("libassimp lacks ") + n);
+      return f;
+    };
+    auto create = reinterpret_cast<aiPropertyStore* (*)()>(sym("aiCreatePropertyStore"));
+    auto set_int = reinterpret_cast<void (*)(aiPropertyStore*, const char*, int)>(sym("aiSetImportPropertyInteger"));
+    auto import = reinterpret_cast<const aiScene* (*)(const char*, unsigned, aiFileIO*, const aiPropertyStore*)>(
+        sym("aiImportFileExWithProperties"));
+    auto release_store = reinterpret_cast<void (*)(aiPropertyStore*)>(sym("aiReleasePropertyStore"));
+    release_ = reinterpret_cast<void (*)(const aiScene*)>(sym("aiReleaseImport"));
+    aiPropertyStore* props = create();
+    set_int(props, AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+    scene_ = import(path.c_str(), flags, nullptr, props);
+    release_store(props);
+  }
+  ~AssimpScene() {
+    if (scene_) release_(scene_);
+  }
+  AssimpScene(const AssimpScene&) = delete;
+  AssimpScene& operator=(const AssimpScene&) = delete;
+  const aiScene* get() const { return scene_; }
+
+ private:
+  const aiScene* scene_ = nullptr;
+  void (*release_)(const aiScene*) = nullptr;
+};
+
+bool has_warning(const ImportReport& r, const std::string& needle) {
+  for (const auto& w : r.warnings)
+    if (w.find(needle) != std::string::npos) return true;
+  return false;
+}
+
+std::string expect_error(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no zhskin::Error thrown";
+  return {};
+}
+
+// ---- an independent reference: assimp scene -> world positions at time t ----------
+
+Eigen::Matrix4d ai_mat(const aiMatrix4x4& a) {
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = a[r][c];
+  return m;
+}
+
+template <class K>
+std::size_t key_before(const K* keys, unsigned n, double tick) {
+  std::size_t i = 0;
+  while (i + 1 < n && keys[i + 1].mTime <= tick) ++i;
+  return i;
+}
+
+// Local transform of a node at `tick` with assimp's own interpolation routines.
+aiMatrix4x4 channel_matrix(const aiNodeAnim* ch, double tick) {
+  aiVector3D pos(0, 0, 0), scl(1, 1, 1);
+  aiQuaternion rot;
+  auto lerp_vec = [&](const aiVectorKey* k, unsigned n) {
+    if (tick <= k[0].mTime) return k[0].mValue;
+    if (tick >= k[n - 1].mTime) return k[n - 1].mValue;
+    const std::size_t i = key_before(k, n, tick);
+    const double u = (tick - k[i].mTime) / (k[i + 1].mTime - k[i].mTime);
+    return k[i].mValue + (k[i + 1].mValue - k[i].mValue) * float(u);
+  };
+  if (ch->mNumPositionKeys) pos = lerp_vec(ch->mPositionKeys, ch->mNumPositionKeys);
+  if (ch->mNumScalingKeys) scl = lerp_vec(ch->mScalingKeys, ch->mNumScalingKeys);
+  if (ch->mNumRotationKeys) {
+    const aiQuatKey* k = ch->mRotationKeys;
+    const unsigned n = ch->mNumRotationKeys;
+    if (tick <= k[0].mTime) rot = k[0].mValue;
+    else if (tick >= k[n - 1].mTime) rot = k[n - 1].mValue;
+    else {
+      const std::size_t i = key_before(k, n, tick);
+      const double u = (tick - k[i].mTime) / (k[i + 1].mTime - k[i].mTime);
+      aiQuaternion::Interpolate(rot, k[i].mValue, k[i + 1].mValue, float(u));
+    }
+    rot.Normalize();
+  }
+  return aiMatrix4x4(scl, rot, pos);
+}
+
+struct Reference {
+  std::vector<Eigen::Vector3d> positions;  // split vertices, meshes in node order
+};
+
+// World positions of every split vertex: Σ_b w_b · G_b(t) · offset_b · v (assimp's
+// convention), or G_node(t) · v for unskinned meshes. Meshes visited in the importer's
+// node order (depth-first, children in order).
+Reference assimp_reference(const aiScene* s, const aiAnimation* anim, double seconds, double tps) {
+  std::map<std::string, const aiNodeAnim*> chans;
+  if (anim)
+    for (unsigned c = 0; c < anim->mNumChannels; ++c) chans[anim->mChannels[c]->mNodeName.C_Str()] = anim->mChannels[c];
+  std::map<std::string, Eigen::Matrix4d> global;
+  std::vector<std::pair<const aiNode*, Eigen::Matrix4d>> mesh_nodes;
+  std::function<void(const aiNode*, const Eigen::Matrix4d&)> walk = [&](const aiNode* n, const Eigen::Matrix4d& parent) {
+    auto it = chans.find(n->mName.C_Str());
+    const Eigen::Matrix4d local = ai_mat(it != chans.end() ? channel_matrix(it->second, seconds * tps) : n->mTransformation);
+    const Eigen::Matrix4d g = parent * local;
+    if (!global.count(n->mName.C_Str())) global[n->mName.C_Str()] = g;
+    if (n->mNumMeshes) mesh_nodes.push_back({n, g});
+    for (unsigned c = 0; c < n->mNumChildren; ++c) walk(n->mChildren[c], g);
+  };
+  walk(s->mRootNode, Eigen::Matrix4d::Identity());
+  Reference ref;
+  for (auto& [n, g] : mesh_nodes)
+    for (unsigned k = 0; k < n->mNumMeshes; ++k) {
+      const aiMesh* m = s->mMeshes[n->mMeshes[k]];
+      std::vector<Eigen::Matrix4d> blend(m->mNumVertices, Eigen::Matrix4d::Zero());
+      std::vector<double> sum(m->mNumVertices, 0.0);
+      for (unsigned b = 0; b < m->mNumBones; ++b) {
+        const aiBone* bone = m->mBones[b];
+        auto gi = global.find(bone->mName.C_Str());
+        if (gi == global.end()) continue;  // bone without node: dropped
+        const Eigen::Matrix4d sk = gi->second * ai_mat(bone->mOffsetMatrix);
+        for (unsigned w = 0; w < bone->mNumWeights; ++w) {
+          blend[bone->mWeights[w].mVertexId] += double(bone->mWeights[w].mWeight) * sk;
+          sum[bone->mWeights[w].mVertexId] += bone->mWeights[w].mWeight;
+        }
+      }
+      for (unsigned v = 0; v < m->mNumVertices; ++v) {
+        const Eigen::Matrix4d mm = sum[v] > 0 ? Eigen::Matrix4d(blend[v] / sum[v]) : g;
+        const aiVector3D p = m->mVertices[v];
+        ref.positions.push_back((mm * Eigen::Vector4d(p.x, p.y, p.z, 1)).head<3>());
+      }
+    }
+  return ref;
+}
+
+// Our pipeline at the same time, compared through split_to_welded.
+double worst_pose_error(const std::string& rel, const std::string& clip_name, double t, double* scale = nullptr) {
+  const auto imp = import_character(model(rel));
+  AssimpScene ai(model(rel), aiProcess_Triangulate | aiProcess_SortByPType);
+  const aiScene* s = ai.get();
+  EXPECT_NE(s, nullptr);
+  if (!s) return 1e30;
+  const aiAnimation* anim = nullptr;
+  double tps = 25;
+  for (unsigned a = 0; a < s->mNumAnimations; ++a)
+    if (clip_name == s->mAnimations[a]->mName.C_Str()) {
+      anim = s->mAnimations[a];
+      tps = anim->mTicksPerSecond > 0 ? anim->mTicksPerSecond : 25;
+    }
+  const Reference ref = assimp_reference(s, anim, t, tps);
+  const Character& c = imp.character;
+  Pose pose = clip_name.empty() ? rest_pose(c) : sample_clip(c, c.clip(clip_name), t);
+  const auto skinned = skin_reference(c, pose_skinning_matrices(c, pose));
+  EXPECT_EQ(ref.positions.size(), imp.report.split_to_welded.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < ref.positions.size() && i < imp.report.split_to_welded.size(); ++i) {
+    const auto w = imp.report.split_to_welded[i];
+    if (w == UINT32_MAX) continue;  // in no triangle
+    worst = std::max(worst, (skinned.positions[w] - ref.positions[i]).norm());
+  }
+  if (scale) *scale = bounding_box(c.rest_positions).diagonal();
+  return worst;
+}
+
+}  // namespace
+
+TEST(Import, DefaultCharacterCountsAndClip) {
+  const auto imp = import_character(model(kDefault));
+  const auto& c = imp.character;
+  const auto& r = imp.report;
+  std::printf("BCN_Epileptic: meshes %zu, raw vertices %zu, welded %zu, triangles %zu (read %zu), joints %zu, bones %zu "
+              "(skin matrices %zu), max influences %zu\n",
+              r.meshes, r.raw_vertices, r.welded_vertices, r.triangles, r.raw_triangles, c.joints.size(), r.bone_joints,
+              c.bones.size(), c.weights.max_influences());
+  for (const auto& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+  EXPECT_EQ(r.raw_vertices, 15378u);
+  EXPECT_EQ(r.bone_joints, 54u);
+  // assimp's own JoinIdenticalVertices (which also compares UVs) gives 3014; our weld
+  // ignores UVs, so it can only merge as much or more, and never below the count of
+  // distinct positions.
+  AssimpScene ai(model(kDefault), aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+  const aiScene* s = ai.get();
+  ASSERT_NE(s, nullptr);
+  std::size_t joined = 0;
+  for (unsigned m = 0; m < s->mNumMeshes; ++m) joined += s->mMeshes[m]->mNumVertices;
+  EXPECT_EQ(joined, 3014u);
+  EXPECT_LE(r.welded_vertices, joined);
+  EXPECT_GT(r.welded_vertices, joined * 9 / 10);
+  EXPECT_EQ(r.welded_vertices, c.vertex_count());
+  ASSERT_EQ(r.split_to_welded.size(), r.raw_vertices);
+  const Clip& clip = c.clip("Epileptisch");
+  EXPECT_GT(clip.duration, 0.0);
+  EXPECT_GT(clip.key_count(), 0u);
+  EXPECT_DOUBLE_EQ(clip.ticks_per_second, 4800.0);
+  EXPECT_NO_THROW(c.validate());
+}
+
+TEST(Import, WeldKeepsSplitPositionsAndNormals) {
+  const auto imp = import_character(model(kDefault));
+  AssimpScene ai(model(kDefault), aiProcess_Triangulate | aiProcess_SortByPType);
+  const aiScene* s = ai.get();
+  ASSERT_NE(s, nullptr);
+  // At bind (the nodes' own transforms, no animation) every split vertex lies where its
+  // welded vertex lies, to the weld tolerance.
+  const Reference ref = assimp_reference(s, nullptr, 0, 1);
+  const double diag = bounding_box(imp.character.rest_positions).diagonal();
+  const auto skinned = skin_reference(imp.character, pose_skinning_matrices(imp.character, rest_pose(imp.character)));
+  double worst = 0;
+  for (std::size_t i = 0; i < ref.positions.size(); ++i)
+    worst = std::max(worst, (skinned.positions[imp.report.split_to_welded[i]] - ref.positions[i]).norm());
+  std::printf("bind pose: worst |ours - assimp| = %.3g (diagonal %.3g)\n", worst, diag);
+  EXPECT_LT(worst, 1e-4 * diag);
+}
+
+TEST(Import, AnimatedPosesMatchAssimpSkinning) {
+  // Our sampling + skinning against the textbook assimp formula Σ w G offset v, at key
+  // times and between keys.
+  struct Case {
+    const char* file;
+    const char* clip;
+  };
+  for (const Case& k : {Case{kDefault, "Epileptisch"}, Case{"X/Testwuson.X", "Wuson_Run"},
+                        Case{"X/Testwuson.X", "Wuson_Walk"}}) {
+    const auto c = import_character(model(k.file)).character;
+    const double dur = c.clip(k.clip).duration;
+    for (double u : {0.0, 0.137, 0.5, 0.81, 1.0}) {
+      double diag = 0;
+      const double err = worst_pose_error(k.file, k.clip, u * dur, &diag);
+      std::printf("%s %s t=%.4g s: worst |ours - assimp| = %.3g (diagonal %.3g)\n", k.file, k.clip, u * dur, err, diag);
+      EXPECT_LT(err, 2e-4 * diag) << k.file << " " << k.clip << " t=" << u * dur;
+    }
+  }
+}
+
+TEST(Import, EveryNamedModelLoadsAndPosesSanely) {
+  for (const char* rel : {kDefault, "X/Testwuson.X", "FBX/animation_with_skeleton.fbx", "X/anim_test.x",
+                          "glTF2/simple_skin/simple_skin.gltf"}) {
+    SCOPED_TRACE(rel);
+    const auto imp = import_character(model(rel));
+    const Character& c = imp.character;
+    std::printf("%s: %zu raw -> %zu welded vertices, %zu triangles, %zu joints, %zu bones, %zu clips, %zu warnings\n", rel,
+                imp.report.raw_vertices, c.vertex_count(), c.triangle_count(), c.joints.size(), imp.report.bone_joints,
+                c.clips.size(), imp.report.warnings.size());
+    for (const auto& w : imp.report.warnings) std::printf("  warning: %s\n", w.c_str());
+    for (const auto& cl : c.clips) std::printf("  clip '%s' %.4g s, %zu keys\n", cl.name.c_str(), cl.duration, cl.key_count());
+    ASSERT_NO_THROW(c.validate());
+    const double rest_diag = bounding_box(c.rest_positions).diagonal();
+    ASSERT_GT(rest_diag, 0);
+    Skinner sk(c);
+    SkinnedMesh out;
+    for (const auto& cl : c.clips)
+      for (double t : clip_times(cl, 25)) {
+        sk.skin_pose(sample_clip(c, cl, t), out);
+        const auto pos = out.positions();
+        for (std::size_t i = 0; i < pos.size(); ++i) {
+          ASSERT_TRUE(pos[i].allFinite()) << cl.name << " t=" << t << " vertex " << i;
+          ASSERT_TRUE(out.frame(i).allFinite()) << cl.name << " t=" << t << " vertex " << i;
+        }
+        const double d = bounding_box(pos).diagonal();
+        EXPECT_LT(d, 3 * rest_diag) << cl.name << " t=" << t;
+        EXPECT_GT(d, rest_diag / 3) << cl.name << " t=" << t;
+      }
+  }
+}
+
+TEST(Import, TestwusonClips) {
+  const auto c = import_character(model("X/Testwuson.X")).character;
+  for (const char* n : {"Wuson_Run", "Wuson_Walk", "Wuson_Bind"}) EXPECT_NO_THROW(c.clip(n)) << n;
+}
+
+TEST(Import, BonesWithoutNodesAreDroppedWithAWarning) {
+  const auto imp = import_character(model("X/anim_test.x"));
+  EXPECT_TRUE(has_warning(imp.report, "names no node")) << "anim_test.x has bones without nodes";
+  EXPECT_NO_THROW(imp.character.validate());
+}
+
+TEST(Import, FbxWeightsRenormalised) {
+  const auto imp = import_character(model("FBX/animation_with_skeleton.fbx"));
+  EXPECT_TRUE(has_warning(imp.report, "not summing to 1"));
+  const auto& w = imp.character.weights;
+  for (std::size_t v = 0; v + 1 < w.offsets.size(); ++v) {
+    double s = 0;
+    for (auto k = w.offsets[v]; k < w.offsets[v + 1]; ++k) s += w.values[k];
+    ASSERT_NEAR(s, 1.0, 1e-5) << "vertex " << v;
+  }
+}
+
+TEST(Import, GltfWithoutNormalsGetsSmoothNormals) {
+  const auto imp = import_character(model("glTF2/simple_skin/simple_skin.gltf"));
+  const Character& c = imp.character;
+  EXPECT_TRUE(has_warning(imp.report, "normals"));
+  // Each vertex normal must lie within 90° of every adjacent face's normal (a smooth
+  // normal of a flat sheet agrees with it; here: brute-force over the triangles).
+  for (std::size_t t = 0; t < c.triangles.size(); t += 3) {
+    const Eigen::Vector3f a = c.rest_positions[c.triangles[t]], b = c.rest_positions[c.triangles[t + 1]],
+                          d = c.rest_positions[c.triangles[t + 2]];
+    const Eigen::Vector3f fn = (b - a).cross(d - a).normalized();
+    for (int k = 0; k < 3; ++k) EXPECT_GT(c.rest_normals[c.triangles[t + k]].dot(fn), 0.5f) << "triangle " << t / 3;
+  }
+}
+
+TEST(Import, BadInputIsAOneLineError) {
+  const std::string dir = test::temp_dir();
+  const std::string missing = dir + "/does_not_exist.x";
+  std::string e = expect_error([&] { import_character(missing); });
+  EXPECT_NE(e.find(missing), std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+  // Garbage bytes under several extensions.
+  for (const char* ext : {".x", ".fbx", ".gltf", ".dae", ".bin"}) {
+    const std::string p = dir + "/garbage" + ext;
+    std::ofstream f(p, std::ios::binary);
+    for (int i = 0; i < 4096; ++i) f.put(char((i * 7919 + 13) & 0xff));
+    f.close();
+    e = expect_error([&] { import_character(p); });
+    EXPECT_NE(e.find(p), std::string::npos) << e;
+    EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+  }
+  // Empty file and a directory.
+  const std::string empty = dir + "/empty.x";
+  std::ofstream(empty).close();
+  e = expect_error([&] { import_character(empty); });
+  EXPECT_NE(e.find(empty), std::string::npos) << e;
+  e = expect_error([&] { import_character(dir); });
+  EXPECT_NE(e.find("not a regular file"), std::string::npos) << e;
+  // A truncated copy of the default character: an error, or a valid character, never a crash.
+  const auto bytes = read_file(model(kDefault));
+  const std::string trunc = dir + "/truncated.X";
+  write_file_atomic(trunc, std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + bytes.size() / 3));
+  try {
+    import_character(trunc).character.validate();
+  } catch (const Error& ex) {
+    EXPECT_NE(std::string(ex.what()).find(trunc), std::string::npos) << ex.what();
+  }
+  // A mesh with a NaN position (an OBJ written here).
+  const std::string nan_obj = dir + "/nan.obj";
+  {
+    std::ofstream f(nan_obj);
+    f << "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n";
+  }
+  try {
+    import_character(nan_obj);
+    ADD_FAILURE() << "NaN position accepted";
+  } catch (const Error& ex) {
+    EXPECT_NE(std::string(ex.what()).find(nan_obj), std::string::npos) << ex.what();
+  }
+  // No triangles: only degenerate faces.
+  const std::string flat = dir + "/degenerate.obj";
+  {
+    std::ofstream f(flat);
+    f << "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n";
+  }
+  e = expect_error([&] { import_character(flat); });
+  EXPECT_NE(e.find("no triangles"), std::string::npos) << e;
+}
+
+TEST(Import, UnknownAnimationNameListsTheClips) {
+  const auto c = import_character(model("X/Testwuson.X")).character;
+  const std::string e = expect_error([&] { c.clip("Wuson_Dance"); });
+  for (const char* n : {"Wuson_Dance", "Wuson_Run", "Wuson_Walk", "Wuson_Bind"}) EXPECT_NE(e.find(n), std::string::npos) << e;
+}
+
+TEST(Import, StaticMeshIsAOnePoseCharacter) {
+  const std::string p = test::temp_dir() + "/tet.obj";
+  {
+    std::ofstream f(p);
+    f << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+  }
+  const auto imp = import_character(p);
+  const Character& c = imp.character;
+  EXPECT_EQ(c.triangle_count(), 4u);
+  EXPECT_TRUE(c.clips.empty());
+  EXPECT_TRUE(moving_joints(c).empty());
+  const auto sk = skin_reference(c, pose_skinning_matrices(c, rest_pose(c)));
+  for (std::size_t i = 0; i < c.vertex_count(); ++i)
+    EXPECT_LT((sk.positions[i] - c.rest_positions[i].cast<double>()).norm(), 1e-6);
+}
+
+TEST(Import, LoadAnyReadsBothForms) {
+  const auto c = import_character(model("X/Testwuson.X")).character;
+  const std::string p = test::temp_dir() + "/wuson.zhchar";
+  save_character(p, c);
+  const Character a = load_any_character(p);
+  EXPECT_EQ(a.vertex_count(), c.vertex_count());
+  EXPECT_EQ(a.clips.size(), c.clips.size());
+  const Character b = load_any_character(model("X/Testwuson.X"));
+  EXPECT_EQ(b.vertex_count(), c.vertex_count());
+}
