@@ -107,7 +107,7 @@ void BM_ApplySoa(benchmark::State& state) {
       static_cast<double>(state.iterations()) * static_cast<double>(n),
       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_ApplySoa)->Arg(4096)->Arg(65536);
+BENCHMARK(BM_ApplySoa)->Arg(256)->Arg(4096)->Arg(65536);
 
 void BM_KernelBuildFunction(benchmark::State& state) {
   const int nodes = static_cast<int>(state.range(0));

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "zhskin/bake.hpp"
+#include "zhskin/fit.hpp"
 
 namespace zhskin::cli {
 
@@ -20,5 +21,15 @@ struct BakeSummary {
 // atomically (checkpointing to output.partial, resuming from it when asked).
 BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int threads, bool resume,
                      const std::string& output, bool quiet);
+
+struct FitSummary {
+  double seconds = 0, model_mb = 0;
+  ErrorStats heldout_error, lobe_fit_error;
+  double variance_share = 0, variance_share_total = 0;
+};
+ZhAxisEncoding parse_lobe_encoding(const std::string& name);
+// zhskin fit: fits and writes the model; prints and returns the held-out figures.
+FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, int threads, const std::string& output,
+                   bool quiet);
 
 }  // namespace zhskin::cli

@@ -51,3 +51,20 @@ class RayScene {
 };
 
 }  // namespace zhskin
+
+#include "zhskin/image.hpp"
+#include "zhskin/render.hpp"
+
+namespace zhskin {
+
+// One camera ray per pixel against the scene; a hit's colour interpolates the per-vertex
+// colours (linear RGB in [0,1], sRGB-encoded on output) with the hit's barycentrics.
+ImageRGB8 raycast_image(const RayScene& scene, const std::vector<std::uint32_t>& triangles,
+                        const std::vector<Vec3f>& vertex_colours, const Camera& camera, int width, int height,
+                        const Vec3f& background = Vec3f(1, 1, 1));
+
+// A camera for a character: up = the bounding box's tallest axis, looking along
+// `front` (an axis index 0..2, sign included as ±1..±3; 0 picks the shorter horizontal axis).
+Camera character_camera(const Box3& box, int front = 0, double aspect = 1.0);
+
+}  // namespace zhskin

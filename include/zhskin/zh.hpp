@@ -83,9 +83,9 @@ void zh_canonicalize(std::span<ZhLobe> lobes);
 // Minimises ||v - Σ_x h(a_x, g^x)||² + ridge·Σ_x Σ_{l>=1} (g^x_l)² over c axes and their
 // g, with g^1_0 = v_0 and g^x_0 = 0 for x >= 2 (the band-0 degeneracy fixed in the fit;
 // lobes x >= 2 have 3 free g's). Variable projection: for given axes the g are solved
-// linearly (band by band, the Gram matrix of band l being P_l(a_x·a_y)); the axes
-// (2 parameters each, a tangent-plane exponential-map update) by Levenberg-Marquardt
-// with the exact (Golub-Pereyra) Jacobian from analytic derivatives of y(a).
+// linearly (band by band, the Gram matrix of band l being P_l(a_x·a_y)); the reduced
+// objective is minimised over the axes (2 parameters each, a tangent-plane exponential-map
+// update) by Levenberg-Marquardt-damped Newton with its analytic gradient and Hessian.
 
 enum class ZhSignRule {
   kCanonical,  // every returned axis has a_z >= 0 (zh_axis_is_canonical)
@@ -93,21 +93,16 @@ enum class ZhSignRule {
                // (a·a_warm >= 0), continuous when an axis crosses the equator
 };
 
-// The local model of the Levenberg-Marquardt iteration over the axes.
-enum class ZhFitMethod {
-  kNewton,       // Hessian of the reduced objective: forward differences of the analytic
-                 // gradient (2c extra gradient evaluations per iteration); quadratic convergence
-  kGaussNewton,  // 2JᵀJ only (one evaluation per iteration); linear convergence at the
-                 // large residuals of visibility fits
-};
+// Default ridge μ: keeps c >= 2 fits away from near-coincident "dipole" lobes with large
+// cancelling g (measured in docs/zh.md); shrinks g by about μ relative.
+inline constexpr double kZhDefaultRidge = 1e-4;
 
 struct ZhFitOptions {
-  ZhFitMethod method = ZhFitMethod::kNewton;
   int max_iterations = 50;      // LM iterations per start
-  int cold_starts = 2;          // cold fits: grid candidates refined per new lobe
-  double ridge = 1e-9;          // μ above; >= 0 (Gram matrices have unit diagonal,
-                                // so μ is relative to the lobes' SH energy)
-  double gradient_tolerance = 1e-11;  // stop when |Jᵀr|_∞ <= tol·||v_{1..3}||²
+  int cold_starts = 2;          // cold fits: starts of each kind (see zh_fit), 1..8
+  double ridge = kZhDefaultRidge;  // μ above, >= 0; dimensionless (the fit works on
+                                   // v / ||v_{1..3}||), floored at 1e-14 internally
+  double gradient_tolerance = 1e-11;  // stop when |∂F/∂θ|_∞ <= tol·||v_{1..3}||²
   double step_tolerance = 1e-10;      // stop when the axis step is below this (radians)
   double max_step = 0.35;             // largest rotation of one axis per iteration (radians)
   ZhSignRule sign = ZhSignRule::kCanonical;
@@ -120,11 +115,13 @@ struct ZhFit {
   bool converged = false;
 };
 
-// Cold fit of exactly `count` (1..3) lobes. c = 1: the band-1 direction of v and the best
-// `cold_starts` candidates of a fixed axis grid, each refined, best kept. c >= 2: greedy
-// (the (c-1)-lobe cold fit, then the best grid candidates for the residual) followed by
-// a joint refinement of all axes. Result canonical (zh_canonicalize). The residual never
-// exceeds the (c-1)-lobe cold fit's by more than the ridge term.
+// Cold fit of exactly `count` (1..3) lobes. c = 1: starts at the band-1 direction of v and
+// at the best `cold_starts` axes of a fixed 64-direction grid. c >= 2: greedy starts (the
+// (c-1)-lobe cold fit plus the best `cold_starts` grid axes for its residual) and the best
+// `cold_starts` combinations of c of the 6 best grid axes of v (screened by the objective).
+// Each start is refined jointly, the best kept; the result is canonical (zh_canonicalize).
+// Deterministic. Because of the greedy starts the residual never exceeds the (c-1)-lobe
+// cold fit's by more than that fit's ridge term, ridge·Σ_x Σ_{l>=1} (g^x_l)².
 // Throws Error for a non-finite v, count outside 1..3, or invalid options.
 ZhFit zh_fit(const ShVector& v, int count, const ZhFitOptions& options = {});
 
@@ -136,7 +133,7 @@ ZhFit zh_fit_warm(const ShVector& v, std::span<const ZhLobe> warm, const ZhFitOp
 
 // The g for fixed axes (the linear part of the fit, same constraints and ridge); axes
 // normalised, kept as given (no canonicalisation, no reordering).
-ZhFit zh_fit_axes(const ShVector& v, std::span<const Vec3> axes, double ridge = 1e-9);
+ZhFit zh_fit_axes(const ShVector& v, std::span<const Vec3> axes, double ridge = kZhDefaultRidge);
 
 // ---- flat parameter encodings ------------------------------------------------------
 // What a linear pose model predicts per vertex. Layout, lobe after lobe, lobe 1 first;

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -38,43 +39,75 @@ constexpr int block_slot(int m, int l1, int l2) {
   return b.offset + (l1 - m) * b.n + (l2 - m);
 }
 
-// out = M x for one 16-vector; x is copied first so in == out is fine.
-template <class T>
-inline void apply_one(const T* b, const T* in, T* out) {
-  T x[kShCoeffs];
-  for (int i = 0; i < kShCoeffs; ++i) x[i] = in[i];
-  for (const BlockLayout& blk : kBlocks) {
-    for (int sign = 0; sign < (blk.m == 0 ? 1 : 2); ++sign) {
-      const int* idx = sign == 0 ? blk.plus : blk.minus;
-      for (int a = 0; a < blk.n; ++a) {
-        T acc = T(0);
-        for (int c = 0; c < blk.n; ++c) acc += b[blk.offset + a * blk.n + c] * x[idx[c]];
-        out[idx[a]] = acc;
-      }
-    }
-  }
+// out = M x for one 16-vector, written out: 44 multiply-adds. The inputs are
+// read before any output is written, so in == out is fine. Block layout as kBlocks.
+template <class C, class T>
+inline void apply_one(const C* b, const T* in, T* out) {
+  // |m| = 0: rows 0, 2, 6, 12 (b[0..15])
+  const T a0 = in[0], a1 = in[2], a2 = in[6], a3 = in[12];
+  // |m| = 1: +1 rows 3, 7, 13; -1 rows 1, 5, 11 (b[16..24])
+  const T p0 = in[3], p1 = in[7], p2 = in[13], n0 = in[1], n1 = in[5], n2 = in[11];
+  // |m| = 2: +2 rows 8, 14; -2 rows 4, 10 (b[25..28]); |m| = 3: rows 15, 9 (b[29])
+  const T q0 = in[8], q1 = in[14], r0 = in[4], r1 = in[10], s0 = in[15], t0 = in[9];
+  out[0] = b[0] * a0 + b[1] * a1 + b[2] * a2 + b[3] * a3;
+  out[2] = b[4] * a0 + b[5] * a1 + b[6] * a2 + b[7] * a3;
+  out[6] = b[8] * a0 + b[9] * a1 + b[10] * a2 + b[11] * a3;
+  out[12] = b[12] * a0 + b[13] * a1 + b[14] * a2 + b[15] * a3;
+  out[3] = b[16] * p0 + b[17] * p1 + b[18] * p2;
+  out[7] = b[19] * p0 + b[20] * p1 + b[21] * p2;
+  out[13] = b[22] * p0 + b[23] * p1 + b[24] * p2;
+  out[1] = b[16] * n0 + b[17] * n1 + b[18] * n2;
+  out[5] = b[19] * n0 + b[20] * n1 + b[21] * n2;
+  out[11] = b[22] * n0 + b[23] * n1 + b[24] * n2;
+  out[8] = b[25] * q0 + b[26] * q1;
+  out[14] = b[27] * q0 + b[28] * q1;
+  out[4] = b[25] * r0 + b[26] * r1;
+  out[10] = b[27] * r0 + b[28] * r1;
+  out[15] = b[29] * s0;
+  out[9] = b[29] * t0;
 }
 
-// W consecutive vectors of the SoA layout. The inputs of the chunk are loaded
-// before any output is written, so in-place use is fine.
-template <int W>
-inline void apply_chunk(const float* b, const float* in, float* out, std::size_t stride) {
-  float x[kShCoeffs][W];
-  for (int i = 0; i < kShCoeffs; ++i)
-    for (int w = 0; w < W; ++w) x[i][w] = in[i * stride + w];
-  for (const BlockLayout& blk : kBlocks) {
-    for (int sign = 0; sign < (blk.m == 0 ? 1 : 2); ++sign) {
-      const int* idx = sign == 0 ? blk.plus : blk.minus;
-      for (int a = 0; a < blk.n; ++a) {
-        float acc[W] = {};
-        for (int c = 0; c < blk.n; ++c) {
-          const float coef = b[blk.offset + a * blk.n + c];
-          for (int w = 0; w < W; ++w) acc[w] += coef * x[idx[c]][w];
-        }
-        float* dst = out + idx[a] * stride;
-        for (int w = 0; w < W; ++w) dst[w] = acc[w];
-      }
+// SoA: one pass per block (|m| = 0, ±1, ±2, ±3) over all n vectors, eight at a
+// time as one 8-lane value per SH row (GCC/Clang vector extension: one AVX
+// register under x86-64-v3, two SSE registers otherwise). A pass touches only its
+// block's N rows, so few rows stream at once (16 rows a large power-of-two stride
+// apart would collide in the L1 sets); the block's loads come before its stores,
+// so in place is fine.
+using Lanes8 = float __attribute__((vector_size(32)));
+inline Lanes8 load8(const float* p) {
+  Lanes8 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store8(float* p, Lanes8 v) { std::memcpy(p, &v, sizeof v); }
+
+template <int N>
+void block_pass(const float* B, const int* rows, const float* in, float* out, std::size_t stride,
+                std::size_t n) {
+  const float* src[N];
+  float* dst[N];
+  for (int a = 0; a < N; ++a) {
+    src[a] = in + rows[a] * stride;
+    dst[a] = out + rows[a] * stride;
+  }
+  std::size_t k = 0;
+  for (; k + 8 <= n; k += 8) {
+    Lanes8 x[N], y[N];
+    for (int c = 0; c < N; ++c) x[c] = load8(src[c] + k);
+    for (int a = 0; a < N; ++a) {
+      y[a] = B[a * N] * x[0];
+      for (int c = 1; c < N; ++c) y[a] += B[a * N + c] * x[c];
     }
+    for (int a = 0; a < N; ++a) store8(dst[a] + k, y[a]);
+  }
+  for (; k < n; ++k) {
+    float x[N], y[N];
+    for (int c = 0; c < N; ++c) x[c] = src[c][k];
+    for (int a = 0; a < N; ++a) {
+      y[a] = B[a * N] * x[0];
+      for (int c = 1; c < N; ++c) y[a] += B[a * N + c] * x[c];
+    }
+    for (int a = 0; a < N; ++a) dst[a][k] = y[a];
   }
 }
 
@@ -155,10 +188,18 @@ void BrdfOperator::apply(const float* in, float* out) const noexcept {
 void BrdfOperator::apply_soa(const float* in, float* out, std::size_t n,
                              std::size_t stride) const noexcept {
   if (stride == 0) stride = n;
-  constexpr int W = 16;
-  std::size_t k = 0;
-  for (; k + W <= n; k += W) apply_chunk<W>(bf_.data(), in + k, out + k, stride);
-  for (; k < n; ++k) apply_chunk<1>(bf_.data(), in + k, out + k, stride);
+  const float* b = bf_.data();
+  for (const BlockLayout& blk : kBlocks) {
+    for (int sign = 0; sign < (blk.m == 0 ? 1 : 2); ++sign) {
+      const int* rows = sign == 0 ? blk.plus : blk.minus;
+      switch (blk.n) {
+        case 4: block_pass<4>(b + blk.offset, rows, in, out, stride, n); break;
+        case 3: block_pass<3>(b + blk.offset, rows, in, out, stride, n); break;
+        case 2: block_pass<2>(b + blk.offset, rows, in, out, stride, n); break;
+        default: block_pass<1>(b + blk.offset, rows, in, out, stride, n); break;
+      }
+    }
+  }
 }
 
 std::string format_operator_table(const BrdfOperator& op, int digits, double tol) {

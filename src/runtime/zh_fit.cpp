@@ -1,19 +1,23 @@
 // Least-squares fitting of c = 1..3 ZH lobes to an SH vector (METHOD.md §3; docs/zh.md).
 //
-// Objective, with v_{1..3} the 15 coefficients of bands 1..3 (band 0 is fitted exactly by
+// Objective, with v_l the coefficients of band l = 1..3 (band 0 is fitted exactly by
 // g^1_0 = v_0, g^x_0 = 0 for x >= 2):
-//   F(a, g) = Σ_{l=1..3} ||v_l - Φ_l(a) g_l||² + μ ||g_l||²,
-//   Φ_l(a) = [k_l Y_l(a_1) ... k_l Y_l(a_c)]   (n_l x c, n_l = 2l+1, k_l = sqrt(4π/(2l+1))),
-// so that Φ_lᵀΦ_l = [P_l(a_x·a_y)] (addition theorem) and the bands decouple for fixed axes.
-// Variable projection: g_l(a) = (Φ_lᵀΦ_l + μI)^-1 Φ_lᵀ v_l; the reduced residual
-// r̃(a) = [v - Φg; -sqrt(μ) g] is minimised over the axes by Levenberg-Marquardt with the
-// Golub-Pereyra Jacobian. Each axis moves by an exponential map in its tangent plane
-// (2 parameters), the tangent basis rebuilt at every iterate.
+//   F(a, g) = Σ_l ||v_l - Φ_l(a) g_l||² + μ ||g_l||²,   Φ_l = [k_l Y_l(a_1) .. k_l Y_l(a_c)],
+// k_l = sqrt(4π/(2l+1)). For fixed axes the bands decouple and g is linear (variable
+// projection): with b_l[x] = β_l(a_x), β_l(a) = k_l Σ_m v_lm y_lm(a) (the 1-lobe
+// coefficient of band l on axis a), and G_l[x][y] = P_l(a_x·a_y) + μ δ_xy (addition
+// theorem: Φ_lᵀΦ_l = [P_l(a_x·a_y)]),
+//   g_l = G_l^-1 b_l,     F(a) = ||v||² - Σ_l b_lᵀ G_l^-1 b_l.
+// F(a) is minimised over the axes by Levenberg-Marquardt-damped Newton with its analytic
+// gradient and Hessian: β_l is a homogeneous polynomial of degree l whose coefficients are
+// formed once per fit (p1, M2, T3 below). Each axis moves by the exponential map in its
+// tangent plane (2 parameters, a second-order retraction), re-based at every iterate.
 #include <algorithm>
 #include <cmath>
 #include <string>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 
 #include "zhskin/error.hpp"
 #include "zhskin/zh.hpp"
@@ -21,137 +25,93 @@
 namespace zhskin {
 namespace {
 
-using V15 = Eigen::Matrix<double, 15, 1>;
+using V15 = Eigen::Matrix<double, 15, 1>;  // bands 1..3 (SH index i at row i-1)
 
-constexpr double kMuFloor = 1e-14;  // keeps the Gram matrices SPD when ridge = 0
+constexpr double kMuFloor = 1e-14;  // keeps the Gram matrices invertible when ridge = 0
 
-// Rows of bands 1..3 inside the 15-vector of bands 1..3.
-template <int L>
-struct Band {
-  static constexpr int offset = L * L - 1;  // 0, 3, 8
-  static constexpr int size = 2 * L + 1;    // 3, 5, 7
+// ---- β_l(a) = k_l Σ_m v_lm y_lm(a) as homogeneous polynomials ------------------
+// The SH polynomials of sh.hpp made homogeneous with x²+y²+z² = 1 (same values on the
+// sphere, so the same derivatives along it):
+//   β_1(a) = p1·a;  β_2(a) = ½ aᵀM2 a (∇β_2 = M2 a);  β_3(a) = ⅓ a·∇β_3 with
+//   ∇²β_3(a) = Σ_k a_k T3[k], ∇β_3(a) = ½ ∇²β_3(a) a.
+struct BandPolys {
+  Vec3 p1;
+  Mat3 M2;
+  std::array<Mat3, 3> T3;
 };
 
+BandPolys band_polys(const V15& w) {
+  constexpr double k1 = kZhBandFactor[1], k2 = kZhBandFactor[2], k3 = kZhBandFactor[3];
+  constexpr double c1 = 0.48860251190291992;
+  constexpr double c2a = 1.0925484305920792, c2b = 0.31539156525252005, c2c = 0.54627421529603959;
+  constexpr double c3a = 0.59004358992664352, c3b = 2.8906114426405538, c3c = 0.45704579946446572,
+                   c3d = 0.3731763325901154, c3e = 1.4453057213202769;
+  auto v = [&](int i) { return w[i - 1]; };  // SH index i
+  BandPolys P;
+  // y1 = -c1 y, y2 = c1 z, y3 = -c1 x
+  P.p1 = k1 * c1 * Vec3(-v(3), -v(1), v(2));
+  // y4 = c2a xy, y5 = -c2a yz, y6 = c2b (2z² - x² - y²), y7 = -c2a xz, y8 = c2c (x² - y²);
+  // β_2 = aᵀQa, M2 = 2Q.
+  Mat3 Q;
+  Q(0, 0) = -c2b * v(6) + c2c * v(8);
+  Q(1, 1) = -c2b * v(6) - c2c * v(8);
+  Q(2, 2) = 2 * c2b * v(6);
+  Q(0, 1) = Q(1, 0) = 0.5 * c2a * v(4);
+  Q(1, 2) = Q(2, 1) = -0.5 * c2a * v(5);
+  Q(0, 2) = Q(2, 0) = -0.5 * c2a * v(7);
+  P.M2 = 2 * k2 * Q;
+  // Band 3 monomial coefficients:
+  //   y9  = -c3a y(3x² - y²)          y10 = c3b xyz
+  //   y11 = -c3c y(4z² - x² - y²)      y12 = c3d z(2z² - 3x² - 3y²)
+  //   y13 = -c3c x(4z² - x² - y²)      y14 = c3e z(x² - y²)      y15 = -c3a x(x² - 3y²)
+  const double xxx = c3c * v(13) - c3a * v(15), yyy = c3a * v(9) + c3c * v(11), zzz = 2 * c3d * v(12);
+  const double xxy = -3 * c3a * v(9) + c3c * v(11), xxz = -3 * c3d * v(12) + c3e * v(14);
+  const double xyy = c3c * v(13) + 3 * c3a * v(15), yyz = -3 * c3d * v(12) - c3e * v(14);
+  const double xzz = -4 * c3c * v(13), yzz = -4 * c3c * v(11), xyz = c3b * v(10);
+  // Symmetric tensor S (β_3 = S_ijk a_i a_j a_k): a monomial's coefficient spread over its
+  // distinct index permutations; T3[k](i, j) = 6 S_ijk.
+  double S[3][3][3];
+  auto set = [&](int i, int j, int k, double val) {
+    const int idx[6][3] = {{i, j, k}, {i, k, j}, {j, i, k}, {j, k, i}, {k, i, j}, {k, j, i}};
+    for (const auto& p : idx) S[p[0]][p[1]][p[2]] = val;
+  };
+  set(0, 0, 0, xxx);
+  set(1, 1, 1, yyy);
+  set(2, 2, 2, zzz);
+  set(0, 0, 1, xxy / 3);
+  set(0, 0, 2, xxz / 3);
+  set(0, 1, 1, xyy / 3);
+  set(1, 1, 2, yyz / 3);
+  set(0, 2, 2, xzz / 3);
+  set(1, 2, 2, yzz / 3);
+  set(0, 1, 2, xyz / 6);
+  for (int k = 0; k < 3; ++k)
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) P.T3[k](i, j) = 6 * k3 * S[i][j][k];
+  return P;
+}
+
+// P_l(c), P_l'(c), P_l''(c) for l = 1, 2, 3 (row l-1).
+inline void legendre_d(double c, double (&P)[3], double (&dP)[3], double (&ddP)[3]) {
+  P[0] = c;
+  dP[0] = 1;
+  ddP[0] = 0;
+  P[1] = 0.5 * (3 * c * c - 1);
+  dP[1] = 3 * c;
+  ddP[1] = 3;
+  P[2] = 0.5 * c * (5 * c * c - 3);
+  dP[2] = 0.5 * (15 * c * c - 3);
+  ddP[2] = 15 * c;
+}
+
 // Orthonormal tangent pair of unit a (Duff et al. 2017); any pair works because the
-// update is re-parametrised at every iterate.
+// update is re-based at every iterate.
 inline void tangent_basis(const Vec3& a, Vec3& t1, Vec3& t2) {
   const double s = std::copysign(1.0, a.z());
   const double p = -1.0 / (s + a.z());
   const double q = a.x() * a.y() * p;
   t1 = Vec3(1.0 + s * a.x() * a.x() * p, s * q, -s * a.x());
   t2 = Vec3(q, s + a.y() * a.y() * p, -a.y());
-}
-
-// k_l y_i(a), i = 1..15 (row i-1), and its derivatives along t1 and t2. The polynomial
-// form of sh.hpp; its gradient dotted with a tangent vector is the derivative on the
-// sphere whatever the polynomial's extension off the sphere.
-inline void zh_basis(const Vec3& a, const Vec3& t1, const Vec3& t2, double* y, double* d1, double* d2) {
-  constexpr double k1 = 2.0466534158929770, k2 = 1.5853309190424043, k3 = 1.3398491713813576;
-  constexpr double c1 = 0.48860251190291992 * k1;
-  constexpr double c2a = 1.0925484305920792 * k2, c2b = 0.31539156525252005 * k2,
-                   c2c = 0.54627421529603959 * k2;
-  constexpr double c3a = 0.59004358992664352 * k3, c3b = 2.8906114426405538 * k3,
-                   c3c = 0.45704579946446572 * k3, c3d = 0.3731763325901154 * k3,
-                   c3e = 1.4453057213202769 * k3;
-  const double x = a.x(), yy = a.y(), z = a.z();
-  const double x2 = x * x, y2 = yy * yy, z2 = z * z;
-  double gx[15], gy[15], gz[15];
-  // band 1
-  y[0] = -c1 * yy;  gx[0] = 0;         gy[0] = -c1;       gz[0] = 0;
-  y[1] = c1 * z;    gx[1] = 0;         gy[1] = 0;         gz[1] = c1;
-  y[2] = -c1 * x;   gx[2] = -c1;       gy[2] = 0;         gz[2] = 0;
-  // band 2
-  y[3] = c2a * x * yy;               gx[3] = c2a * yy;       gy[3] = c2a * x;        gz[3] = 0;
-  y[4] = -c2a * yy * z;              gx[4] = 0;              gy[4] = -c2a * z;       gz[4] = -c2a * yy;
-  y[5] = c2b * (3 * z2 - 1);         gx[5] = 0;              gy[5] = 0;              gz[5] = 6 * c2b * z;
-  y[6] = -c2a * x * z;               gx[6] = -c2a * z;       gy[6] = 0;              gz[6] = -c2a * x;
-  y[7] = c2c * (x2 - y2);            gx[7] = 2 * c2c * x;    gy[7] = -2 * c2c * yy;  gz[7] = 0;
-  // band 3
-  y[8] = -c3a * yy * (3 * x2 - y2);  gx[8] = -6 * c3a * x * yy;  gy[8] = -3 * c3a * (x2 - y2);  gz[8] = 0;
-  y[9] = c3b * x * yy * z;           gx[9] = c3b * yy * z;       gy[9] = c3b * x * z;           gz[9] = c3b * x * yy;
-  y[10] = -c3c * yy * (5 * z2 - 1);  gx[10] = 0;  gy[10] = -c3c * (5 * z2 - 1);  gz[10] = -10 * c3c * yy * z;
-  y[11] = c3d * z * (5 * z2 - 3);    gx[11] = 0;  gy[11] = 0;                    gz[11] = c3d * (15 * z2 - 3);
-  y[12] = -c3c * x * (5 * z2 - 1);   gx[12] = -c3c * (5 * z2 - 1);  gy[12] = 0;  gz[12] = -10 * c3c * x * z;
-  y[13] = c3e * z * (x2 - y2);       gx[13] = 2 * c3e * x * z;  gy[13] = -2 * c3e * yy * z;  gz[13] = c3e * (x2 - y2);
-  y[14] = -c3a * x * (x2 - 3 * y2);  gx[14] = -3 * c3a * (x2 - y2);  gy[14] = 6 * c3a * x * yy;  gz[14] = 0;
-  for (int i = 0; i < 15; ++i) {
-    d1[i] = gx[i] * t1.x() + gy[i] * t1.y() + gz[i] * t1.z();
-    d2[i] = gx[i] * t2.x() + gy[i] * t2.y() + gz[i] * t2.z();
-  }
-}
-
-// Everything the LM iteration needs at one set of axes.
-template <int C>
-struct VpPoint {
-  std::array<Vec3, C> a, t1, t2;
-  Eigen::Matrix<double, 15, C> Y;       // Φ, band rows stacked
-  Eigen::Matrix<double, 15, 2 * C> D;   // ∂Φ column x along t1 (col 2x) and t2 (col 2x+1)
-  std::array<Eigen::Matrix<double, C, C>, 3> Ginv;  // (Φ_lᵀΦ_l + μI)^-1
-  Eigen::Matrix<double, C, 3> g;        // g(x, l-1) = g^x_l
-  V15 r;                                // v - Φg
-  double F = 0;                         // ||r||² + μ||g||²
-};
-
-template <int C, int L>
-inline void vp_band(const V15& v, double mu, VpPoint<C>& p) {
-  constexpr int o = Band<L>::offset, n = Band<L>::size;
-  const auto Yl = p.Y.template middleRows<n>(o);
-  Eigen::Matrix<double, C, C> G = Yl.transpose() * Yl;
-  G.diagonal().array() += mu;
-  const Eigen::LLT<Eigen::Matrix<double, C, C>> llt(G);
-  p.Ginv[L - 1] = llt.solve(Eigen::Matrix<double, C, C>::Identity());
-  const Eigen::Matrix<double, C, 1> gl = p.Ginv[L - 1] * (Yl.transpose() * v.template segment<n>(o));
-  p.g.col(L - 1) = gl;
-  p.r.template segment<n>(o) = v.template segment<n>(o) - Yl * gl;
-}
-
-template <int C>
-void vp_evaluate(const V15& v, double mu, VpPoint<C>& p) {
-  for (int x = 0; x < C; ++x) {
-    tangent_basis(p.a[x], p.t1[x], p.t2[x]);
-    zh_basis(p.a[x], p.t1[x], p.t2[x], p.Y.col(x).data(), p.D.col(2 * x).data(), p.D.col(2 * x + 1).data());
-  }
-  vp_band<C, 1>(v, mu, p);
-  vp_band<C, 2>(v, mu, p);
-  vp_band<C, 3>(v, mu, p);
-  p.F = p.r.squaredNorm() + mu * p.g.squaredNorm();
-}
-
-template <int C>
-using Jacobian = Eigen::Matrix<double, 15 + 3 * C, 2 * C>;
-template <int C>
-using AugVec = Eigen::Matrix<double, 15 + 3 * C, 1>;
-
-// Golub-Pereyra Jacobian of r̃ = [v - Φg; -sqrt(μ) g] for one band: for the parameter
-// j of lobe x (d = ∂Φ_l[:, x]/∂θ_j, w = G^-1 Φ_lᵀ d, z = G^-1 e_x, s = d·r_l)
-//   ∂r_l/∂θ_j      = -(g_x (d - Φ_l w) + s Φ_l z)
-//   ∂r̃_aug,l/∂θ_j  = sqrt(μ) (g_x w - s z).
-template <int C, int L>
-inline void vp_jacobian_band(const VpPoint<C>& p, double smu, Jacobian<C>& J, AugVec<C>& rt) {
-  constexpr int o = Band<L>::offset, n = Band<L>::size;
-  const auto Yl = p.Y.template middleRows<n>(o);
-  const auto rl = p.r.template segment<n>(o);
-  const auto& Gi = p.Ginv[L - 1];
-  const int ao = 15 + C * (L - 1);
-  rt.template segment<C>(ao) = -smu * p.g.col(L - 1);
-  for (int j = 0; j < 2 * C; ++j) {
-    const int x = j / 2;
-    const auto d = p.D.col(j).template segment<n>(o);
-    const Eigen::Matrix<double, C, 1> w = Gi * (Yl.transpose() * d);
-    const double s = d.dot(rl);
-    const double gx = p.g(x, L - 1);
-    const Eigen::Matrix<double, C, 1> m = gx * w - s * Gi.col(x);
-    J.col(j).template segment<n>(o) = Yl * m - gx * d;
-    J.col(j).template segment<C>(ao) = smu * m;
-  }
-}
-
-template <int C>
-void vp_jacobian(const VpPoint<C>& p, double smu, Jacobian<C>& J, AugVec<C>& rt) {
-  rt.template head<15>() = p.r;
-  vp_jacobian_band<C, 1>(p, smu, J, rt);
-  vp_jacobian_band<C, 2>(p, smu, J, rt);
-  vp_jacobian_band<C, 3>(p, smu, J, rt);
 }
 
 inline Vec3 exp_map(const Vec3& a, const Vec3& t1, const Vec3& t2, double d1, double d2) {
@@ -161,73 +121,151 @@ inline Vec3 exp_map(const Vec3& a, const Vec3& t1, const Vec3& t2, double d1, do
   return (std::cos(th) * a + (std::sin(th) / th) * u).normalized();
 }
 
+// ---- the reduced objective at one set of axes -------------------------------------
+
+template <int C>
+struct Point {
+  std::array<Vec3, C> a, t1, t2;
+  std::array<std::array<Vec3, C>, 3> db;      // ∇β_l(a_x) (ambient), band l at [l-1]
+  std::array<Mat3, C> H3;                     // ∇²β_3(a_x)
+  Eigen::Matrix<double, C, 3> b, u;           // b(x, l-1) = β_l(a_x); u = g (normalised)
+  std::array<Eigen::Matrix<double, C, C>, 3> Ginv;
+  Eigen::Matrix<double, C, C> c;              // a_x·a_y
+  double F = 0;                               // ||v||² - Σ_l b_lᵀ G_l^-1 b_l
+};
+
+template <int C>
+void evaluate(const BandPolys& P, double vv, double mu, Point<C>& p) {
+  for (int x = 0; x < C; ++x) {
+    const Vec3& a = p.a[x];
+    tangent_basis(a, p.t1[x], p.t2[x]);
+    p.H3[x] = a.x() * P.T3[0] + a.y() * P.T3[1] + a.z() * P.T3[2];
+    p.db[0][x] = P.p1;
+    p.db[1][x] = P.M2 * a;
+    p.db[2][x] = 0.5 * (p.H3[x] * a);
+    p.b(x, 0) = P.p1.dot(a);
+    p.b(x, 1) = 0.5 * a.dot(p.db[1][x]);
+    p.b(x, 2) = a.dot(p.db[2][x]) / 3.0;
+  }
+  for (int x = 0; x < C; ++x)
+    for (int y = 0; y < C; ++y) p.c(x, y) = x == y ? 1.0 : p.a[x].dot(p.a[y]);
+  double F = vv;
+  for (int l = 0; l < 3; ++l) {
+    Eigen::Matrix<double, C, C> G;
+    for (int x = 0; x < C; ++x) {
+      G(x, x) = 1.0 + mu;
+      for (int y = x + 1; y < C; ++y) {
+        double Pl[3], dPl[3], ddPl[3];
+        legendre_d(p.c(x, y), Pl, dPl, ddPl);
+        G(x, y) = G(y, x) = Pl[l];
+      }
+    }
+    p.Ginv[l] = G.inverse();  // closed form for C <= 3
+    p.u.col(l) = p.Ginv[l] * p.b.col(l);
+    F -= p.b.col(l).dot(p.u.col(l));
+  }
+  p.F = F;
+}
+
+// Gradient and Hessian of F in the tangent coordinates θ = (δ_{x,1}, δ_{x,2})_x at p.
+// With u = G^-1 b, for ξ = (x, t) (t = t_{x,k}):
+//   w_ξ[x] = ∇β(a_x)·t - Σ_{y≠x} P'(c_xy)(t·a_y) u_y,  w_ξ[y] = -P'(c_xy)(t·a_y) u_x,
+//   ∂F/∂ξ = -2 u_x w_ξ[x],
+//   ∂²F/∂ξ∂η = -2 w_ηᵀ G^-1 w_ξ - 2 uᵀ ∂²b/∂ξ∂η + uᵀ ∂²G/∂ξ∂η u,
+// per band and summed; the second derivatives of a(δ) are -a δ_kk' (exponential map).
+template <int C>
+void derivatives(const BandPolys& P, const Point<C>& p, Eigen::Matrix<double, 2 * C, 1>& grad,
+                 Eigen::Matrix<double, 2 * C, 2 * C>& H) {
+  grad.setZero();
+  H.setZero();
+  const Vec3* t[2 * C];
+  for (int x = 0; x < C; ++x) {
+    t[2 * x] = &p.t1[x];
+    t[2 * x + 1] = &p.t2[x];
+  }
+  // ta(j, y) = t_j · a_y
+  Eigen::Matrix<double, 2 * C, C> ta;
+  for (int j = 0; j < 2 * C; ++j)
+    for (int y = 0; y < C; ++y) ta(j, y) = t[j]->dot(p.a[y]);
+  double dP[3][C][C], ddP[3][C][C];
+  for (int x = 0; x < C; ++x)
+    for (int y = 0; y < C; ++y) {
+      double Pl[3], d1[3], d2[3];
+      legendre_d(p.c(x, y), Pl, d1, d2);
+      for (int l = 0; l < 3; ++l) {
+        dP[l][x][y] = d1[l];
+        ddP[l][x][y] = d2[l];
+      }
+    }
+  for (int l = 0; l < 3; ++l) {
+    const auto u = p.u.col(l);
+    Eigen::Matrix<double, C, 2 * C> W = Eigen::Matrix<double, C, 2 * C>::Zero();
+    for (int j = 0; j < 2 * C; ++j) {
+      const int x = j / 2;
+      double wx = p.db[l][x].dot(*t[j]);
+      for (int y = 0; y < C; ++y) {
+        if (y == x) continue;
+        const double s = dP[l][x][y] * ta(j, y);
+        wx -= s * u[y];
+        W(y, j) = -s * u[x];
+      }
+      W(x, j) = wx;
+      grad[j] += -2.0 * u[x] * wx;
+    }
+    H.noalias() -= 2.0 * (W.transpose() * p.Ginv[l] * W);
+    for (int x = 0; x < C; ++x) {
+      const double adb = p.a[x].dot(p.db[l][x]);  // = l β_l(a_x) (Euler)
+      for (int k = 0; k < 2; ++k)
+        for (int k2 = k; k2 < 2; ++k2) {
+          const int j = 2 * x + k, j2 = 2 * x + k2;
+          double hb = k == k2 ? -adb : 0.0;  // t_kᵀ∇²β t_k' - (a·∇β) δ_kk'
+          if (l == 1) hb += t[j]->dot(P.M2 * *t[j2]);
+          if (l == 2) hb += t[j]->dot(p.H3[x] * *t[j2]);
+          double h = -2.0 * u[x] * hb;
+          for (int y = 0; y < C; ++y) {
+            if (y == x) continue;
+            const double g2 = ddP[l][x][y] * ta(j, y) * ta(j2, y) - (k == k2 ? dP[l][x][y] * p.c(x, y) : 0.0);
+            h += 2.0 * u[x] * u[y] * g2;
+          }
+          H(j, j2) += h;
+          if (j2 != j) H(j2, j) += h;
+        }
+      for (int y = x + 1; y < C; ++y)
+        for (int k = 0; k < 2; ++k)
+          for (int k2 = 0; k2 < 2; ++k2) {
+            const int j = 2 * x + k, j2 = 2 * y + k2;
+            const double g2 = ddP[l][x][y] * ta(j, y) * ta(j2, x) + dP[l][x][y] * t[j]->dot(*t[j2]);
+            const double h = 2.0 * u[x] * u[y] * g2;
+            H(j, j2) += h;
+            H(j2, j) += h;
+          }
+    }
+  }
+}
+
 struct LmResult {
   int iterations = 0;
   bool converged = false;
 };
 
-// Gradient of F = ||r̃||² in the tangent coordinates of *p: ∇F = 2 Jᵀ r̃; and the
-// Gauss-Newton Hessian 2 JᵀJ.
+// Levenberg-Marquardt-damped Newton over the axes of *p (evaluated on entry). *q is
+// scratch; on return *p holds the best point (the pointers may be swapped).
 template <int C>
-void vp_gradient(const VpPoint<C>& p, double smu, Eigen::Matrix<double, 2 * C, 1>& grad,
-                 Eigen::Matrix<double, 2 * C, 2 * C>* gn_hessian) {
-  Jacobian<C> J;
-  AugVec<C> rt;
-  vp_jacobian(p, smu, J, rt);
-  grad = 2.0 * (J.transpose() * rt);
-  if (gn_hessian) *gn_hessian = 2.0 * (J.transpose() * J);
-}
-
-// Riemannian Hessian of F at *p by forward differences of the analytic gradient along
-// each tangent coordinate: H_jk = t_j · (grad_amb(exp_p(h e_k)) - grad_amb(p)) / h, with
-// grad_amb the gradient as an ambient vector per axis (the exponential map is a
-// second-order retraction, so this is the Hessian of F in the coordinates used).
-template <int C>
-void vp_fd_hessian(const V15& v, double mu, const VpPoint<C>& p, const Eigen::Matrix<double, 2 * C, 1>& grad,
-                   VpPoint<C>& scratch, Eigen::Matrix<double, 2 * C, 2 * C>& H) {
-  constexpr double h = 1e-5;
-  const double smu = std::sqrt(mu);
-  std::array<Vec3, C> g0;
-  for (int x = 0; x < C; ++x) g0[x] = grad[2 * x] * p.t1[x] + grad[2 * x + 1] * p.t2[x];
-  for (int k = 0; k < 2 * C; ++k) {
-    const int y = k / 2;
-    scratch.a = p.a;
-    scratch.a[y] = exp_map(p.a[y], p.t1[y], p.t2[y], k % 2 == 0 ? h : 0.0, k % 2 == 1 ? h : 0.0);
-    vp_evaluate(v, mu, scratch);
-    Eigen::Matrix<double, 2 * C, 1> gk;
-    vp_gradient(scratch, smu, gk, nullptr);
-    for (int x = 0; x < C; ++x) {
-      const Vec3 dg = (gk[2 * x] * scratch.t1[x] + gk[2 * x + 1] * scratch.t2[x] - g0[x]) / h;
-      H(2 * x, k) = p.t1[x].dot(dg);
-      H(2 * x + 1, k) = p.t2[x].dot(dg);
-    }
-  }
-  H = (0.5 * (H + H.transpose())).eval();
-}
-
-// Levenberg-Marquardt (damped Newton or Gauss-Newton model) over the axes of *p, which
-// must be evaluated on entry. Uses *q as scratch; on return *p holds the best point (the
-// pointers may be swapped).
-template <int C>
-LmResult vp_refine(const V15& v, double mu, const ZhFitOptions& opt, VpPoint<C>*& p, VpPoint<C>*& q) {
+LmResult refine(const BandPolys& P, double vv, double mu, const ZhFitOptions& opt, Point<C>*& p,
+                Point<C>*& q) {
   using H_t = Eigen::Matrix<double, 2 * C, 2 * C>;
   using G_t = Eigen::Matrix<double, 2 * C, 1>;
+  constexpr double kNoise = 1e-15;  // rounding level of F (||v||² = 1)
   LmResult res;
-  const double smu = std::sqrt(mu);
-  const bool newton = opt.method == ZhFitMethod::kNewton;
-  const double gtol = 2.0 * opt.gradient_tolerance;  // |Jᵀr̃|_∞ <= tol  <=>  |∇F|_∞ <= 2 tol
   H_t H;
   G_t grad;
-  auto linearise = [&] {
-    vp_gradient(*p, smu, grad, newton ? nullptr : &H);
-    if (newton && grad.template lpNorm<Eigen::Infinity>() > gtol) vp_fd_hessian(v, mu, *p, grad, *q, H);
-  };
-  linearise();
-  if (grad.template lpNorm<Eigen::Infinity>() <= gtol) {
+  derivatives(P, *p, grad, H);
+  if (grad.template lpNorm<Eigen::Infinity>() <= opt.gradient_tolerance) {
     res.converged = true;
     return res;
   }
-  double lambda = 1e-3 * H.diagonal().cwiseAbs().maxCoeff();
+  const double hscale = std::max(1e-12, H.diagonal().cwiseAbs().maxCoeff());
+  double lambda = 1e-6 * hscale;
   double nu = 2.0;
   while (res.iterations < opt.max_iterations) {
     ++res.iterations;
@@ -235,8 +273,8 @@ LmResult vp_refine(const V15& v, double mu, const ZhFitOptions& opt, VpPoint<C>*
     A.diagonal().array() += lambda;
     const Eigen::LLT<H_t> llt(A);
     G_t delta = llt.solve(-grad);
-    if (llt.info() != Eigen::Success || !delta.allFinite() || !(lambda > 0)) {  // indefinite: damp more
-      lambda = std::max(lambda * nu, 1e-12 * std::max(1.0, H.diagonal().cwiseAbs().maxCoeff()));
+    if (llt.info() != Eigen::Success || !delta.allFinite()) {  // indefinite: damp more
+      lambda = std::max(lambda * nu, 1e-6 * hscale);
       nu *= 2.0;
       continue;
     }
@@ -247,36 +285,30 @@ LmResult vp_refine(const V15& v, double mu, const ZhFitOptions& opt, VpPoint<C>*
       res.converged = true;
       break;
     }
-    for (int x = 0; x < C; ++x)
-      q->a[x] = exp_map(p->a[x], p->t1[x], p->t2[x], delta[2 * x], delta[2 * x + 1]);
-    vp_evaluate(v, mu, *q);
+    for (int x = 0; x < C; ++x) q->a[x] = exp_map(p->a[x], p->t1[x], p->t2[x], delta[2 * x], delta[2 * x + 1]);
+    evaluate(P, vv, mu, *q);
     const double predicted = -(delta.dot(grad) + 0.5 * delta.dot(H * delta));
     const double actual = p->F - q->F;
-#ifdef ZH_TRACE
-    std::printf("    it %d F %.6e |g| %.3e lambda %.3e |d| %.3e act %.3e pred %.3e\n", res.iterations, p->F,
-                grad.template lpNorm<Eigen::Infinity>(), lambda, delta.norm(), actual, predicted);
-#endif
-    if (actual > 0 && predicted > 0) {
+    if (predicted > 0 && actual > -kNoise) {
       const double rho = actual / predicted;
-      const double f_old = p->F;
       std::swap(p, q);
-      linearise();
-      const double t = 2.0 * rho - 1.0;
-      lambda *= std::max(1.0 / 3.0, 1.0 - t * t * t);
+      derivatives(P, *p, grad, H);
+      const double s = 2.0 * rho - 1.0;
+      lambda *= std::clamp(1.0 - s * s * s, 1.0 / 3.0, 2.0);
       nu = 2.0;
-      if (grad.template lpNorm<Eigen::Infinity>() <= gtol || actual <= 1e-15 * f_old) {
+      if (grad.template lpNorm<Eigen::Infinity>() <= opt.gradient_tolerance) {
         res.converged = true;
         break;
       }
     } else {
-      lambda *= nu;
+      lambda = std::max(lambda * nu, 1e-9 * hscale);
       nu *= 2.0;
     }
   }
   return res;
 }
 
-// ---- candidate axes ---------------------------------------------------------
+// ---- candidate axes ---------------------------------------------------------------
 
 constexpr int kGrid = 64;  // hemisphere directions (the 1-lobe objective is even in a)
 
@@ -292,29 +324,27 @@ const AxisGrid& axis_grid() {
     for (int n = 0; n < kGrid; ++n) {
       const double z = 1.0 - (n + 0.5) / kGrid;  // upper hemisphere, equal area
       const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
-      const double phi = golden * n;
-      gr.dir[n] = Vec3(r * std::cos(phi), r * std::sin(phi), z);
-      Vec3 t1, t2;
-      tangent_basis(gr.dir[n], t1, t2);
-      double d1[15], d2[15];
-      zh_basis(gr.dir[n], t1, t2, gr.T.col(n).data(), d1, d2);
+      gr.dir[n] = Vec3(r * std::cos(golden * n), r * std::sin(golden * n), z);
+      double y[16];
+      sh_eval_unit(gr.dir[n].x(), gr.dir[n].y(), gr.dir[n].z(), y);
+      for (int i = 1; i < 16; ++i) gr.T(i - 1, n) = kZhBandFactor[sh_band(i)] * y[i];
     }
     return gr;
   }();
   return grid;
 }
 
-// Up to k grid axes maximising the 1-lobe reduced objective E(a) = Σ_l (k_l Y_l(a)·r_l)²
-// (the band-1..3 energy a single lobe on a captures of r), each at least kSeparation away
-// from every axis in `avoid` and from each other (up to sign). Returns how many.
-constexpr double kSeparationCos = 0.94;  // about 20 degrees
+constexpr double kSeparationCos = 0.94;  // candidates at least ~20 degrees apart (up to sign)
 
+// Up to k grid axes maximising the 1-lobe reduced objective E(a) = Σ_l β_l(a)² of the
+// vector r (the band-1..3 energy one lobe on a captures of r), none within ~20° of an axis
+// in `avoid` or of each other (up to sign). Returns how many.
 int grid_candidates(const V15& r, const Vec3* avoid, int n_avoid, int k, Vec3* out) {
   const AxisGrid& grid = axis_grid();
-  Eigen::Matrix<double, 1, kGrid> b1 = r.head<3>().transpose() * grid.T.topRows<3>();
-  Eigen::Matrix<double, 1, kGrid> b2 = r.segment<5>(3).transpose() * grid.T.middleRows<5>(3);
-  Eigen::Matrix<double, 1, kGrid> b3 = r.tail<7>().transpose() * grid.T.bottomRows<7>();
-  Eigen::Matrix<double, 1, kGrid> E = b1.cwiseAbs2() + b2.cwiseAbs2() + b3.cwiseAbs2();
+  const Eigen::Matrix<double, 1, kGrid> b1 = r.head<3>().transpose() * grid.T.topRows<3>();
+  const Eigen::Matrix<double, 1, kGrid> b2 = r.segment<5>(3).transpose() * grid.T.middleRows<5>(3);
+  const Eigen::Matrix<double, 1, kGrid> b3 = r.tail<7>().transpose() * grid.T.bottomRows<7>();
+  const Eigen::Matrix<double, 1, kGrid> E = b1.cwiseAbs2() + b2.cwiseAbs2() + b3.cwiseAbs2();
   int found = 0;
   while (found < k) {
     int best = -1;
@@ -331,65 +361,84 @@ int grid_candidates(const V15& r, const Vec3* avoid, int n_avoid, int k, Vec3* o
   return found;
 }
 
-// ---- fits -------------------------------------------------------------------
+// ---- fits -------------------------------------------------------------------------
 
 struct Problem {
-  V15 v;            // bands 1..3 of v / scale
-  double scale;     // ||v_{1..3}|| (0: nothing to fit)
+  V15 v;          // bands 1..3 of v / scale (unit norm, or zero)
+  double vv;      // ||v||² of the normalised bands 1..3 (1 or 0)
+  double scale;   // ||v_{1..3}||
   double v0;
   double mu;
+  BandPolys P;
 };
 
 Problem make_problem(const ShVector& v, const ZhFitOptions& opt, const char* what) {
   if (!v.allFinite()) fail("", std::string(what) + ": SH vector has a non-finite coefficient");
   if (!(opt.ridge >= 0) || !std::isfinite(opt.ridge))
     fail("", std::string(what) + ": ridge must be finite and >= 0");
-  if (opt.max_iterations < 0 || opt.cold_starts < 1 || !(opt.max_step > 0))
+  if (opt.max_iterations < 0 || opt.cold_starts < 1 || !(opt.max_step > 0) ||
+      !(opt.gradient_tolerance >= 0) || !(opt.step_tolerance >= 0))
     fail("", std::string(what) + ": invalid fit options");
   Problem pr;
   pr.v0 = v[0];
   pr.scale = v.tail<15>().norm();
   pr.v = pr.scale > 0 ? V15(v.tail<15>() / pr.scale) : V15::Zero();
+  pr.vv = pr.v.squaredNorm();
   pr.mu = std::max(opt.ridge, kMuFloor);
+  pr.P = band_polys(pr.v);
   return pr;
 }
 
-// Axes + state of a fit at c lobes (internal, before the output is built).
+// Normalised residual r = v - Σ_x Φ(a_x) u_x over bands 1..3.
 template <int C>
-struct Stage {
-  VpPoint<C> buf[2];
-  VpPoint<C>* p = &buf[0];
-  VpPoint<C>* q = &buf[1];
-  int iterations = 0;
-  bool converged = false;
-};
+V15 residual_vector(const Problem& pr, const Point<C>& p) {
+  V15 r = pr.v;
+  for (int x = 0; x < C; ++x) {
+    double y[16];
+    sh_eval_unit(p.a[x].x(), p.a[x].y(), p.a[x].z(), y);
+    for (int i = 1; i < 16; ++i) {
+      const int l = sh_band(i);
+      r[i - 1] -= kZhBandFactor[l] * p.u(x, l - 1) * y[i];
+    }
+  }
+  return r;
+}
 
 template <int C>
-ZhFit make_output(const Problem& pr, const VpPoint<C>& p, int iterations, bool converged) {
+ZhFit make_output(const Problem& pr, const Point<C>& p, int iterations, bool converged) {
   ZhFit fit;
   fit.lobes.count = C;
   for (int x = 0; x < C; ++x) {
     ZhLobe& lobe = fit.lobes.lobe[x];
     lobe.axis = p.a[x];
-    lobe.g = Eigen::Vector4d(x == 0 ? pr.v0 : 0.0, pr.scale * p.g(x, 0), pr.scale * p.g(x, 1),
-                             pr.scale * p.g(x, 2));
+    lobe.g = Eigen::Vector4d(x == 0 ? pr.v0 : 0.0, pr.scale * p.u(x, 0), pr.scale * p.u(x, 1),
+                             pr.scale * p.u(x, 2));
   }
-  fit.residual = pr.scale * pr.scale * p.r.squaredNorm();
+  fit.residual = pr.scale * pr.scale * residual_vector(pr, p).squaredNorm();
   fit.iterations = iterations;
   fit.converged = converged;
   return fit;
 }
 
-// Best refined point over several starts. `starts` holds n sets of C axes.
+template <int C>
+struct Stage {
+  Point<C> buf[2];
+  Point<C>* p = &buf[0];
+  Point<C>* q = &buf[1];
+  int iterations = 0;
+  bool converged = false;
+};
+
+// Refines each of n starts (C axes each); the best point ends in *st.p.
 template <int C>
 void best_of_starts(const Problem& pr, const ZhFitOptions& opt, const std::array<Vec3, C>* starts, int n,
                     Stage<C>& st) {
-  VpPoint<C> best;
+  Point<C> best;
   bool have = false;
   for (int s = 0; s < n; ++s) {
     st.p->a = starts[s];
-    vp_evaluate(pr.v, pr.mu, *st.p);
-    const LmResult lm = vp_refine(pr.v, pr.mu, opt, st.p, st.q);
+    evaluate(pr.P, pr.vv, pr.mu, *st.p);
+    const LmResult lm = refine(pr.P, pr.vv, pr.mu, opt, st.p, st.q);
     st.iterations += lm.iterations;
     if (!have || st.p->F < best.F) {
       best = *st.p;
@@ -400,35 +449,81 @@ void best_of_starts(const Problem& pr, const ZhFitOptions& opt, const std::array
   *st.p = best;
 }
 
-// Cold fit with C lobes: greedy from the (C-1)-lobe cold fit, then joint refinement.
+// Combinations of C axes out of the m 1-lobe peaks of v, screened by the reduced
+// objective at the combination itself; the best k go to `starts` (returns how many).
+template <int C>
+int screened_combinations(const Problem& pr, const Vec3* peaks, int m, int k, std::array<Vec3, C>* starts) {
+  constexpr int kMax = 8;
+  std::array<Vec3, C> best[kMax];
+  double bestF[kMax];
+  int have = 0;
+  k = std::min(k, kMax);
+  Point<C> p;
+  int idx[C];
+  for (int i = 0; i < C; ++i) idx[i] = i;
+  if (m < C) return 0;
+  while (true) {
+    for (int i = 0; i < C; ++i) p.a[i] = peaks[idx[i]];
+    evaluate(pr.P, pr.vv, pr.mu, p);
+    // insert into the sorted list of the best k
+    int pos = have;
+    while (pos > 0 && bestF[pos - 1] > p.F) --pos;
+    if (pos < k) {
+      for (int j = std::min(have, k - 1); j > pos; --j) {
+        best[j] = best[j - 1];
+        bestF[j] = bestF[j - 1];
+      }
+      best[pos] = p.a;
+      bestF[pos] = p.F;
+      have = std::min(have + 1, k);
+    }
+    // next combination in lexicographic order
+    int i = C - 1;
+    while (i >= 0 && idx[i] == m - C + i) --i;
+    if (i < 0) break;
+    ++idx[i];
+    for (int j = i + 1; j < C; ++j) idx[j] = idx[j - 1] + 1;
+  }
+  for (int j = 0; j < have; ++j) starts[j] = best[j];
+  return have;
+}
+
+// Cold fit of C lobes. C = 1: the band-1 direction and the best grid candidates. C >= 2:
+// greedy starts (the (C-1)-lobe cold fit plus the best grid candidates for its residual;
+// these make the result never worse than the (C-1)-lobe fit) and combinations of the
+// 1-lobe grid peaks of v screened by the objective (for optima whose lobes are far from
+// the (C-1)-lobe fit's). Every start is refined jointly; the best wins.
 template <int C>
 void cold_fit(const Problem& pr, const ZhFitOptions& opt, Stage<C>& st) {
   constexpr int kMaxStarts = 8;
+  // Peaks combined: 10 (45 pairs) for C = 2, 8 (56 triples) for C = 3 (docs/zh.md).
+  constexpr int kPeaks = C == 2 ? 10 : 8;
   const int k = std::min(opt.cold_starts, kMaxStarts);
-  std::array<std::array<Vec3, C>, kMaxStarts + 1> starts;
+  std::array<std::array<Vec3, C>, 2 * kMaxStarts + 1> starts;
   int n = 0;
+  Vec3 cand[kMaxStarts];
   if constexpr (C == 1) {
     // Band-1 direction of v: y1 = -c y, y2 = c z, y3 = -c x.
     const Vec3 b(-pr.v[2], -pr.v[0], pr.v[1]);
     Vec3 avoid[1];
     int n_avoid = 0;
     if (b.norm() > 1e-12) {
-      starts[n++][0] = b.normalized();
-      avoid[n_avoid++] = b.normalized();
+      starts[n++][0] = avoid[n_avoid++] = b.normalized();
     }
-    Vec3 cand[kMaxStarts];
     const int m = grid_candidates(pr.v, avoid, n_avoid, k, cand);
     for (int i = 0; i < m; ++i) starts[n++][0] = cand[i];
   } else {
     Stage<C - 1> prev;
     cold_fit<C - 1>(pr, opt, prev);
     st.iterations += prev.iterations;
-    Vec3 cand[kMaxStarts];
-    const int m = grid_candidates(prev.p->r, prev.p->a.data(), C - 1, k, cand);
+    const int m = grid_candidates(residual_vector(pr, *prev.p), prev.p->a.data(), C - 1, k, cand);
     for (int i = 0; i < m; ++i) {
       for (int x = 0; x < C - 1; ++x) starts[n][x] = prev.p->a[x];
       starts[n++][C - 1] = cand[i];
     }
+    Vec3 peaks[kPeaks];
+    const int np = grid_candidates(pr.v, nullptr, 0, kPeaks, peaks);
+    n += screened_combinations<C>(pr, peaks, np, k, starts.data() + n);
   }
   best_of_starts<C>(pr, opt, starts.data(), n, st);
 }
@@ -460,9 +555,9 @@ ZhFit fit_warm(const Problem& pr, const ZhFitOptions& opt, std::span<const ZhLob
 
 template <int C>
 ZhFit fit_axes(const Problem& pr, std::span<const Vec3> axes) {
-  VpPoint<C> p;
+  Point<C> p;
   for (int x = 0; x < C; ++x) p.a[x] = axes[x].normalized();
-  vp_evaluate(pr.v, pr.mu, p);
+  evaluate(pr.P, pr.vv, pr.mu, p);
   return make_output<C>(pr, p, 0, true);
 }
 
@@ -472,7 +567,7 @@ void check_lobe_count(int count, const char* what) {
                  std::to_string(kZhMaxLobes));
 }
 
-void check_warm_axis(const Vec3& a, const char* what) {
+void check_axis(const Vec3& a, const char* what) {
   const double n = a.norm();
   if (!std::isfinite(n) || n == 0.0) fail("", std::string(what) + ": lobe axis is zero or not finite");
 }
@@ -492,7 +587,7 @@ ZhFit zh_fit(const ShVector& v, int count, const ZhFitOptions& options) {
 ZhFit zh_fit_warm(const ShVector& v, std::span<const ZhLobe> warm, const ZhFitOptions& options) {
   const int count = static_cast<int>(warm.size());
   check_lobe_count(count, "zh_fit_warm");
-  for (const ZhLobe& lobe : warm) check_warm_axis(lobe.axis, "zh_fit_warm");
+  for (const ZhLobe& lobe : warm) check_axis(lobe.axis, "zh_fit_warm");
   const Problem pr = make_problem(v, options, "zh_fit_warm");
   switch (count) {
     case 1: return fit_warm<1>(pr, options, warm);
@@ -504,7 +599,7 @@ ZhFit zh_fit_warm(const ShVector& v, std::span<const ZhLobe> warm, const ZhFitOp
 ZhFit zh_fit_axes(const ShVector& v, std::span<const Vec3> axes, double ridge) {
   const int count = static_cast<int>(axes.size());
   check_lobe_count(count, "zh_fit_axes");
-  for (const Vec3& a : axes) check_warm_axis(a, "zh_fit_axes");
+  for (const Vec3& a : axes) check_axis(a, "zh_fit_axes");
   ZhFitOptions opt;
   opt.ridge = ridge;
   const Problem pr = make_problem(v, opt, "zh_fit_axes");

@@ -560,6 +560,21 @@ TEST(BrdfTableIo, ParsesBothFormsAndComments) {
   EXPECT_EQ(back.values, t.values);
 }
 
+// The example printed in docs/brdf.md parses, and holds ρ = 3/(2π) z² (α = 2).
+TEST(BrdfTableIo, DocumentedExampleParses) {
+  std::istringstream ss(
+      "# normalised Phong, alpha = 2, 5 samples over the hemisphere\n"
+      "domain hemisphere\n"
+      "0    0\n"
+      "0.25 0.0298415518\n"
+      "0.5  0.1193662073\n"
+      "0.75 0.2685739665\n"
+      "1    0.4774648293\n");
+  const KernelTable t = parse_kernel_table(ss, "docs example");
+  ASSERT_EQ(t.values.size(), 5u);
+  for (std::size_t k = 0; k < 5; ++k) EXPECT_NEAR(t.values[k], 3 / (2 * kPi) * t.z_at(k) * t.z_at(k), 1e-10);
+}
+
 TEST(BrdfTableIo, LoadedTableGivesTheSameOperator) {
   KernelTable t;
   for (int k = 0; k < 65; ++k) t.values.push_back(std::exp(16.0 * (k / 64.0 - 1)));

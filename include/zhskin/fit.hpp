@@ -1,0 +1,119 @@
+// Fit (offline): multi-lobe ZH fits over a bake, then the pose -> lobes linear model
+// (METHOD.md §3, §4, §7). The model it returns is runtime data (zhskin/model.hpp).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "zhskin/bake.hpp"
+#include "zhskin/model.hpp"
+#include "zhskin/zh.hpp"
+
+namespace zhskin {
+
+// Which bake frames train the model and which are held out (never touch the fit, ridge
+// selection included). Specs, per animation with k its frame index:
+//   blocks:N        frames with floor(k/N) odd are held out (default blocks:20)
+//   half            the second half (k >= frames/2) is held out
+//   animation:NAME  every frame of NAME is held out; the other animations train
+//   every:K         frames with k % K == K-1 are held out
+//   none            nothing is held out
+struct Holdout {
+  std::string spec;
+  std::vector<std::uint32_t> training, heldout;  // bake frame indices, ascending
+};
+// Throws Error for an unknown spec, an unknown animation, or a split that leaves no
+// training frames (or, for a spec other than none, no held-out frames).
+Holdout make_holdout(const Bake& bake, const std::string& spec);
+
+// How each vertex's feature set J_p is chosen (zhskin/model.hpp).
+enum class JointSubsets {
+  global,  // every feature (the paper)
+  chain,   // joints that move the vertex (its weighted bones and their ancestors below the
+           // skeleton root), their children, and the constant
+};
+JointSubsets parse_joint_subsets(const std::string& name);
+const char* joint_subsets_name(JointSubsets s);
+
+struct FitSettings {
+  int lobes = 2;
+  // band1 (w = g_1 a) measured best on held-out frames: no sign seam at the equator.
+  ZhAxisEncoding encoding = ZhAxisEncoding::kBand1Vector;
+  std::string holdout = "blocks:20";
+  JointSubsets subsets = JointSubsets::global;
+  int cv_folds = 5;               // contiguous blocks of the training frames
+  // Ridge on the lobes' g in each per-frame fit (ZhFitOptions::ridge): without it two
+  // nearly parallel lobes can cancel with huge opposite coefficients, which no linear
+  // model can follow (docs/fit.md has the measurements).
+  double lobe_ridge = 1e-2;
+  bool progress = false;
+};
+
+// Lobe parameters (zh.hpp flat encoding) of every frame and vertex: frames × vertices × d.
+// Each vertex runs through each animation's frames in order, the first cold-fitted and the
+// rest warm-started from the previous frame, so parameters move continuously.
+struct LobeFits {
+  int lobes = 0, d = 0;
+  ZhAxisEncoding encoding = ZhAxisEncoding::kHemisphereXY;
+  std::vector<float> params;    // frames × vertices × d
+  std::vector<float> residual;  // frames × vertices: ||v - Σh||² of each fit
+  double seconds = 0;
+};
+LobeFits fit_lobes(const Bake& bake, int lobes, ZhAxisEncoding encoding, double lobe_ridge, bool progress);
+
+// Ridge regression with the ridge weight chosen by K-fold cross-validation over
+// contiguous blocks of rows: columns of A are features (the last one the constant,
+// never penalised), B's columns targets. Features and targets are centred on the
+// training rows, so the penalty acts on the pose-dependent part only.
+struct RidgeSolution {
+  Eigen::MatrixXd X;            // A.cols() × B.cols()
+  double lambda = 0;            // the chosen weight (absolute)
+  double lambda_relative = 0;   // relative to trace(AᵀA)/cols (centred)
+  std::vector<double> grid_relative, cv_error;  // the CV curve
+};
+RidgeSolution ridge_cv(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, int folds);
+// The same with a fixed absolute λ.
+Eigen::MatrixXd ridge_solve(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, double lambda);
+
+struct FitReport {
+  Holdout holdout;
+  double lobe_seconds = 0, model_seconds = 0;
+  double ridge_relative = 0;
+  double mean_features_per_vertex = 0;
+  LobeFits lobes;  // the per-frame lobe fits (for eval: the best lobes can do)
+};
+
+// Fits lobes over the bake and the linear model on the training frames.
+PoseModel fit_model(const Bake& bake, const FitSettings& settings, FitReport* report = nullptr);
+
+// ---- measures (METHOD.md §7) ---------------------------------------------------------
+
+// SH of every vertex of every listed frame from lobe parameters (frames × vertices × d).
+// Returns listed-frames × vertices × 16.
+std::vector<float> lobe_params_to_sh(const std::vector<float>& params, std::size_t vertices, int lobes,
+                                     ZhAxisEncoding encoding, const std::vector<std::uint32_t>& frames);
+
+// The model's SH prediction at the listed bake frames (listed × vertices × 16), from the
+// frames' own pose features.
+std::vector<float> model_sh(const PoseModel& model, const Bake& bake, const std::vector<std::uint32_t>& frames);
+
+// Bake SH (unweighted or cosine-weighted) rearranged to the listed frames' order.
+std::vector<float> select_frames(const std::vector<float>& per_frame, std::size_t vertices,
+                                 const std::vector<std::uint32_t>& frames);
+
+struct ErrorStats {
+  double mean = 0, std = 0;
+};
+// Per frame Σ_p ||v̂ - v||² / Σ_p ||v||², mean and standard deviation over frames.
+// predicted: frames.size() × vertices × 16 (in frames' order); reference: the bake layout.
+ErrorStats visibility_error(const std::vector<float>& predicted, const std::vector<float>& reference,
+                            std::size_t vertices, const std::vector<std::uint32_t>& frames);
+// Share of pose-dependent variance left: Σ ||v̂ - ref||² / Σ ||mean_p - ref||², mean_p the
+// per-vertex mean of ref over the training frames.
+double variance_share(const std::vector<float>& predicted, const std::vector<float>& reference, std::size_t vertices,
+                      const std::vector<std::uint32_t>& heldout, const std::vector<std::uint32_t>& training);
+
+}  // namespace zhskin

@@ -1,0 +1,385 @@
+// Fit: per-frame ZH lobes over a bake, then the ridge-regularised linear pose model
+// (METHOD.md §3, §4).
+#include "zhskin/fit.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "zhskin/error.hpp"
+#include "zhskin/progress.hpp"
+
+namespace zhskin {
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+Holdout make_holdout(const Bake& bake, const std::string& spec) {
+  Holdout h;
+  h.spec = spec;
+  const auto colon = spec.find(':');
+  const std::string kind = spec.substr(0, colon);
+  const std::string arg = colon == std::string::npos ? "" : spec.substr(colon + 1);
+  auto positive_int = [&](const std::string& s) {
+    char* end = nullptr;
+    const long v = std::strtol(s.c_str(), &end, 10);
+    if (s.empty() || *end != '\0' || v < 1 || v > 1000000) throw Error("hold-out '" + spec + "': expected a positive integer after ':'");
+    return static_cast<std::uint32_t>(v);
+  };
+  std::map<std::uint32_t, std::uint32_t> frames_per_animation;
+  for (const BakeFrame& f : bake.frames) frames_per_animation[f.animation]++;
+  std::function<bool(const BakeFrame&)> held;
+  if (kind == "blocks" && colon != std::string::npos) {
+    const std::uint32_t n = positive_int(arg);
+    held = [n](const BakeFrame& f) { return (f.index / n) % 2 == 1; };
+  } else if (kind == "half" && colon == std::string::npos) {
+    held = [&](const BakeFrame& f) { return f.index >= frames_per_animation[f.animation] / 2; };
+  } else if (kind == "every" && colon != std::string::npos) {
+    const std::uint32_t k = positive_int(arg);
+    if (k < 2) throw Error("hold-out '" + spec + "': every:K needs K >= 2");
+    held = [k](const BakeFrame& f) { return f.index % k == k - 1; };
+  } else if (kind == "animation" && colon != std::string::npos) {
+    const auto& names = bake.settings.animations;
+    const auto it = std::find(names.begin(), names.end(), arg);
+    if (it == names.end()) {
+      std::string list;
+      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+      throw Error("hold-out '" + spec + "': the bake has no animation '" + arg + "' (it has: " + list + ")");
+    }
+    const auto a = static_cast<std::uint32_t>(it - names.begin());
+    held = [a](const BakeFrame& f) { return f.animation == a; };
+  } else if (spec == "none") {
+    held = [](const BakeFrame&) { return false; };
+  } else {
+    throw Error("unknown hold-out '" + spec + "' (expected blocks:N, half, animation:NAME, every:K or none)");
+  }
+  for (std::uint32_t f = 0; f < bake.frames.size(); ++f) (held(bake.frames[f]) ? h.heldout : h.training).push_back(f);
+  if (h.training.size() < 2)
+    throw Error("hold-out '" + spec + "' leaves " + std::to_string(h.training.size()) +
+                " training frames of " + std::to_string(bake.frames.size()) + " (need at least 2)");
+  if (spec != "none" && h.heldout.empty())
+    throw Error("hold-out '" + spec + "' holds out no frame of the " + std::to_string(bake.frames.size()) + " baked");
+  return h;
+}
+
+JointSubsets parse_joint_subsets(const std::string& name) {
+  if (name == "global") return JointSubsets::global;
+  if (name == "chain") return JointSubsets::chain;
+  throw Error("unknown joint subset rule '" + name + "' (expected global or chain)");
+}
+
+const char* joint_subsets_name(JointSubsets s) { return s == JointSubsets::global ? "global" : "chain"; }
+
+LobeFits fit_lobes(const Bake& bake, int lobes, ZhAxisEncoding encoding, double lobe_ridge, bool progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  LobeFits out;
+  out.lobes = lobes;
+  out.encoding = encoding;
+  out.d = zh_param_count(lobes, encoding);
+  const std::size_t nf = bake.frame_count(), nv = bake.vertex_count();
+  out.params.assign(nf * nv * out.d, 0.0f);
+  out.residual.assign(nf * nv, 0.0f);
+  ZhFitOptions options;
+  options.ridge = lobe_ridge;
+  options.sign = encoding == ZhAxisEncoding::kUnitXYZ ? ZhSignRule::kKeepWarm : ZhSignRule::kCanonical;
+  Progress bar("fit lobes", nv, progress);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 16), [&](const tbb::blocked_range<std::size_t>& r) {
+    std::vector<double> enc(out.d);
+    for (std::size_t p = r.begin(); p != r.end(); ++p) {
+      ZhLobes prev;
+      std::uint32_t prev_animation = UINT32_MAX;
+      for (std::size_t f = 0; f < nf; ++f) {  // frames are grouped by animation, in index order
+        const float* vf = bake.vis(f, p);
+        ShVector v;
+        for (int i = 0; i < kShCoeffs; ++i) v(i) = vf[i];
+        const bool cold = bake.frames[f].animation != prev_animation;
+        const ZhFit fit = cold ? zh_fit(v, lobes, options) : zh_fit_warm(v, prev.span(), options);
+        prev = fit.lobes;
+        prev_animation = bake.frames[f].animation;
+        zh_encode(fit.lobes.span(), enc, encoding);
+        for (int k = 0; k < out.d; ++k) out.params[(f * nv + p) * out.d + k] = float(enc[k]);
+        out.residual[f * nv + p] = float(fit.residual);
+      }
+    }
+    bar.advance(r.size());
+  });
+  bar.finish();
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+namespace {
+
+const std::vector<double>& ridge_grid() {
+  static const std::vector<double> g = {1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1, 3, 10, 30};
+  return g;
+}
+
+// Centres rows `rows` of A (all columns but the last, the constant) and B.
+struct Centred {
+  Eigen::MatrixXd A, B;
+  Eigen::RowVectorXd mean_a, mean_b;
+};
+Centred centre(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const std::vector<int>& rows) {
+  const int m = int(A.cols()) - 1;
+  Centred c;
+  c.A.resize(rows.size(), m);
+  c.B.resize(rows.size(), B.cols());
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    c.A.row(r) = A.row(rows[r]).head(m);
+    c.B.row(r) = B.row(rows[r]);
+  }
+  c.mean_a = c.A.colwise().mean();
+  c.mean_b = c.B.colwise().mean();
+  c.A.rowwise() -= c.mean_a;
+  c.B.rowwise() -= c.mean_b;
+  return c;
+}
+
+// X (m+1 rows) for ridge weight λ on centred data; the last row is the intercept.
+Eigen::MatrixXd solve_centred(const Centred& c, const Eigen::MatrixXd& G, const Eigen::MatrixXd& R, double lambda) {
+  const int m = int(G.rows());
+  Eigen::MatrixXd X(m + 1, R.cols());
+  if (m > 0) {
+    const Eigen::MatrixXd H = G + lambda * Eigen::MatrixXd::Identity(m, m);
+    X.topRows(m) = H.ldlt().solve(R);
+    X.row(m) = c.mean_b - c.mean_a * X.topRows(m);
+  } else {
+    X.row(0) = c.mean_b;
+  }
+  return X;
+}
+
+}  // namespace
+
+Eigen::MatrixXd ridge_solve(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, double lambda) {
+  std::vector<int> rows(A.rows());
+  for (int r = 0; r < int(A.rows()); ++r) rows[r] = r;
+  const Centred c = centre(A, B, rows);
+  const Eigen::MatrixXd G = c.A.transpose() * c.A, R = c.A.transpose() * c.B;
+  return solve_centred(c, G, R, lambda);
+}
+
+RidgeSolution ridge_cv(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, int folds) {
+  if (A.rows() != B.rows() || A.cols() < 1) throw Error("ridge: inconsistent matrices");
+  const int n = int(A.rows()), m = int(A.cols()) - 1;
+  folds = std::clamp(folds, 2, std::max(2, n));
+  RidgeSolution sol;
+  sol.grid_relative = ridge_grid();
+  sol.cv_error.assign(sol.grid_relative.size(), 0.0);
+  if (n >= 2 * folds && m > 0) {
+    for (int k = 0; k < folds; ++k) {
+      std::vector<int> train, val;
+      for (int r = 0; r < n; ++r) (r * folds / n == k ? val : train).push_back(r);
+      const Centred c = centre(A, B, train);
+      const Eigen::MatrixXd G = c.A.transpose() * c.A, R = c.A.transpose() * c.B;
+      const double scale = std::max(G.trace() / m, 1e-300);
+      Eigen::MatrixXd Av(val.size(), m + 1), Bv(val.size(), B.cols());
+      for (std::size_t r = 0; r < val.size(); ++r) Av.row(r) = A.row(val[r]), Bv.row(r) = B.row(val[r]);
+      for (std::size_t g = 0; g < sol.grid_relative.size(); ++g) {
+        const Eigen::MatrixXd X = solve_centred(c, G, R, sol.grid_relative[g] * scale);
+        sol.cv_error[g] += (Av * X - Bv).squaredNorm();
+      }
+    }
+  }
+  const std::size_t best = std::min_element(sol.cv_error.begin(), sol.cv_error.end()) - sol.cv_error.begin();
+  sol.lambda_relative = sol.grid_relative[best];
+  std::vector<int> rows(n);
+  for (int r = 0; r < n; ++r) rows[r] = r;
+  const Centred c = centre(A, B, rows);
+  const Eigen::MatrixXd G = c.A.transpose() * c.A, R = c.A.transpose() * c.B;
+  sol.lambda = m > 0 ? sol.lambda_relative * std::max(G.trace() / m, 1e-300) : 0.0;
+  sol.X = solve_centred(c, G, R, sol.lambda);
+  return sol;
+}
+
+namespace {
+
+// Feature columns of the joints in J, per the spec's encoding; the constant last.
+std::vector<std::uint16_t> feature_columns(const PoseFeatureSpec& spec, const std::set<int>& joints) {
+  std::vector<std::uint16_t> cols;
+  const int w = feature_width(spec.encoding);
+  for (std::size_t k = 0; k < spec.joints.size(); ++k)
+    if (joints.count(spec.joints[k]))
+      for (int c = 0; c < w; ++c) cols.push_back(static_cast<std::uint16_t>(k * w + c));
+  cols.push_back(static_cast<std::uint16_t>(spec.size() - 1));
+  return cols;
+}
+
+// J_p for the chain rule: the vertex's weighted joints and their ancestors, plus the
+// children of those joints.
+std::set<int> chain_joints(const Character& c, std::size_t p) {
+  std::set<int> J;
+  for (std::uint32_t k = c.weights.offsets[p]; k < c.weights.offsets[p + 1]; ++k)
+    for (int j = c.bones[c.weights.bones[k]].joint; j >= 0; j = c.joints[j].parent) J.insert(j);
+  std::set<int> with_children = J;
+  for (std::size_t j = 0; j < c.joints.size(); ++j)
+    if (c.joints[j].parent >= 0 && J.count(c.joints[j].parent)) with_children.insert(int(j));
+  return with_children;
+}
+
+}  // namespace
+
+PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FitReport local;
+  FitReport& rep = report ? *report : local;
+  rep.holdout = make_holdout(bake, s.holdout);
+  rep.lobes = fit_lobes(bake, s.lobes, s.encoding, s.lobe_ridge, s.progress);
+  rep.lobe_seconds = rep.lobes.seconds;
+  const auto t1 = std::chrono::steady_clock::now();
+
+  const std::size_t nv = bake.vertex_count(), nfeat = bake.feature_spec.size();
+  const int d = rep.lobes.d;
+  const auto& train = rep.holdout.training;
+
+  PoseModel model;
+  model.character = bake.character;
+  model.feature_spec = bake.feature_spec;
+  model.lobes = s.lobes;
+  model.encoding = s.encoding;
+  model.params_per_vertex = d;
+  model.holdout = s.holdout;
+  model.heldout_frames = rep.holdout.heldout;
+  model.training_frames = train;
+  model.joint_subsets = joint_subsets_name(s.subsets);
+
+  // Group vertices by feature set (one group for the global model).
+  std::map<std::vector<std::uint16_t>, std::vector<std::uint32_t>> groups;
+  std::vector<std::vector<std::uint16_t>> columns_of(nv);
+  for (std::size_t p = 0; p < nv; ++p) {
+    std::vector<std::uint16_t> cols;
+    if (s.subsets == JointSubsets::global) {
+      for (std::size_t j = 0; j < nfeat; ++j) cols.push_back(static_cast<std::uint16_t>(j));
+    } else {
+      cols = feature_columns(bake.feature_spec, chain_joints(bake.character, p));
+    }
+    groups[cols].push_back(static_cast<std::uint32_t>(p));
+    columns_of[p] = std::move(cols);
+  }
+  model.feature_offsets.assign(nv + 1, 0);
+  for (std::size_t p = 0; p < nv; ++p) model.feature_offsets[p + 1] = model.feature_offsets[p] + columns_of[p].size();
+  model.feature_index.resize(model.feature_offsets[nv]);
+  model.coefficients.resize(std::size_t(model.feature_offsets[nv]) * d);
+
+  std::vector<std::pair<const std::vector<std::uint16_t>*, const std::vector<std::uint32_t>*>> group_list;
+  for (const auto& [cols, verts] : groups) group_list.push_back({&cols, &verts});
+  std::vector<double> lambdas(group_list.size());
+  tbb::parallel_for(std::size_t(0), group_list.size(), [&](std::size_t g) {
+    const auto& cols = *group_list[g].first;
+    const auto& verts = *group_list[g].second;
+    Eigen::MatrixXd A(train.size(), cols.size()), B(train.size(), verts.size() * d);
+    for (std::size_t r = 0; r < train.size(); ++r) {
+      const double* f = bake.frame_features(train[r]);
+      for (std::size_t c = 0; c < cols.size(); ++c) A(r, c) = f[cols[c]];
+      for (std::size_t q = 0; q < verts.size(); ++q)
+        for (int k = 0; k < d; ++k) B(r, q * d + k) = rep.lobes.params[(std::size_t(train[r]) * nv + verts[q]) * d + k];
+    }
+    const RidgeSolution sol = ridge_cv(A, B, s.cv_folds);
+    lambdas[g] = sol.lambda_relative;
+    for (std::size_t q = 0; q < verts.size(); ++q) {
+      const std::uint32_t p = verts[q], base = model.feature_offsets[p];
+      for (std::size_t c = 0; c < cols.size(); ++c) {
+        model.feature_index[base + c] = cols[c];
+        for (int k = 0; k < d; ++k) model.coefficients[(std::size_t(base) + c) * d + k] = float(sol.X(c, q * d + k));
+      }
+    }
+  });
+  std::vector<double> sorted = lambdas;
+  std::sort(sorted.begin(), sorted.end());
+  rep.ridge_relative = sorted[sorted.size() / 2];
+  model.ridge = rep.ridge_relative;
+  rep.mean_features_per_vertex = double(model.feature_offsets[nv]) / double(nv);
+  rep.model_seconds = seconds_since(t1);
+  model.fit_seconds = seconds_since(t0);
+  model.validate("fit");
+  return model;
+}
+
+std::vector<float> lobe_params_to_sh(const std::vector<float>& params, std::size_t nv, int lobes,
+                                     ZhAxisEncoding encoding, const std::vector<std::uint32_t>& frames) {
+  const int d = zh_param_count(lobes, encoding);
+  std::vector<float> out(frames.size() * nv * kShCoeffs);
+  tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
+    ZhLobeF l[kZhMaxLobes];
+    for (std::size_t p = 0; p < nv; ++p) {
+      zh_decode(&params[(std::size_t(frames[i]) * nv + p) * d], lobes, encoding, l);
+      zh_to_sh(l, lobes, &out[(i * nv + p) * kShCoeffs]);
+    }
+  });
+  return out;
+}
+
+std::vector<float> model_sh(const PoseModel& model, const Bake& bake, const std::vector<std::uint32_t>& frames) {
+  if (model.vertex_count() != bake.vertex_count() || model.feature_count() != bake.feature_spec.size())
+    throw Error("model and bake are of different characters (" + std::to_string(model.vertex_count()) + " vs " +
+                std::to_string(bake.vertex_count()) + " vertices)");
+  const std::size_t nv = bake.vertex_count();
+  std::vector<float> out(frames.size() * nv * kShCoeffs);
+  tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
+    const double* f = bake.frame_features(frames[i]);
+    std::vector<double> feats(f, f + bake.feature_spec.size());
+    std::vector<ZhLobeF> lobes;
+    model.synthesize_lobes(feats, lobes);
+    for (std::size_t p = 0; p < nv; ++p) zh_to_sh(&lobes[p * model.lobes], model.lobes, &out[(i * nv + p) * kShCoeffs]);
+  });
+  return out;
+}
+
+std::vector<float> select_frames(const std::vector<float>& per_frame, std::size_t nv,
+                                 const std::vector<std::uint32_t>& frames) {
+  std::vector<float> out(frames.size() * nv * kShCoeffs);
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    std::copy_n(&per_frame[std::size_t(frames[i]) * nv * kShCoeffs], nv * kShCoeffs, &out[i * nv * kShCoeffs]);
+  return out;
+}
+
+ErrorStats visibility_error(const std::vector<float>& predicted, const std::vector<float>& reference,
+                            std::size_t nv, const std::vector<std::uint32_t>& frames) {
+  std::vector<double> e(frames.size());
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    double num = 0, den = 0;
+    for (std::size_t k = 0; k < nv * kShCoeffs; ++k) {
+      const double r = reference[std::size_t(frames[i]) * nv * kShCoeffs + k];
+      const double dlt = predicted[i * nv * kShCoeffs + k] - r;
+      num += dlt * dlt;
+      den += r * r;
+    }
+    e[i] = den > 0 ? num / den : 0;
+  }
+  ErrorStats s;
+  if (e.empty()) return s;
+  for (double x : e) s.mean += x / e.size();
+  for (double x : e) s.std += (x - s.mean) * (x - s.mean) / e.size();
+  s.std = std::sqrt(s.std);
+  return s;
+}
+
+double variance_share(const std::vector<float>& predicted, const std::vector<float>& reference, std::size_t nv,
+                      const std::vector<std::uint32_t>& heldout, const std::vector<std::uint32_t>& training) {
+  const std::size_t n = nv * kShCoeffs;
+  std::vector<double> mean(n, 0.0);
+  for (std::uint32_t f : training)
+    for (std::size_t k = 0; k < n; ++k) mean[k] += reference[std::size_t(f) * n + k] / training.size();
+  double num = 0, den = 0;
+  for (std::size_t i = 0; i < heldout.size(); ++i)
+    for (std::size_t k = 0; k < n; ++k) {
+      const double r = reference[std::size_t(heldout[i]) * n + k];
+      const double a = predicted[i * n + k] - r, b = mean[k] - r;
+      num += a * a;
+      den += b * b;
+    }
+  return den > 0 ? num / den : 0;
+}
+
+}  // namespace zhskin

@@ -1,0 +1,141 @@
+// The linear pose model: synthesis (METHOD.md §5 step 1) and the model file.
+#include "zhskin/model.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
+
+namespace zhskin {
+
+void PoseModel::validate(const std::string& what) const {
+  character.validate(what + ": character");
+  const std::size_t nv = vertex_count(), nf = feature_count();
+  if (lobes < 1 || lobes > kZhMaxLobes) fail(what, "lobe count " + std::to_string(lobes) + " is not 1..3");
+  if (params_per_vertex != zh_param_count(lobes, encoding)) fail(what, "parameter count disagrees with lobes");
+  for (int j : feature_spec.joints)
+    if (j < 0 || std::size_t(j) >= character.joints.size()) fail(what, "feature joint out of range");
+  if (feature_offsets.size() != nv + 1 || feature_offsets[0] != 0) fail(what, "feature offsets have the wrong size");
+  for (std::size_t p = 0; p < nv; ++p)
+    if (feature_offsets[p + 1] < feature_offsets[p]) fail(what, "feature offsets are not ascending");
+  if (feature_index.size() != feature_offsets[nv]) fail(what, "feature index count disagrees with offsets");
+  for (auto j : feature_index)
+    if (j >= nf) fail(what, "feature index out of range");
+  if (coefficients.size() != std::size_t(feature_offsets[nv]) * params_per_vertex)
+    fail(what, "coefficient count disagrees with offsets");
+  for (float c : coefficients)
+    if (!std::isfinite(c)) fail(what, "non-finite coefficient");
+}
+
+void PoseModel::synthesize_unchecked(const float* f, float* params) const {
+  const int d = params_per_vertex;
+  const std::size_t nv = vertex_count();
+  for (std::size_t p = 0; p < nv; ++p) {
+    float acc[3 * 7] = {};
+    const std::uint32_t b = feature_offsets[p], e = feature_offsets[p + 1];
+    for (std::uint32_t r = b; r < e; ++r) {
+      const float fj = f[feature_index[r]];
+      const float* x = &coefficients[std::size_t(r) * d];
+      for (int k = 0; k < d; ++k) acc[k] += fj * x[k];
+    }
+    std::memcpy(params + p * d, acc, sizeof(float) * d);
+  }
+}
+
+void PoseModel::synthesize(const std::vector<double>& features, std::vector<float>& params) const {
+  if (features.size() != feature_count())
+    throw Error("model: feature vector has " + std::to_string(features.size()) + " values, the model expects " +
+                std::to_string(feature_count()));
+  std::vector<float> f(features.size());
+  for (std::size_t j = 0; j < f.size(); ++j) {
+    if (!std::isfinite(features[j])) throw Error("model: feature " + std::to_string(j) + " is not finite");
+    f[j] = float(features[j]);
+  }
+  params.resize(vertex_count() * params_per_vertex);
+  synthesize_unchecked(f.data(), params.data());
+}
+
+void PoseModel::synthesize_lobes(const std::vector<double>& features, std::vector<ZhLobeF>& lobes_out) const {
+  std::vector<float> params;
+  synthesize(features, params);
+  lobes_out.resize(vertex_count() * lobes);
+  for (std::size_t p = 0; p < vertex_count(); ++p)
+    zh_decode(&params[p * params_per_vertex], lobes, encoding, &lobes_out[p * lobes]);
+}
+
+void save_model(const std::string& path, const PoseModel& m) {
+  m.validate(path);
+  BinaryWriter w;
+  w.put_header(kModelMagic, kModelVersion);
+  write_character(w, m.character);
+  std::vector<std::int32_t> joints(m.feature_spec.joints.begin(), m.feature_spec.joints.end());
+  w.put_vector(joints);
+  w.put<std::int32_t>(static_cast<std::int32_t>(m.feature_spec.encoding));
+  w.put<std::int32_t>(m.lobes);
+  w.put<std::int32_t>(static_cast<std::int32_t>(m.encoding));
+  w.put<std::int32_t>(m.params_per_vertex);
+  w.put_vector(m.feature_offsets);
+  w.put_vector(m.feature_index);
+  w.put_vector(m.coefficients);
+  w.put_string(m.holdout);
+  w.put_vector(m.heldout_frames);
+  w.put_vector(m.training_frames);
+  w.put(m.ridge);
+  w.put_string(m.joint_subsets);
+  w.put(m.fit_seconds);
+  w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
+  write_file_atomic(path, w.bytes());
+}
+
+PoseModel load_model(const std::string& path) {
+  const std::vector<std::uint8_t> bytes = read_file(path);
+  BinaryReader r(bytes, path);
+  const std::uint32_t version = r.expect_header(kModelMagic, "zhskin model file");
+  r.expect_version(version, kModelVersion, kModelVersion, "model file");
+  if (bytes.size() < 20) r.truncated();
+  std::uint64_t stored;
+  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
+  if (stored != fnv1a64(bytes.data(), bytes.size() - 8)) r.corrupt("checksum mismatch (the file is truncated or damaged)");
+  BinaryReader b(bytes.data(), bytes.size() - 8, path);
+  (void)b.expect_header(kModelMagic, "zhskin model file");
+  PoseModel m;
+  m.character = read_character(b);
+  for (auto j : b.get_vector<std::int32_t>(m.character.joints.size())) m.feature_spec.joints.push_back(j);
+  const auto fenc = b.get<std::int32_t>();
+  if (fenc < 0 || fenc > 2) b.corrupt("unknown feature encoding");
+  m.feature_spec.encoding = static_cast<FeatureEncoding>(fenc);
+  m.lobes = b.get<std::int32_t>();
+  const auto enc = b.get<std::int32_t>();
+  if (enc < 0 || enc > 2) b.corrupt("unknown lobe encoding");
+  m.encoding = static_cast<ZhAxisEncoding>(enc);
+  m.params_per_vertex = b.get<std::int32_t>();
+  if (m.lobes < 1 || m.lobes > kZhMaxLobes) b.corrupt("lobe count is not 1..3");
+  m.feature_offsets = b.get_vector<std::uint32_t>(m.character.vertex_count() + 1);
+  m.feature_index = b.get_vector<std::uint16_t>();
+  m.coefficients = b.get_vector<float>();
+  m.holdout = b.get_string(4096);
+  m.heldout_frames = b.get_vector<std::uint32_t>();
+  m.training_frames = b.get_vector<std::uint32_t>();
+  m.ridge = b.get<double>();
+  m.joint_subsets = b.get_string(4096);
+  m.fit_seconds = b.get<double>();
+  if (b.remaining() != 0) b.corrupt("trailing bytes");
+  try {
+    m.validate("model");
+  } catch (const Error& e) {
+    b.corrupt(e.what());
+  }
+  return m;
+}
+
+std::uint64_t model_file_bytes(const std::string& path) {
+  std::error_code ec;
+  const auto n = std::filesystem::file_size(path, ec);
+  if (ec) fail(path, "cannot stat: " + ec.message());
+  return n;
+}
+
+}  // namespace zhskin
