@@ -23,8 +23,8 @@ struct Camera {
 };
 
 // A camera looking at the centre of `box` from direction `view_dir` (from the target
-// toward the eye), far enough that the box's bounding sphere fits the vertical and
-// horizontal field of view for the given aspect (width / height).
+// toward the eye), just far enough (plus 5 %) that all eight box corners fit the
+// vertical and horizontal field of view for the given aspect (width / height).
 Camera camera_framing(const Box3& box, const Eigen::Vector3d& view_dir, const Eigen::Vector3d& up,
                       double fov_y_degrees = 35, double aspect = 1.0);
 

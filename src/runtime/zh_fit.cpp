@@ -178,66 +178,85 @@ void derivatives(const BandPolys& P, const Point<C>& p, Eigen::Matrix<double, 2 
                  Eigen::Matrix<double, 2 * C, 2 * C>& H) {
   grad.setZero();
   H.setZero();
-  const Vec3* t[2 * C];
+  // Per lobe x and band l: ∇β·t_k, a·∇β, and the tangent block of ∇²β (t_kᵀ ∇²β t_k').
+  double dbt[3][C][2], adb[3][C], hbt[3][C][3];
   for (int x = 0; x < C; ++x) {
-    t[2 * x] = &p.t1[x];
-    t[2 * x + 1] = &p.t2[x];
+    const Vec3& t1 = p.t1[x];
+    const Vec3& t2 = p.t2[x];
+    for (int l = 0; l < 3; ++l) {
+      dbt[l][x][0] = p.db[l][x].dot(t1);
+      dbt[l][x][1] = p.db[l][x].dot(t2);
+      adb[l][x] = p.a[x].dot(p.db[l][x]);
+    }
+    hbt[0][x][0] = hbt[0][x][1] = hbt[0][x][2] = 0.0;  // β_1 is linear
+    const Vec3 m1 = P.M2 * t1, m2 = P.M2 * t2;
+    hbt[1][x][0] = t1.dot(m1);
+    hbt[1][x][1] = t1.dot(m2);
+    hbt[1][x][2] = t2.dot(m2);
+    const Vec3 n1 = p.H3[x] * t1, n2 = p.H3[x] * t2;
+    hbt[2][x][0] = t1.dot(n1);
+    hbt[2][x][1] = t1.dot(n2);
+    hbt[2][x][2] = t2.dot(n2);
   }
-  // ta(j, y) = t_j · a_y
-  Eigen::Matrix<double, 2 * C, C> ta;
-  for (int j = 0; j < 2 * C; ++j)
-    for (int y = 0; y < C; ++y) ta(j, y) = t[j]->dot(p.a[y]);
-  double dP[3][C][C], ddP[3][C][C];
+  // Pairs x != y: t_{x,k}·a_y, t_{x,k}·t_{y,k'} and P_l', P_l'' at c_xy.
+  double ta[C][2][C], tt[C][C][2][2], dP[3][C][C], ddP[3][C][C];
   for (int x = 0; x < C; ++x)
     for (int y = 0; y < C; ++y) {
-      double Pl[3], d1[3], d2[3];
-      legendre_d(p.c(x, y), Pl, d1, d2);
-      for (int l = 0; l < 3; ++l) {
-        dP[l][x][y] = d1[l];
-        ddP[l][x][y] = d2[l];
+      if (y == x) continue;
+      ta[x][0][y] = p.t1[x].dot(p.a[y]);
+      ta[x][1][y] = p.t2[x].dot(p.a[y]);
+      if (y > x) {
+        tt[x][y][0][0] = p.t1[x].dot(p.t1[y]);
+        tt[x][y][0][1] = p.t1[x].dot(p.t2[y]);
+        tt[x][y][1][0] = p.t2[x].dot(p.t1[y]);
+        tt[x][y][1][1] = p.t2[x].dot(p.t2[y]);
+        double Pl[3], d1[3], d2[3];
+        legendre_d(p.c(x, y), Pl, d1, d2);
+        for (int l = 0; l < 3; ++l) {
+          dP[l][x][y] = dP[l][y][x] = d1[l];
+          ddP[l][x][y] = ddP[l][y][x] = d2[l];
+        }
       }
     }
   for (int l = 0; l < 3; ++l) {
     const auto u = p.u.col(l);
     Eigen::Matrix<double, C, 2 * C> W = Eigen::Matrix<double, C, 2 * C>::Zero();
-    for (int j = 0; j < 2 * C; ++j) {
-      const int x = j / 2;
-      double wx = p.db[l][x].dot(*t[j]);
-      for (int y = 0; y < C; ++y) {
-        if (y == x) continue;
-        const double s = dP[l][x][y] * ta(j, y);
-        wx -= s * u[y];
-        W(y, j) = -s * u[x];
+    for (int x = 0; x < C; ++x)
+      for (int k = 0; k < 2; ++k) {
+        const int j = 2 * x + k;
+        double wx = dbt[l][x][k];
+        for (int y = 0; y < C; ++y) {
+          if (y == x) continue;
+          const double s = dP[l][x][y] * ta[x][k][y];
+          wx -= s * u[y];
+          W(y, j) = -s * u[x];
+        }
+        W(x, j) = wx;
+        grad[j] -= 2.0 * u[x] * wx;
       }
-      W(x, j) = wx;
-      grad[j] += -2.0 * u[x] * wx;
-    }
     H.noalias() -= 2.0 * (W.transpose() * p.Ginv[l] * W);
     for (int x = 0; x < C; ++x) {
-      const double adb = p.a[x].dot(p.db[l][x]);  // = l β_l(a_x) (Euler)
+      // same lobe: -2 u_x (t_kᵀ∇²β t_k' - (a·∇β) δ_kk') + Σ_y 2 u_x u_y ∂²P_l(c_xy)
       for (int k = 0; k < 2; ++k)
         for (int k2 = k; k2 < 2; ++k2) {
-          const int j = 2 * x + k, j2 = 2 * x + k2;
-          double hb = k == k2 ? -adb : 0.0;  // t_kᵀ∇²β t_k' - (a·∇β) δ_kk'
-          if (l == 1) hb += t[j]->dot(P.M2 * *t[j2]);
-          if (l == 2) hb += t[j]->dot(p.H3[x] * *t[j2]);
-          double h = -2.0 * u[x] * hb;
+          double h = -2.0 * u[x] * (hbt[l][x][k + k2] - (k == k2 ? adb[l][x] : 0.0));
           for (int y = 0; y < C; ++y) {
             if (y == x) continue;
-            const double g2 = ddP[l][x][y] * ta(j, y) * ta(j2, y) - (k == k2 ? dP[l][x][y] * p.c(x, y) : 0.0);
+            const double g2 =
+                ddP[l][x][y] * ta[x][k][y] * ta[x][k2][y] - (k == k2 ? dP[l][x][y] * p.c(x, y) : 0.0);
             h += 2.0 * u[x] * u[y] * g2;
           }
-          H(j, j2) += h;
-          if (j2 != j) H(j2, j) += h;
+          H(2 * x + k, 2 * x + k2) += h;
+          if (k2 != k) H(2 * x + k2, 2 * x + k) += h;
         }
+      // two lobes: 2 u_x u_y (P'' (t_xk·a_y)(t_yk'·a_x) + P' t_xk·t_yk')
       for (int y = x + 1; y < C; ++y)
         for (int k = 0; k < 2; ++k)
           for (int k2 = 0; k2 < 2; ++k2) {
-            const int j = 2 * x + k, j2 = 2 * y + k2;
-            const double g2 = ddP[l][x][y] * ta(j, y) * ta(j2, x) + dP[l][x][y] * t[j]->dot(*t[j2]);
+            const double g2 = ddP[l][x][y] * ta[x][k][y] * ta[y][k2][x] + dP[l][x][y] * tt[x][y][k][k2];
             const double h = 2.0 * u[x] * u[y] * g2;
-            H(j, j2) += h;
-            H(j2, j) += h;
+            H(2 * x + k, 2 * y + k2) += h;
+            H(2 * y + k2, 2 * x + k) += h;
           }
     }
   }

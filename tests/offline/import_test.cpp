@@ -422,3 +422,64 @@ TEST(Import, LoadAnyReadsBothForms) {
   const Character b = load_any_character(model("X/Testwuson.X"));
   EXPECT_EQ(b.vertex_count(), c.vertex_count());
 }
+
+TEST(Import, TrianglesFaceAlongTheVertexNormals) {
+  // Counter-clockwise = front (what the bake's ray offsets and the pictures rely on):
+  // each triangle's geometric normal agrees with the sum of its vertex normals.
+  for (const char* rel : {kDefault, "X/Testwuson.X", "FBX/animation_with_skeleton.fbx", "X/anim_test.x",
+                          "glTF2/simple_skin/simple_skin.gltf"}) {
+    const Character c = import_character(model(rel)).character;
+    std::size_t agree = 0;
+    for (std::size_t t = 0; t < c.triangles.size(); t += 3) {
+      const auto& p = c.rest_positions;
+      const auto i = c.triangles[t], j = c.triangles[t + 1], k = c.triangles[t + 2];
+      const Eigen::Vector3f fn = (p[j] - p[i]).cross(p[k] - p[i]);
+      agree += fn.dot(c.rest_normals[i] + c.rest_normals[j] + c.rest_normals[k]) > 0;
+    }
+    EXPECT_GE(agree, c.triangle_count() * 99 / 100) << rel;
+  }
+}
+
+TEST(Import, DefaultCharacterRoundTripsThroughTheRuntimeFile) {
+  const Character c = import_character(model(kDefault)).character;
+  const std::string p = test::temp_dir() + "/bcn.zhchar";
+  save_character(p, c);
+  const Character d = load_character(p);
+  BinaryWriter a, b;
+  write_character(a, c);
+  write_character(b, d);
+  EXPECT_EQ(a.bytes(), b.bytes());
+  EXPECT_EQ(a.bytes(), read_file(p));
+  // Same poses from both.
+  const auto& clip = d.clip("Epileptisch");
+  const auto s0 = skin_reference(c, pose_skinning_matrices(c, sample_clip(c, c.clip("Epileptisch"), 1.234)));
+  const auto s1 = skin_reference(d, pose_skinning_matrices(d, sample_clip(d, clip, 1.234)));
+  EXPECT_EQ(s0.positions, s1.positions);
+}
+
+TEST(Import, DefaultCharacterFeatures) {
+  // Features use the joints below the skeleton root (the pelvis), never the root itself
+  // or the nodes above it, and they ignore where the character is.
+  const Character c = import_character(model(kDefault)).character;
+  const int root = skeleton_root(c);
+  ASSERT_GE(root, 0);
+  const auto moving = moving_joints(c);
+  std::printf("skeleton root '%s', %zu moving joints\n", c.joints[root].name.c_str(), moving.size());
+  EXPECT_GT(moving.size(), 5u);
+  for (int j : moving) {
+    int a = c.joints[j].parent;
+    while (a >= 0 && a != root) a = c.joints[a].parent;
+    EXPECT_EQ(a, root) << c.joints[j].name << " is not below the skeleton root";
+  }
+  const PoseFeatureSpec spec{moving, FeatureEncoding::axis_angle};
+  Pose pose = sample_clip(c, c.clip("Epileptisch"), 2.0);
+  const auto f = pose_features(c, spec, pose);
+  EXPECT_EQ(f.size(), 3 * moving.size() + 1);
+  for (int j = 0; j <= root; ++j) {  // the root and everything before it in the order
+    pose[j].rotation = Quat(Eigen::AngleAxisd(0.3 + j, Eigen::Vector3d(1, 2, 3).normalized())) * pose[j].rotation;
+    pose[j].translation += Eigen::Vector3d(1, -2, 0.5);
+  }
+  Character moved = c;
+  moved.root_transform(0, 3) = 10;
+  EXPECT_EQ(pose_features(moved, spec, pose), f);
+}
