@@ -194,9 +194,12 @@ struct SkinnedMesh {
 
 enum class Threading { serial, parallel };  // parallel: oneTBB over vertex blocks
 
-// Fast single-precision linear blend skinner. Precomputes a padded fixed-k weight layout
-// (k = the character's max influences) at construction; skin() allocates nothing once
-// `out` has the right size. Thread-safe for concurrent skin() calls on different outputs.
+// Fast single-precision linear blend skinner (AVX2 on blocks of 8 vertices, oneTBB over
+// blocks). Precomputes a padded fixed-k weight layout (k = the character's max
+// influences) at construction; skin() allocates nothing once `out` has the right size
+// (for up to 512 bones). Keeps a pointer to c: c must outlive the skinner, unchanged.
+// Thread-safe for concurrent skin() calls on different outputs; serial and parallel
+// runs give bit-identical results.
 class Skinner {
  public:
   explicit Skinner(const Character& c);
