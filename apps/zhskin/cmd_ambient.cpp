@@ -5,11 +5,12 @@
 #include <memory>
 
 #include "command.hpp"
+#include "stages.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/raycast.hpp"
 
-namespace {
+namespace zhskin::cli {
 
 void run_ambient(const std::string& bake_path, const std::string& png, std::vector<int> frames, int size, int front) {
   using namespace zhskin;
@@ -46,6 +47,10 @@ void run_ambient(const std::string& bake_path, const std::string& png, std::vect
   std::printf("\n");
 }
 
+}  // namespace zhskin::cli
+
+namespace {
+
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("ambient", "Picture a bake's ambient visibility at a few frames (ray-cast)");
   struct Args {
@@ -59,7 +64,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--frames", a->frames, "Bake frame indices (default: three spread over the bake)")->delimiter(',');
   cmd->add_option("--size", a->size, "Image height in pixels")->check(CLI::Range(32, 4096));
   cmd->add_option("--front", a->front, "View axis: 0 auto, ±1 ±2 ±3 for ±x ±y ±z");
-  cmd->callback([a] { run_ambient(a->bake, a->png, a->frames, a->size, a->front); });
+  cmd->callback([a] { zhskin::cli::run_ambient(a->bake, a->png, a->frames, a->size, a->front); });
 });
 
 }  // namespace

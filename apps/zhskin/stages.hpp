@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "zhskin/bake.hpp"
 #include "zhskin/fit.hpp"
@@ -31,5 +32,9 @@ ZhAxisEncoding parse_lobe_encoding(const std::string& name);
 // zhskin fit: fits and writes the model; prints and returns the held-out figures.
 FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, int threads, const std::string& output,
                    bool quiet);
+
+// zhskin ambient: baked ambient visibility at a few frames (default: three spread over the
+// bake), ray-cast, side by side. front: view axis (0 auto, ±1..±3).
+void run_ambient(const std::string& bake_path, const std::string& png, std::vector<int> frames, int size, int front);
 
 }  // namespace zhskin::cli
