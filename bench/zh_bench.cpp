@@ -112,7 +112,7 @@ void BM_ZhFit_Cold(benchmark::State& state) {
     benchmark::DoNotOptimize(fit.residual);
     k = (k + 1) % vs.size();
   }
-  state.counters["lm_iters"] = benchmark::Counter(static_cast<double>(iterations), benchmark::Counter::kAvgIterations);
+  state.counters["lm_iters"] = static_cast<double>(iterations) / static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_ZhFit_Cold)->Arg(1)->Arg(2)->Arg(3);
 
@@ -132,7 +132,7 @@ void BM_ZhFit_Warm(benchmark::State& state) {
     benchmark::DoNotOptimize(fit.residual);
     t = t + 1 < vs.size() ? t + 1 : 1;
   }
-  state.counters["lm_iters"] = benchmark::Counter(static_cast<double>(iterations), benchmark::Counter::kAvgIterations);
+  state.counters["lm_iters"] = static_cast<double>(iterations) / static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_ZhFit_Warm)->Arg(1)->Arg(2)->Arg(3);
 
