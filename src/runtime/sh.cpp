@@ -3,6 +3,7 @@
 #include "zhskin/sh.hpp"
 
 #include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <cstdint>
 #include <string>
@@ -212,14 +213,9 @@ Mat3 frame_from_z(const Vec3& n) {
 }
 
 Mat3 rotation_to_z(const Vec3& a) {
-  // Rodrigues' rotation about a × e_z by the angle between them: R a = e_z.
-  const Vec3 z(0, 0, 1);
-  const double c = a.dot(z);
-  if (c < -1.0 + 1e-12) return Eigen::AngleAxisd(kPi, Vec3::UnitX()).toRotationMatrix();
-  const Vec3 v = a.cross(z);
-  Mat3 K;
-  K << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return Mat3::Identity() + K + K * K / (1.0 + c);
+  // The minimal rotation taking a to e_z. Eigen's FromTwoVectors stays accurate as a nears
+  // -e_z (Rodrigues' 1/(1 + a·e_z) form loses orthogonality there).
+  return Eigen::Quaterniond::FromTwoVectors(a, Vec3::UnitZ()).toRotationMatrix();
 }
 
 }  // namespace zhskin

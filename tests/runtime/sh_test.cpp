@@ -226,4 +226,12 @@ TEST(Sh, FramesAndAlignment) {
     EXPECT_NEAR(R.determinant(), 1.0, 1e-12);
   }
   EXPECT_LT((rotation_to_z(-Vec3::UnitZ()) * -Vec3::UnitZ() - Vec3::UnitZ()).norm(), 1e-12);
+  // Near -z the result must stay a proper rotation (sh_rotation checks to 1e-6).
+  for (double eps : {1e-3, 1e-5, 1e-7, 1e-9}) {
+    const Vec3 a = Vec3(eps, 0.3 * eps, -1).normalized();
+    const Mat3 R = rotation_to_z(a);
+    EXPECT_LT((R.transpose() * R - Mat3::Identity()).cwiseAbs().maxCoeff(), 1e-12) << eps;
+    EXPECT_LT((R * a - Vec3::UnitZ()).norm(), 1e-12) << eps;
+    EXPECT_NO_THROW(sh_rotation(R));
+  }
 }

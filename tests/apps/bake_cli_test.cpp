@@ -1,0 +1,131 @@
+// zhskin bake / fit through the CLI: a bake killed with SIGKILL mid-way resumes to the same
+// bytes as an uninterrupted one; bad input gives one-line errors and exit status 1.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "test_support.hpp"
+#include "zhskin/bake.hpp"
+#include "zhskin/character.hpp"
+
+using namespace zhskin;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+std::string tube_file() {
+  static const std::string path = [] {
+    TubeParams p;
+    p.segments = 20;
+    p.rings = 15;
+    p.clip_keys = 8;
+    const std::string f = zhskin::test::temp_dir() + "/tube.zhchar";
+    save_character(f, make_bending_tube(p).character);
+    return f;
+  }();
+  return path;
+}
+
+pid_t spawn(const std::vector<std::string>& args) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    const int devnull = ::open("/dev/null", O_WRONLY);
+    ::dup2(devnull, 1);
+    ::dup2(devnull, 2);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+}  // namespace
+
+TEST(BakeCli, KilledBakeResumesBitIdentical) {
+  const std::string cli = zhskin::test::cli_path(), dir = zhskin::test::temp_dir();
+  ASSERT_FALSE(cli.empty());
+  const std::string common = " --frames 40 --rays 2048 --threads 2 ";
+  auto r = zhskin::test::run_command(cli + " bake " + tube_file() + common + "-o " + dir + "/full.zhbake");
+  ASSERT_EQ(r.status, 0) << r.output;
+
+  int killed_with_progress = 0;
+  for (int trial = 0; trial < 3; ++trial) {
+    const std::string out = dir + "/killed" + std::to_string(trial) + ".zhbake";
+    const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--threads", "2", "-o", out});
+    // Wait until a few frames are in the checkpoint, then kill at once (no cleanup runs).
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    const std::uintmax_t want = 200000 + 150000 * trial;
+    while (std::chrono::steady_clock::now() < deadline) {
+      std::error_code ec;
+      if (fs::exists(out + ".partial") && fs::file_size(out + ".partial", ec) > want) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    ::kill(pid, SIGKILL);
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    if (WIFSIGNALED(st)) {
+      ++killed_with_progress;
+      EXPECT_FALSE(fs::exists(out)) << "a killed bake left a final file";
+    }
+    r = zhskin::test::run_command(cli + " bake " + tube_file() + common + "--resume -o " + out);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(file_bytes(out), file_bytes(dir + "/full.zhbake")) << "trial " << trial;
+    EXPECT_FALSE(fs::exists(out + ".partial"));
+  }
+  EXPECT_GT(killed_with_progress, 0) << "no bake was killed part-way (machine too fast?)";
+
+  // Resuming with other settings is refused with a clear message.
+  const std::string out = dir + "/mismatch.zhbake";
+  const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "-o", out});
+  while (!fs::exists(out + ".partial")) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  r = zhskin::test::run_command(cli + " bake " + tube_file() + " --frames 40 --rays 1024 --resume -o " + out);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("other settings"), std::string::npos) << r.output;
+}
+
+TEST(BakeCli, FitAndBadInput) {
+  const std::string cli = zhskin::test::cli_path(), dir = zhskin::test::temp_dir();
+  auto r = zhskin::test::run_command(cli + " bake " + tube_file() + " --frames 8 --rays 128 -o " + dir + "/small.zhbake");
+  ASSERT_EQ(r.status, 0) << r.output;
+  r = zhskin::test::run_command(cli + " fit " + dir + "/small.zhbake --holdout every:4 -o " + dir + "/small.zhmodel");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("held-out visibility error"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(dir + "/small.zhmodel"));
+
+  struct Case {
+    std::string args, needle;
+  };
+  const std::vector<Case> cases = {
+      {"bake " + dir + "/nothing.x -o " + dir + "/o.zhbake", "nothing.x"},
+      {"bake " + tube_file() + " --animation walk -o " + dir + "/o.zhbake", "bend"},
+      {"bake " + tube_file() + " --rays 7 -o " + dir + "/o.zhbake", "--rays"},
+      {"fit " + dir + "/small.zhbake --holdout sometimes -o " + dir + "/o.zhmodel", "unknown hold-out"},
+      {"fit " + dir + "/small.zhbake --holdout blocks:50 -o " + dir + "/o.zhmodel", "holds out no frame"},
+      {"fit " + tube_file() + " -o " + dir + "/o.zhmodel", "not a zhskin bake file"},
+      {"fit " + dir + "/small.zhbake --encoding polar -o " + dir + "/o.zhmodel", "unknown lobe encoding"},
+  };
+  for (const Case& c : cases) {
+    r = zhskin::test::run_command(cli + " " + c.args);
+    EXPECT_EQ(r.status, 1) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.needle), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << "not one line: " << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir + "/o.zhbake"));
+  EXPECT_FALSE(fs::exists(dir + "/o.zhmodel"));
+}
