@@ -104,7 +104,8 @@ double sh_reconstruct(const ShVector& f, const Vec3& s);
 // Columns: t, b, n with b = n × t. Continuous except at n = (0, 0, -1)-adjacent branch.
 Mat3 frame_from_z(const Vec3& n);
 
-// A rotation taking unit vector a to +z (R a = e_z), minimal angle (twist-free).
+// A rotation taking unit vector a to +z (R a = e_z): the minimal one for a_z >= 0; for
+// a_z < 0 a half turn about x first, so that it stays exactly orthogonal near -z.
 Mat3 rotation_to_z(const Vec3& a);
 
 }  // namespace zhskin

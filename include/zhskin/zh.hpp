@@ -135,6 +135,15 @@ ZhFit zh_fit_warm(const ShVector& v, std::span<const ZhLobe> warm, const ZhFitOp
 // normalised, kept as given (no canonicalisation, no reordering).
 ZhFit zh_fit_axes(const ShVector& v, std::span<const Vec3> axes, double ridge = kZhDefaultRidge);
 
+// Reorders and re-signs `lobes` in place to follow `reference` (same count, 1..3), for
+// continuity when a frame is refitted cold: the permutation minimising
+// Σ_x ||h(lobes_x) - h(reference_x)||² over bands 1..3 (a lobe and its flip are the same
+// function, so this is sign-free), then each axis signed by `sign` (kKeepWarm:
+// a·a_ref >= 0; kCanonical: canonical), and Σ g_0 moved into lobe 1. Σ h is unchanged.
+// Throws Error for mismatched or bad counts and invalid lobes.
+void zh_match_order(std::span<ZhLobe> lobes, std::span<const ZhLobe> reference,
+                    ZhSignRule sign = ZhSignRule::kKeepWarm);
+
 // ---- flat parameter encodings ------------------------------------------------------
 // What a linear pose model predicts per vertex. Layout, lobe after lobe, lobe 1 first;
 // lobe 1 carries g_0, lobes x >= 2 do not (their g_0 is 0 by the band-0 rule):

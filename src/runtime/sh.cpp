@@ -212,10 +212,24 @@ Mat3 frame_from_z(const Vec3& n) {
   return F;
 }
 
+namespace {
+// Rodrigues' rotation about a × e_z taking unit a to e_z; accurate for a_z >= 0
+// (its 1/(1 + a_z) factor loses orthogonality as a nears -e_z).
+Mat3 rodrigues_to_z(const Vec3& a) {
+  const double c = a.z();
+  const Vec3 v = a.cross(Vec3::UnitZ());
+  Mat3 K;
+  K << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return Mat3::Identity() + K + K * K / (1.0 + c);
+}
+}  // namespace
+
 Mat3 rotation_to_z(const Vec3& a) {
-  // The minimal rotation taking a to e_z. Eigen's FromTwoVectors stays accurate as a nears
-  // -e_z (Rodrigues' 1/(1 + a·e_z) form loses orthogonality there).
-  return Eigen::Quaterniond::FromTwoVectors(a, Vec3::UnitZ()).toRotationMatrix();
+  if (a.z() >= 0) return rodrigues_to_z(a);  // the minimal rotation
+  // Lower hemisphere: first a half turn about x (a -> (a_x, -a_y, -a_z), now a_z > 0).
+  Mat3 half_turn = Mat3::Identity();
+  half_turn(1, 1) = half_turn(2, 2) = -1;
+  return rodrigues_to_z(half_turn * a) * half_turn;
 }
 
 }  // namespace zhskin

@@ -2,7 +2,9 @@
 // The fit is in zh_fit.cpp.
 #include "zhskin/zh.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "zhskin/error.hpp"
@@ -146,6 +148,42 @@ void zh_canonicalize(std::span<ZhLobe> lobes) {
     lobes[j] = key;
   }
   if (!lobes.empty()) lobes[0].g[0] = g0;
+}
+
+void zh_match_order(std::span<ZhLobe> lobes, std::span<const ZhLobe> reference, ZhSignRule sign) {
+  const int c = static_cast<int>(lobes.size());
+  check_count(c, "zh_match_order");
+  if (reference.size() != lobes.size())
+    fail("", "zh_match_order: " + std::to_string(lobes.size()) + " lobes but " +
+                 std::to_string(reference.size()) + " reference lobes");
+  std::array<ShVector, kZhMaxLobes> h, r;
+  double g0 = 0;
+  for (int x = 0; x < c; ++x) {
+    h[x] = zh_to_sh(lobes[x]);
+    r[x] = zh_to_sh(reference[x]);
+    g0 += lobes[x].g[0];
+  }
+  std::array<int, kZhMaxLobes> perm = {0, 1, 2}, best = perm;
+  double best_cost = std::numeric_limits<double>::infinity();
+  do {
+    double cost = 0;
+    for (int x = 0; x < c; ++x) cost += (h[perm[x]].tail<15>() - r[x].tail<15>()).squaredNorm();
+    if (cost < best_cost) {
+      best_cost = cost;
+      best = perm;
+    }
+  } while (std::next_permutation(perm.begin(), perm.begin() + c));
+  std::array<ZhLobe, kZhMaxLobes> out;
+  for (int x = 0; x < c; ++x) {
+    ZhLobe lobe = lobes[best[x]];
+    lobe.axis.normalize();
+    lobe.g[0] = 0;
+    const bool flip = sign == ZhSignRule::kKeepWarm ? lobe.axis.dot(reference[x].axis) < 0
+                                                     : !zh_axis_is_canonical(lobe.axis);
+    out[x] = flip ? zh_flipped(lobe) : lobe;
+  }
+  out[0].g[0] = g0;
+  for (int x = 0; x < c; ++x) lobes[x] = out[x];
 }
 
 // ---- flat encodings ---------------------------------------------------------

@@ -565,7 +565,7 @@ ZhFit fit_warm(const Problem& pr, const ZhFitOptions& opt, std::span<const ZhLob
   ZhFit fit = make_output<C>(pr, *st.p, st.iterations, st.converged);
   for (int x = 0; x < C; ++x) {
     ZhLobe& lobe = fit.lobes.lobe[x];
-    const bool flip = opt.sign == ZhSignRule::kKeepWarm ? !zh_axis_is_canonical(lobe.axis)
+    const bool flip = opt.sign == ZhSignRule::kKeepWarm ? lobe.axis.dot(start[x]) < 0
                                                          : !zh_axis_is_canonical(lobe.axis);
     if (flip) lobe = zh_flipped(lobe);
   }

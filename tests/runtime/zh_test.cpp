@@ -636,6 +636,30 @@ TEST(ZhCanonical, FlipIsTheSameLobeAndCanonicalizeKeepsTheShVector) {
   EXPECT_FALSE(zh_axis_is_canonical(Vec3(-1, 0, 0)));
 }
 
+TEST(ZhCanonical, MatchOrderUndoesAPermutationAndFlips) {
+  std::mt19937 rng(19);
+  for (int t = 0; t < 20; ++t) {
+    const std::vector<ZhLobe> ref = random_truth(rng, 3);
+    // A shuffled, partly flipped copy with the band-0 coefficient moved to another lobe.
+    std::vector<ZhLobe> lobes = {zh_flipped(ref[2]), ref[0], zh_flipped(ref[1])};
+    std::swap(lobes[0].g[0], lobes[1].g[0]);
+    const ShVector before = zh_to_sh(lobes);
+    zh_match_order(lobes, ref);
+    EXPECT_LT((zh_to_sh(lobes) - before).norm(), 1e-13 * before.norm());
+    for (int x = 0; x < 3; ++x) {
+      EXPECT_LT((lobes[x].axis - ref[x].axis).norm(), 1e-14) << t << " " << x;
+      EXPECT_LT((lobes[x].g - ref[x].g).norm(), 1e-14) << t << " " << x;
+    }
+    zh_match_order(lobes, ref, ZhSignRule::kCanonical);
+    for (int x = 0; x < 3; ++x) {
+      EXPECT_TRUE(zh_axis_is_canonical(lobes[x].axis));
+      EXPECT_GT(std::abs(lobes[x].axis.dot(ref[x].axis)), 1 - 1e-14);
+    }
+  }
+  std::vector<ZhLobe> one = {random_lobe(rng)};
+  EXPECT_THROW(zh_match_order(one, std::vector<ZhLobe>(2, one[0])), Error);
+}
+
 TEST(ZhEncoding, ParameterCountsAndRoundTrips) {
   EXPECT_EQ(zh_param_count(1), 6);
   EXPECT_EQ(zh_param_count(2), 11);
