@@ -111,15 +111,32 @@ ShVector sh_eval(const Vec3& d) {
   return y;
 }
 
-void sh_eval_batch(const float* x, const float* y, const float* z, std::size_t n, float* out) {
-  // Same polynomials as sh_eval_unit, one row of n outputs at a time: the loops vectorise.
-  float* o[kShCoeffs];
-  for (int i = 0; i < kShCoeffs; ++i) o[i] = out + static_cast<std::size_t>(i) * n;
+void sh_eval_batch(const float* __restrict x, const float* __restrict y, const float* __restrict z, std::size_t n,
+                   float* __restrict out) {
+  // The polynomials of sh_eval_unit written row by row, so that each of the 16 output rows
+  // is a contiguous, vectorised stream.
+  float* __restrict o = out;
+  const std::size_t N = n;
 #pragma omp simd
   for (std::size_t k = 0; k < n; ++k) {
-    float v[kShCoeffs];
-    sh_eval_unit(x[k], y[k], z[k], v);
-    for (int i = 0; i < kShCoeffs; ++i) o[i][k] = v[i];
+    const float X = x[k], Y = y[k], Z = z[k];
+    const float x2 = X * X, y2 = Y * Y, z2 = Z * Z;
+    o[0 * N + k] = 0.28209479177387814f;
+    o[1 * N + k] = -0.48860251190291992f * Y;
+    o[2 * N + k] = 0.48860251190291992f * Z;
+    o[3 * N + k] = -0.48860251190291992f * X;
+    o[4 * N + k] = 1.0925484305920792f * X * Y;
+    o[5 * N + k] = -1.0925484305920792f * Y * Z;
+    o[6 * N + k] = 0.31539156525252005f * (3.0f * z2 - 1.0f);
+    o[7 * N + k] = -1.0925484305920792f * X * Z;
+    o[8 * N + k] = 0.54627421529603959f * (x2 - y2);
+    o[9 * N + k] = -0.59004358992664352f * Y * (3.0f * x2 - y2);
+    o[10 * N + k] = 2.8906114426405538f * X * Y * Z;
+    o[11 * N + k] = -0.45704579946446572f * Y * (5.0f * z2 - 1.0f);
+    o[12 * N + k] = 0.3731763325901154f * Z * (5.0f * z2 - 3.0f);
+    o[13 * N + k] = -0.45704579946446572f * X * (5.0f * z2 - 1.0f);
+    o[14 * N + k] = 1.4453057213202769f * Z * (x2 - y2);
+    o[15 * N + k] = -0.59004358992664352f * X * (x2 - 3.0f * y2);
   }
 }
 
