@@ -61,10 +61,13 @@ void run_demo(const DemoOptions& o) {
   const std::string stem = fs::path(o.character).stem().string();
   std::printf("== zhskin demo: %s under %s, outputs in %s\n\n", o.character.c_str(), o.env.c_str(), o.out.c_str());
 
-  std::printf("== 1/4 lighting: %s\n", o.env.c_str());
+  std::printf("== 1/5 character: %s\n", o.character.c_str());
+  run_info(o.character);
+
+  std::printf("\n== 2/5 lighting: %s\n", o.env.c_str());
   run_light(o.env, o.out + "/lighting_sh.png", 512);
 
-  std::printf("\n== 2/4 bake\n");
+  std::printf("\n== 3/5 bake\n");
   BakeSettings bs;
   bs.animations = o.animations;
   bs.frames = o.frames;
@@ -83,10 +86,10 @@ void run_demo(const DemoOptions& o) {
     mark_done(bake_path, bake_key.str());
   }
 
-  std::printf("\n== 3/4 ambient-visibility picture\n");
+  std::printf("\n== 4/5 ambient-visibility picture\n");
   run_ambient(bake_path, o.out + "/bake_ambient.png", {}, 400, 0);
 
-  std::printf("\n== 4/4 fit\n");
+  std::printf("\n== 5/5 fit\n");
   FitSettings fs_;
   fs_.lobes = o.lobes;
   fs_.holdout = o.holdout;

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "command.hpp"
+#include "stages.hpp"
 #include "zhskin/character.hpp"
 #include "zhskin/character_import.hpp"
 
@@ -98,6 +99,8 @@ void run_info(const InfoOptions& o) {
 }
 
 }  // namespace
+
+void run_info(const std::string& file) { run_info(InfoOptions{file, false}); }
 
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto opt = std::make_shared<InfoOptions>();

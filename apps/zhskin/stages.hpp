@@ -10,6 +10,9 @@
 
 namespace zhskin::cli {
 
+// zhskin info: what a character file holds (text form).
+void run_info(const std::string& file);
+
 // zhskin light: prints the 16 RGB SH coefficients of MAP; writes map | reconstruction PNG.
 void run_light(const std::string& map_path, const std::string& png, int width);
 
@@ -37,4 +40,15 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
 // bake), ray-cast, side by side. front: view axis (0 auto, ±1..±3).
 void run_ambient(const std::string& bake_path, const std::string& png, std::vector<int> frames, int size, int front);
 
+// zhskin eval (cmd_eval.cpp): evaluates MODEL against BAKE (zhskin/eval.hpp): refits the
+// comparison methods, ray-traces ground truth at up to shading_frames held-out frames with
+// `rays` rays per vertex and kernel; env "" = Blender's forest.exr; json / plots "" = none.
+// Prints the error table unless quiet; returns it (Markdown) with the model size and time.
+struct EvalSummary {
+  std::string table;
+  double model_mb = 0, seconds = 0;
+};
+EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
+                     const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
+                     int threads, bool quiet);
 }  // namespace zhskin::cli

@@ -53,7 +53,7 @@ double twist_angle(std::uint64_t seed, std::uint64_t vertex) {
 
 // Coefficients of s -> f(R_z(φ) s)'s companion: y(R_z(φ) u) = D(R_z(φ)) y(u), per band and
 // |m|: out_{l,m} = cos(mφ) a_{l,m} - sin(mφ) a_{l,-m}, out_{l,-m} = cos(mφ) a_{l,-m} + sin(mφ) a_{l,m}.
-void rotate_about_z(double phi, const double* a, float scale, float* out) {
+void rotate_about_z(double phi, const float* a, float scale, float* out) {
   out[0] = float(a[0] * scale);
   for (int l = 1; l < kShBands; ++l) {
     out[sh_index(l, 0)] = float(a[sh_index(l, 0)] * scale);
@@ -107,7 +107,7 @@ void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float o
       const float c = float(std::cos(phi)), s = float(std::sin(phi));
       const Vec3f p = mesh.position(v), t = mesh.tangent(v), b = mesh.bitangent(v), n = mesh.normal(v);
       const Vec3f o = p + offset * n;
-      double acc[kShCoeffs] = {}, acc_cos[kShCoeffs] = {};
+      alignas(64) float acc[kShCoeffs] = {}, acc_cos[kShCoeffs] = {};
       for (int k0 = 0; k0 < dirs.traced; k0 += 16) {
         const int count = std::min(16, dirs.traced - k0);
         for (int j = 0; j < 16; ++j) {
@@ -124,13 +124,14 @@ void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float o
         }
         scene.occluded16(valid, packet);
         for (int j = 0; j < count; ++j) {
-          if (packet.tfar[j] < 0) continue;  // occluded
+          // Branch-free: an occluded ray (tfar = -inf) adds with weight 0.
           const int k = k0 + j;
+          const float w = packet.tfar[j] < 0 ? 0.0f : 1.0f, wz = w * dirs.z[k];
           const float* y = &dirs.sh[std::size_t(k) * kShCoeffs];
-          const double z = dirs.z[k];
+#pragma omp simd
           for (int i = 0; i < kShCoeffs; ++i) {
-            acc[i] += y[i];
-            acc_cos[i] += y[i] * z;
+            acc[i] += w * y[i];
+            acc_cos[i] += wz * y[i];
           }
         }
       }
