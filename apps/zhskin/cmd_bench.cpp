@@ -1,0 +1,261 @@
+// zhskin bench MODEL [--json FILE]: frames per second of the fast CPU shading (runtime_fast.hpp)
+// for one character and crowds, beside a STREAM-like triad and an FMA-throughput loop measured
+// in the same run, and against ray tracing each frame's visibility with Embree (docs/runtime.md,
+// docs/formats.md "Bench JSON").
+#include <immintrin.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+
+#include "command.hpp"
+#include "zhskin/bake.hpp"
+#include "zhskin/error.hpp"
+#include "zhskin/raycast.hpp"
+#include "zhskin/runtime_fast.hpp"
+
+namespace zhskin::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+const char* kBenchDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+
+// STREAM triad a = b + s c over 3 × 32 MiB, best of 5, on `threads` threads: GB/s (3 arrays).
+double stream_triad_gbps(int threads) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const std::size_t n = std::size_t(8) << 20;
+  std::vector<float> a(n, 0.0f), b(n, 1.0f), c(n, 2.0f);
+  double best = 1e300;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = Clock::now();
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1 << 16), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) a[i] = b[i] + 1.5f * c[i];
+    });
+    best = std::min(best, seconds_since(t0));
+  }
+  volatile float sink = a[n / 2];
+  (void)sink;
+  return 3.0 * 4.0 * double(n) / best / 1e9;
+}
+
+// Independent AVX2 FMA chains per thread: GFLOP/s (an FMA = 2 flops × 8 lanes).
+double fma_gflops(int threads) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const long iters = 20'000'000;
+  double best = 1e300;
+  for (int rep = 0; rep < 3; ++rep) {
+    const auto t0 = Clock::now();
+    tbb::parallel_for(0, threads, [&](int) {
+      __m256 acc[10];
+      for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(float(k));
+      const __m256 m = _mm256_set1_ps(0.999999f), ad = _mm256_set1_ps(1e-7f);
+      for (long i = 0; i < iters; ++i)
+        for (int k = 0; k < 10; ++k) acc[k] = _mm256_fmadd_ps(acc[k], m, ad);
+      float out[8];
+      __m256 s = acc[0];
+      for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
+      _mm256_storeu_ps(out, s);
+      volatile float sink = out[0];
+      (void)sink;
+    });
+    best = std::min(best, seconds_since(t0));
+  }
+  return double(threads) * iters * 10 * 16 / best / 1e9;
+}
+
+struct Scenario {
+  std::mt19937 rng{42};
+  const PoseModel* model;
+  ShLighting base;
+  Box3 box;
+  Pose random_pose() {
+    const Character& c = model->character;
+    if (c.clips.empty()) return rest_pose(c);
+    const Clip& clip = c.clips[std::uniform_int_distribution<std::size_t>(0, c.clips.size() - 1)(rng)];
+    return sample_clip(c, clip, std::uniform_real_distribution<double>(0, clip.duration)(rng));
+  }
+  void next_frame(ShLighting& L, Vec3& eye, Brdf& brdf) {
+    std::normal_distribution<double> G(0, 1);
+    L = rotate_lighting(base, Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix());
+    const Vec3 centre = 0.5 * (box.min + box.max);
+    eye = centre + 1.5 * box.diagonal() * Vec3(G(rng), G(rng), G(rng)).normalized();
+    brdf = phong_brdf(std::uniform_real_distribution<double>(2, 64)(rng));
+  }
+};
+
+struct CaseResult {
+  double fps = 0, seconds = 0;
+  int frames = 0;
+};
+
+// Frames of K characters (new poses, light rotation, view and α each frame) for >= seconds.
+CaseResult run_case(ShadeEngine& engine, Scenario& sc, std::size_t K, int threads, double seconds, bool shadows) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  std::vector<Pose> poses(K);
+  std::vector<Eigen::Vector3f> rgb;
+  std::vector<std::vector<Eigen::Vector3f>> crowd;
+  ShLighting L;
+  Vec3 eye;
+  Brdf brdf;
+  CaseResult r;
+  double busy = 0;
+  const auto t_all = Clock::now();
+  while (r.frames < 3 || seconds_since(t_all) < seconds) {
+    for (auto& p : poses) p = sc.random_pose();  // scenario generation is not timed
+    const auto t0 = Clock::now();
+    sc.next_frame(L, eye, brdf);  // light rotation and operator build: part of the frame
+    const FastShadeFrame frame{.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows};
+    if (K == 1) engine.shade(poses[0], {}, frame, rgb);
+    else engine.shade_crowd(poses, {}, frame, crowd);
+    busy += seconds_since(t0);
+    ++r.frames;
+  }
+  r.seconds = busy;
+  r.fps = r.frames / busy;
+  return r;
+}
+
+// One frame ray traced: skin, BVH build, 512 directions over the sphere (256 traced), shading.
+double raytrace_frame_seconds(const PoseModel& model, Scenario& sc) {
+  const Character& c = model.character;
+  Skinner skinner(c);
+  SkinnedMesh mesh;
+  RayScene scene;
+  std::vector<float> vis(c.vertex_count() * 16);
+  double best = 1e300;
+  for (int rep = 0; rep < 3; ++rep) {
+    const Pose pose = sc.random_pose();
+    const auto t0 = Clock::now();
+    skinner.skin_pose(pose, mesh);
+    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
+    bake_pose(mesh, scene, 512, float(1e-4 * bounding_box(c.rest_positions).diagonal()), 1, vis.data(), nullptr);
+    best = std::min(best, seconds_since(t0));
+  }
+  return best;
+}
+
+struct BenchArgs {
+  std::string model, json, env = kBenchDefaultEnv;
+  double seconds = 1.0;
+};
+
+void run_bench(const BenchArgs& a) {
+  if (a.model.empty())
+    fail("", "bench: give MODEL (bake and fit the default character first: zhskin bake "
+             "/usr/share/assimp/models/X/BCN_Epileptic.X -o X.zhbake; zhskin fit X.zhbake -o X.zhmodel)");
+  const PoseModel model = load_model(a.model);
+  const int all = tbb::info::default_concurrency();
+  nlohmann::json j;
+  std::printf("machine: measuring STREAM triad and FMA throughput (%d threads)...\n", all);
+  const double stream = stream_triad_gbps(all), stream1 = stream_triad_gbps(1);
+  const double fma = fma_gflops(all), fma1 = fma_gflops(1);
+  j["machine"] = {{"threads", all}, {"stream_gbps", stream}, {"stream_gbps_1thread", stream1},
+                  {"fma_gflops", fma}, {"fma_gflops_1thread", fma1}, {"isa", "avx2+fma (x86-64-v3)"}};
+  std::printf("  stream %.1f GB/s (1 thread %.1f), FMA %.1f GFLOP/s (1 thread %.1f)\n", stream, stream1, fma, fma1);
+  const double model_bytes = double(model.coefficients.size()) * 4 + double(model.feature_index.size()) * 2 +
+                             double(model.feature_offsets.size()) * 4;
+  j["model_mb"] = model_bytes / 1e6;
+  j["vertices"] = model.vertex_count();
+  j["lobes"] = model.lobes;
+  j["features"] = model.feature_count();
+
+  Scenario sc;
+  sc.model = &model;
+  sc.base = project_environment(load_environment(a.env));
+  sc.box = bounding_box(model.character.rest_positions);
+  ShadeEngine engine(model);
+  const double n = double(model.vertex_count());
+  const Brdf probe = phong_brdf(16);
+  const double shade_flops_v = engine.shading_flops_per_vertex(probe, true);
+  const double per_char_bytes = engine.bytes_per_frame() - model_bytes;
+  const double rt = raytrace_frame_seconds(model, sc);
+  j["raytrace_frame_ms"] = rt * 1e3;
+  std::printf("ray-traced visibility (Embree, 256 rays/vertex): %.2f ms per character frame\n", rt * 1e3);
+
+  j["cases"] = nlohmann::json::array();
+  for (std::size_t K : {std::size_t(1), std::size_t(16), std::size_t(256)}) {
+    for (int threads : {1, all}) {
+      const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
+      const CaseResult r = run_case(engine, sc, K, threads, secs, true);
+      const CaseResult u = run_case(engine, sc, K, threads, secs / 2, false);
+      const double bytes = model_bytes + double(K) * per_char_bytes;
+      const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
+      // The ray-traced frame, per character, plus our shading of it (same steps 2-5).
+      const double rt_frame = double(K) * rt + 1.0 / r.fps;
+      nlohmann::json cj = {{"name", K == 1 ? std::string("character") : "crowd_" + std::to_string(K)},
+                           {"characters", K},
+                           {"path", "cpu"},
+                           {"threads", threads},
+                           {"frames", r.frames},
+                           {"fps", r.fps},
+                           {"vertex_shades_per_s", r.fps * n * double(K)},
+                           {"bytes_per_frame", bytes},
+                           {"achieved_gbps", bytes * r.fps / 1e9},
+                           {"flops_per_frame", flops},
+                           {"achieved_gflops", flops * r.fps / 1e9},
+                           {"speedup_vs_raytrace", rt_frame * r.fps},
+                           {"unshadowed_fps", u.fps},
+                           {"cost_over_unshadowed", u.fps / r.fps}};
+      std::printf("%-10s K=%3zu threads=%d: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s, %.1f GFLOP/s, %.0fx vs "
+                  "ray tracing, %.2fx the unshadowed cost\n",
+                  cj["name"].get<std::string>().c_str(), K, threads, r.fps, r.fps * n * double(K),
+                  bytes * r.fps / 1e9, flops * r.fps / 1e9, rt_frame * r.fps, u.fps / r.fps);
+      j["cases"].push_back(cj);
+    }
+  }
+  // Step 1 alone for the crowd of 256 (the mat-mat) against the FMA bound.
+  {
+    const std::size_t K = 256, F = model.feature_count();
+    std::vector<float> feats(K * F), params;
+    for (std::size_t k = 0; k < K; ++k) {
+      const std::vector<double> f = pose_features(model.character, model.feature_spec, sc.random_pose());
+      for (std::size_t q = 0; q < F; ++q) feats[k * F + q] = float(f[q]);
+    }
+    for (int threads : {1, all}) {
+      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+      engine.synthesize_crowd(feats, K, params);  // warm
+      double best = 1e300;
+      for (int rep = 0; rep < 5; ++rep) {
+        const auto t0 = Clock::now();
+        engine.synthesize_crowd(feats, K, params);
+        best = std::min(best, seconds_since(t0));
+      }
+      const double gflops = double(K) * engine.synthesis_flops() / best / 1e9;
+      const double bound = threads == 1 ? fma1 : fma;
+      j["crowd_256_synthesis"].push_back(
+          {{"threads", threads}, {"ms", best * 1e3}, {"gflops", gflops}, {"fraction_of_fma", gflops / bound}});
+      std::printf("crowd of 256, step 1 alone, %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of the FMA loop\n", threads,
+                  best * 1e3, gflops, 100 * gflops / bound);
+    }
+  }
+  if (!a.json.empty()) {
+    const std::string text = j.dump(2) + "\n";
+    write_file_atomic(a.json, std::vector<std::uint8_t>(text.begin(), text.end()));
+    std::printf("wrote %s\n", a.json.c_str());
+  }
+}
+
+ZHSKIN_COMMAND([](CLI::App& app) {
+  auto* cmd = app.add_subcommand("bench", "Frames per second of the CPU shading for one character and crowds");
+  auto a = std::make_shared<BenchArgs>();
+  cmd->add_option("MODEL", a->model, "Model file from zhskin fit (required for now)");
+  cmd->add_option("--json", a->json, "Write the figures as JSON (docs/formats.md, Bench JSON)");
+  cmd->add_option("--env", a->env, "Environment map for the lighting")->capture_default_str();
+  cmd->add_option("--seconds", a->seconds, "Seconds per case (at least)")->capture_default_str();
+  cmd->callback([a] { run_bench(*a); });
+});
+
+}  // namespace
+}  // namespace zhskin::cli

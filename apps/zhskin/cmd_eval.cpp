@@ -1,0 +1,81 @@
+// zhskin eval MODEL --bake BAKE: every method against the bake and ray-traced ground truth.
+#include <tbb/global_control.h>
+
+#include <cstdio>
+#include <memory>
+#include <thread>
+
+#include "command.hpp"
+#include "stages.hpp"
+#include "zhskin/error.hpp"
+#include "zhskin/eval.hpp"
+#include "zhskin/io.hpp"
+
+namespace zhskin::cli {
+
+namespace {
+const char* kEvalDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+}
+
+EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
+                     const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
+                     int threads, bool quiet) {
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  const std::string env_file = env_path.empty() ? kEvalDefaultEnv : env_path;
+  const EnvironmentMap env = load_environment(env_file);  // fails first: cheap
+  const PoseModel model = load_model(model_path);
+  const Bake bake = load_bake(bake_path);
+  EvalSettings s;
+  s.rays = rays;
+  s.shading_frames = shading_frames;
+  s.progress = !quiet;
+  const EvalReport rep = evaluate(model, double(model_file_bytes(model_path)) / 1e6, bake, env, s);
+  EvalSummary sum;
+  sum.table = eval_table(rep);
+  sum.model_mb = rep.model_mb;
+  sum.seconds = rep.seconds;
+  if (!json_path.empty()) {
+    const std::string text = eval_json(rep);
+    write_file_atomic(json_path, std::vector<std::uint8_t>(text.begin(), text.end()));
+  }
+  std::vector<std::string> plots;
+  if (!plots_dir.empty()) plots = write_eval_plots(rep, plots_dir);
+  if (!quiet) {
+    std::printf("eval %s on %s (%s, %zu vertices): hold-out %s, %zu training / %zu held-out frames; ground truth at "
+                "%zu held-out frames, %d rays per vertex and kernel, env %s\n",
+                model_path.c_str(), bake_path.c_str(), rep.character.c_str(), rep.vertices, rep.holdout.c_str(),
+                rep.training.size(), rep.heldout.size(), rep.shading_frames.size(), rep.rays, env_file.c_str());
+    std::printf("model %.2f MB, fitted in %.1f s; eval %.1f s (ground truth %.1f s)\n\n%s", rep.model_mb,
+                rep.fit_seconds, rep.seconds, rep.truth_seconds, sum.table.c_str());
+    if (!json_path.empty()) std::printf("wrote %s\n", json_path.c_str());
+    for (const auto& p : plots) std::printf("wrote %s\n", p.c_str());
+  }
+  return sum;
+}
+
+}  // namespace zhskin::cli
+
+namespace {
+ZHSKIN_COMMAND([](CLI::App& app) {
+  auto* cmd = app.add_subcommand("eval", "Evaluate a model: visibility and shading error against ray-traced ground truth");
+  struct Args {
+    std::string model, bake, env, json, plots;
+    int rays = 256, frames = 6, threads = 0;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("MODEL", a->model, "Model file from `zhskin fit`")->required();
+  cmd->add_option("--bake", a->bake, "The bake the model was fitted on")->required();
+  cmd->add_option("--env", a->env, "Environment map (.exr/.hdr; default Blender's forest.exr)");
+  cmd->add_option("--json", a->json, "Write the results as JSON (docs/formats.md, Eval JSON)");
+  cmd->add_option("--plots", a->plots, "Write figure 3 and 5 PNGs into this folder (gnuplot)");
+  cmd->add_option("--rays", a->rays, "Ground-truth rays per vertex and kernel")->capture_default_str();
+  cmd->add_option("--frames", a->frames, "At most this many held-out frames get ground truth")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--threads", a->threads, "Threads (0: all cores)")->capture_default_str();
+  cmd->callback([a] {
+    zhskin::cli::run_eval(a->model, a->bake, a->env, a->json, a->plots, a->rays, a->frames, a->threads, false);
+  });
+});
+}  // namespace

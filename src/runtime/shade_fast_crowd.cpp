@@ -1,0 +1,141 @@
+// Crowds (runtime_fast.hpp): K characters of one model in K poses. Step 1 is one
+// matrix-matrix product per vertex, params_p[q][k] = Σ_r X_p[r][q] f_k[j_r], register-tiled
+// with AVX2 FMAs (4 parameters × 16 characters per tile), so that every coefficient row is
+// read once for all K characters; steps 2-5 per character reuse the single-character path.
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstring>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "zhskin/error.hpp"
+#include "zhskin/runtime_fast.hpp"
+
+namespace zhskin {
+namespace {
+
+constexpr int kTileK = 16;  // characters per tile (two 8-float vectors)
+
+// acc[q][k] for NQ parameters starting at q0 and characters [k0, k0+16) of vertex p.
+template <int NQ>
+void tile(const float* X, int d, std::uint32_t r0, std::uint32_t r1, const std::uint16_t* idx, const float* FT,
+          std::size_t Kp, std::size_t k0, int q0, float* acc /* d × Kp */) {
+  __m256 a[NQ][2];
+  for (int q = 0; q < NQ; ++q) a[q][0] = a[q][1] = _mm256_setzero_ps();
+  for (std::uint32_t r = r0; r < r1; ++r) {
+    const float* f = FT + std::size_t(idx[r]) * Kp + k0;
+    const __m256 f0 = _mm256_loadu_ps(f), f1 = _mm256_loadu_ps(f + 8);
+    const float* x = X + std::size_t(r) * d + q0;
+    for (int q = 0; q < NQ; ++q) {
+      const __m256 xb = _mm256_broadcast_ss(x + q);
+      a[q][0] = _mm256_fmadd_ps(xb, f0, a[q][0]);
+      a[q][1] = _mm256_fmadd_ps(xb, f1, a[q][1]);
+    }
+  }
+  for (int q = 0; q < NQ; ++q) {
+    _mm256_storeu_ps(acc + std::size_t(q0 + q) * Kp + k0, a[q][0]);
+    _mm256_storeu_ps(acc + std::size_t(q0 + q) * Kp + k0 + 8, a[q][1]);
+  }
+}
+
+}  // namespace
+
+void ShadeEngine::synthesize_crowd(std::span<const float> features_km, std::size_t K, std::vector<float>& params_kp,
+                                   Threading threading) const {
+  const std::size_t F = model_->feature_count();
+  const int d = model_->params_per_vertex;
+  if (K == 0 || features_km.size() != K * F) fail("", "shade: crowd features of the wrong size");
+  // Features transposed and padded: FT[j][k], K padded to a multiple of the tile.
+  const std::size_t Kp = (K + kTileK - 1) / kTileK * kTileK;
+  std::vector<float> FT(F * Kp, 0.0f);
+  for (std::size_t k = 0; k < K; ++k)
+    for (std::size_t j = 0; j < F; ++j) FT[j * Kp + k] = features_km[k * F + j];
+  params_kp.resize(K * n_ * d);
+  const float* X = model_->coefficients.data();
+  const std::uint16_t* idx = model_->feature_index.data();
+  const std::uint32_t* offs = model_->feature_offsets.data();
+  auto body = [&](std::size_t p0, std::size_t p1) {
+    std::vector<float> acc(std::size_t(d) * Kp);
+    for (std::size_t p = p0; p < p1; ++p) {
+      const std::uint32_t r0 = offs[p], r1 = offs[p + 1];
+      for (std::size_t k0 = 0; k0 < Kp; k0 += kTileK) {
+        int q0 = 0;
+        for (; q0 + 4 <= d; q0 += 4) tile<4>(X, d, r0, r1, idx, FT.data(), Kp, k0, q0, acc.data());
+        switch (d - q0) {
+          case 3: tile<3>(X, d, r0, r1, idx, FT.data(), Kp, k0, q0, acc.data()); break;
+          case 2: tile<2>(X, d, r0, r1, idx, FT.data(), Kp, k0, q0, acc.data()); break;
+          case 1: tile<1>(X, d, r0, r1, idx, FT.data(), Kp, k0, q0, acc.data()); break;
+          default: break;
+        }
+      }
+      for (std::size_t k = 0; k < K; ++k) {
+        float* out = &params_kp[(k * n_ + p) * d];
+        for (int q = 0; q < d; ++q) out[q] = acc[std::size_t(q) * Kp + k];
+      }
+    }
+  };
+  if (threading == Threading::serial) {
+    body(0, n_);
+  } else {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_, 32),
+                      [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
+  }
+}
+
+void ShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const std::vector<double>> features,
+                              const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
+                              Threading threading) {
+  const std::size_t K = poses.size();
+  if (K == 0) fail("", "shade: empty crowd");
+  if (!features.empty() && features.size() != K)
+    fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
+                 " feature vectors");
+  const Character& c = model_->character;
+  const std::size_t F = model_->feature_count();
+  crowd_features_.resize(K * F);
+  crowd_meshes_.resize(K);
+  for (std::size_t k = 0; k < K; ++k) {
+    const Pose pose = poses[k].empty() ? rest_pose(c) : poses[k];
+    if (pose.size() != c.joints.size()) fail("", "shade: crowd pose " + std::to_string(k) + " has the wrong joint count");
+    std::vector<float> f;
+    if (features.empty() || features[k].empty()) f = checked_features(*model_, pose_features(c, model_->feature_spec, pose));
+    else f = checked_features(*model_, features[k]);
+    std::copy(f.begin(), f.end(), crowd_features_.begin() + k * F);
+    for (const Transform& t : pose)
+      if (!t.translation.allFinite() || !t.rotation.coeffs().allFinite() || !t.scale.allFinite())
+        fail("", "shade: crowd pose " + std::to_string(k) + " is not finite");
+    skinner_.skin_pose(pose, crowd_meshes_[k], threading);
+  }
+  synthesize_crowd(crowd_features_, K, params_, threading);
+  rgb.resize(K);
+  const std::size_t d = std::size_t(model_->params_per_vertex);
+  for (std::size_t k = 0; k < K; ++k)
+    shade_params(crowd_meshes_[k], std::span<const float>(params_.data() + k * n_ * d, n_ * d), frame, rgb[k],
+                 threading);
+}
+
+double ShadeEngine::synthesis_flops() const {
+  return 2.0 * double(model_->feature_index.size()) * double(model_->params_per_vertex);
+}
+
+double ShadeEngine::shading_flops_per_vertex(const Brdf& brdf, bool shadows) const {
+  // Counted from shade_block (multiply-add = 2): reflection frame ~70, per lobe decode ~12 +
+  // rotation 18 + SH/ZH ~60, M v 2·44, Q 54, 15 axes × (18 + band eval/dot ~ 10-30 + 6).
+  const int lobes = shadows ? model_->lobes : 1;
+  double f = (brdf.view_dependent() ? 70.0 : 0.0) + lobes * 90.0 + 88.0 + 54.0 + 3 * (18 + 8 + 6) +
+             5 * (18 + 22 + 6) + 7 * (18 + 40 + 6) + 6;
+  if (brdf.mode == BrdfMode::kTranslucency) f += 30 + 96;
+  return f;
+}
+
+double ShadeEngine::bytes_per_frame() const {
+  const double coeff = double(model_->coefficients.size()) * 4 + double(model_->feature_index.size()) * 2 +
+                       double(model_->feature_offsets.size()) * 4;
+  const double mesh = double(n_) * 12 * 4 * 2;  // skinner writes, shader reads
+  const double out = double(n_) * 12;
+  return coeff + mesh + out;
+}
+
+}  // namespace zhskin

@@ -1,0 +1,355 @@
+// The fast float shading (runtime_fast.hpp) against (a) direct quadrature of METHOD.md §5's
+// integral  ∫ ρ(s·axis) h(Fᵀ s) L(s) ds  with the same synthesized lobes (independent of any
+// operator or rotation code), and (b) the scalar double reference shade_reference, itself tested
+// against quadrature, over several α, views, kernels, translucency and rotated lightings.
+// Plus: serial == parallel bit for bit, a crowd of identical poses == single characters, the
+// crowd's mat-mat synthesis == PoseModel::synthesize, and bad input.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <functional>
+#include <random>
+
+#include "zhskin/error.hpp"
+#include "zhskin/runtime_fast.hpp"
+
+using namespace zhskin;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Vec3 random_unit(std::mt19937& rng) {
+  std::normal_distribution<double> G(0, 1);
+  return Vec3(G(rng), G(rng), G(rng)).normalized();
+}
+
+// Two lobes per vertex (kHemisphereXY, d = 11); every vertex uses every feature: the constant
+// row holds plausible lobes, the joint-feature rows small random slopes, so step 1 is a real
+// mat-vec whose result depends on the pose.
+PoseModel make_tube_model(std::uint32_t seed = 7) {
+  const Tube tube = make_bending_tube({.segments = 12, .rings = 9});
+  PoseModel m;
+  m.character = tube.character;
+  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
+  m.lobes = 2;
+  m.encoding = ZhAxisEncoding::kHemisphereXY;
+  m.params_per_vertex = 11;
+  const std::size_t nv = m.vertex_count(), F = m.feature_count();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (std::size_t p = 0; p < nv; ++p) {
+    m.feature_offsets.push_back(static_cast<std::uint32_t>(p * F));
+    for (std::size_t j = 0; j < F; ++j) {
+      m.feature_index.push_back(static_cast<std::uint16_t>(j));
+      const bool constant = j + 1 == F;
+      for (int x = 0; x < 2; ++x) {
+        Vec3 a = random_unit(rng);
+        if (a.z() < 0.05) a = Vec3(a.x(), a.y(), 0.05 + std::abs(a.z())).normalized();
+        m.coefficients.push_back(constant ? float(0.7 * a.x()) : float(0.1 * U(rng)));
+        m.coefficients.push_back(constant ? float(0.7 * a.y()) : float(0.1 * U(rng)));
+        for (int l = (x == 0 ? 0 : 1); l < 4; ++l)
+          m.coefficients.push_back(float(constant ? (l == 0 ? 1.5 + 0.5 * U(rng) : U(rng)) : 0.2 * U(rng)));
+      }
+    }
+  }
+  m.feature_offsets.push_back(static_cast<std::uint32_t>(nv * F));
+  m.validate("test model");
+  return m;
+}
+
+ShLighting random_lighting(std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShLighting L;
+  for (int i = 0; i < 16; ++i)
+    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.5 : 0.0) + U(rng);
+  return L;
+}
+
+Mat3 random_rotation(std::mt19937& rng) {
+  std::normal_distribution<double> G(0, 1);
+  return Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix();
+}
+
+double max_abs(const std::vector<Eigen::Vector3f>& a) {
+  double m = 0;
+  for (const auto& v : a) m = std::max(m, double(v.cwiseAbs().maxCoeff()));
+  return m;
+}
+
+// max_p |a_p - b_p|_∞ / max_p |b_p|_∞
+double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double e = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) e = std::max(e, double((a[i] - b[i]).cwiseAbs().maxCoeff()));
+  return e / max_abs(b);
+}
+
+void gauss_legendre(int n, double a, double b, std::vector<double>& x, std::vector<double>& w) {
+  x.resize(n);
+  w.resize(n);
+  for (int i = 0; i < n; ++i) {
+    double t = std::cos(kPi * (i + 0.75) / (n + 0.5)), dp = 0;
+    for (int it = 0; it < 100; ++it) {
+      double p0 = 1, p1 = t;
+      for (int k = 2; k <= n; ++k) {
+        const double p2 = ((2 * k - 1) * t * p1 - (k - 1) * p0) / k;
+        p0 = p1;
+        p1 = p2;
+      }
+      dp = n * (t * p1 - p0) / (t * t - 1);
+      const double dt = p1 / dp;
+      t -= dt;
+      if (std::abs(dt) < 1e-16) break;
+    }
+    x[i] = 0.5 * (a + b) + 0.5 * (b - a) * t;
+    w[i] = (b - a) / ((1 - t * t) * dp * dp);
+  }
+}
+
+// ∫ ρ(s·w) f(s) ds with ρ(z) = (α+1)/(2π) z^α on z > 0 (z = u² so z^α dz is polynomial in u
+// for integer α) × 24 uniform φ nodes (exact for f's trigonometric degree 6).
+Eigen::Vector3d integrate_phong(const Vec3& w, double alpha, const std::function<Eigen::Vector3d(const Vec3&)>& f) {
+  std::vector<double> u, wu;
+  gauss_legendre(80, 0, 1, u, wu);
+  const Vec3 helper = std::abs(w.x()) < 0.6 ? Vec3::UnitX() : Vec3::UnitY();
+  const Vec3 e1 = (helper - helper.dot(w) * w).normalized(), e2 = w.cross(e1);
+  Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+  const int nphi = 24;
+  for (std::size_t k = 0; k < u.size(); ++k) {
+    const double z = u[k] * u[k], sz = std::sqrt(std::max(0.0, 1 - z * z));
+    const double weight = wu[k] * 2 * u[k] * (alpha + 1) / (2 * kPi) * std::pow(z, alpha) * 2 * kPi / nphi;
+    for (int j = 0; j < nphi; ++j) {
+      const double phi = 2 * kPi * (j + 0.5) / nphi;
+      acc += weight * f(z * w + sz * (std::cos(phi) * e1 + std::sin(phi) * e2));
+    }
+  }
+  return acc;
+}
+
+Eigen::Vector3d eval_sh_lighting(const ShLighting& L, const Vec3& s) {
+  double y[16];
+  sh_eval_unit(s.x(), s.y(), s.z(), y);
+  Eigen::Vector3d out = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 16; ++i) out += y[i] * L.row(i).transpose();
+  return out;
+}
+
+}  // namespace
+
+TEST(ShadeFast, PhongMatchesDirectQuadrature) {
+  const PoseModel model = make_tube_model();
+  const Character& c = model.character;
+  const Pose pose = sample_clip(c, c.clip("bend"), 0.7);
+  const std::vector<double> features = pose_features(c, model.feature_spec, pose);
+  std::vector<ZhLobeF> lobes;
+  model.synthesize_lobes(features, lobes);
+  SkinnedMesh mesh;
+  Skinner(c).skin_pose(pose, mesh, Threading::serial);
+
+  const ShLighting L = random_lighting(3);
+  const Vec3 eye(0.9, -2.2, 1.6);
+  for (double alpha : {2.0, 9.0}) {
+    const Brdf brdf = phong_brdf(alpha);
+    ShadeEngine engine(model);
+    std::vector<Eigen::Vector3f> rgb;
+    engine.shade(pose, {}, {.lighting = L, .eye = eye, .brdf = &brdf}, rgb);
+    double worst = 0;
+    for (std::size_t p = 0; p < mesh.count; p += 7) {
+      const Vec3 pos = mesh.position(p).cast<double>(), n = mesh.normal(p).cast<double>().normalized();
+      const Mat3 F = mesh.frame(p).cast<double>();
+      const Vec3 wo = (eye - pos).normalized();
+      const Vec3 r = (2 * n.dot(wo) * n - wo).normalized();
+      ZhLobe lb[2];
+      for (int x = 0; x < 2; ++x) {
+        const ZhLobeF& f = lobes[p * 2 + x];
+        lb[x].axis = Vec3(f.axis[0], f.axis[1], f.axis[2]);
+        lb[x].g = Eigen::Vector4d(f.g[0], f.g[1], f.g[2], f.g[3]);
+      }
+      const Eigen::Vector3d expect = integrate_phong(r, alpha, [&](const Vec3& s) {
+        return (zh_eval(std::span<const ZhLobe>(lb, 2), F.transpose() * s) * eval_sh_lighting(L, s)).eval();
+      });
+      const double scale = std::max(1.0, expect.cwiseAbs().maxCoeff());
+      worst = std::max(worst, (rgb[p].cast<double>() - expect).cwiseAbs().maxCoeff() / scale);
+    }
+    EXPECT_LT(worst, 2e-4) << "alpha " << alpha;
+  }
+}
+
+TEST(ShadeFast, MatchesReferenceAcrossModesViewsAndLightings) {
+  const PoseModel model = make_tube_model();
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  std::mt19937 rng(11);
+  const Brdf kern_r = kernel_brdf(
+      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
+  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
+                                  BrdfAxis::kNormal, "exp");
+  struct Case {
+    Brdf brdf;
+    bool shadows;
+  };
+  const std::vector<Case> cases = {{phong_brdf(1), true},        {phong_brdf(8), true},     {phong_brdf(40.5), true},
+                                   {phong_brdf(0), true},        {diffuse_brdf(), true},    {translucency_brdf(0.3), true},
+                                   {translucency_brdf(1), false}, {phong_brdf(12), false},  {kern_r, true},
+                                   {kern_n, true}};
+  const std::vector<Vec3> eyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
+  double worst = 0;
+  int checked = 0;
+  for (const Case& cs : cases) {
+    for (int view = 0; view < 3; ++view) {
+      const double time = 0.2 + 0.3 * view;
+      const Pose pose = sample_clip(c, c.clip("bend"), time);
+      const ShLighting L = rotate_lighting(random_lighting(100 + view), random_rotation(rng));
+      ShadeInput in;
+      in.model = &model;
+      in.pose = pose;
+      in.lighting = L;
+      in.camera.eye = eyes[view];
+      in.brdf = cs.brdf;
+      in.shadows = cs.shadows;
+      const std::vector<Eigen::Vector3f> ref = shade_reference(in);
+      std::vector<Eigen::Vector3f> fast;
+      engine.shade(pose, {}, {.lighting = L, .eye = eyes[view], .brdf = &cs.brdf, .shadows = cs.shadows}, fast);
+      const double e = relative_error(fast, ref);
+      EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view;
+      worst = std::max(worst, e);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 30);
+  std::printf("worst relative error fast vs reference: %.3g\n", worst);
+}
+
+TEST(ShadeFast, SerialEqualsParallelBitForBit) {
+  const PoseModel model = make_tube_model();
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const Brdf brdf = phong_brdf(17);
+  const Pose pose = sample_clip(c, c.clip("bend"), 0.45);
+  const FastShadeFrame frame{.lighting = random_lighting(9), .eye = Vec3(1, -2, 1), .brdf = &brdf};
+  std::vector<Eigen::Vector3f> a, b;
+  engine.shade(pose, {}, frame, a, Threading::serial);
+  engine.shade(pose, {}, frame, b, Threading::parallel);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]) << i;
+}
+
+TEST(ShadeFast, CrowdSynthesisEqualsPerCharacterSynthesis) {
+  const PoseModel model = make_tube_model();
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const std::size_t K = 21, F = model.feature_count(), d = model.params_per_vertex, n = model.vertex_count();
+  std::vector<float> feats(K * F);
+  std::vector<std::vector<double>> fd(K);
+  for (std::size_t k = 0; k < K; ++k) {
+    fd[k] = pose_features(c, model.feature_spec, sample_clip(c, c.clip("bend"), double(k) / K));
+    for (std::size_t j = 0; j < F; ++j) feats[k * F + j] = float(fd[k][j]);
+  }
+  std::vector<float> params;
+  engine.synthesize_crowd(feats, K, params);
+  ASSERT_EQ(params.size(), K * n * d);
+  double worst = 0;
+  for (std::size_t k = 0; k < K; ++k) {
+    // Hand-written sum in double over the CSR rows (independent of both synthesizers).
+    for (std::size_t p = 0; p < n; ++p)
+      for (std::size_t q = 0; q < d; ++q) {
+        double s = 0;
+        for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r)
+          s += fd[k][model.feature_index[r]] * double(model.coefficients[r * d + q]);
+        worst = std::max(worst, std::abs(s - double(params[(k * n + p) * d + q])));
+      }
+  }
+  EXPECT_LT(worst, 1e-5);
+}
+
+TEST(ShadeFast, CrowdOfIdenticalPosesShadesLikeSingles) {
+  const PoseModel model = make_tube_model();
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const Brdf brdf = phong_brdf(6);
+  const FastShadeFrame frame{.lighting = random_lighting(4), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
+  const std::vector<Pose> poses(5, sample_clip(c, c.clip("bend"), 0.8));
+  std::vector<std::vector<Eigen::Vector3f>> crowd;
+  engine.shade_crowd(poses, {}, frame, crowd);
+  std::vector<Eigen::Vector3f> single;
+  engine.shade(poses[0], {}, frame, single);
+  ASSERT_EQ(crowd.size(), 5u);
+  for (const auto& one : crowd) EXPECT_LT(relative_error(one, single), 1e-6);
+  // Different poses really shade differently (the test can fail).
+  const std::vector<Pose> mixed = {sample_clip(c, c.clip("bend"), 0.0), sample_clip(c, c.clip("bend"), 1.0)};
+  engine.shade_crowd(mixed, {}, frame, crowd);
+  EXPECT_GT(relative_error(crowd[0], crowd[1]), 1e-3);
+}
+
+TEST(ShadeFast, BadInputIsAClearError) {
+  const PoseModel model = make_tube_model();
+  ShadeEngine engine(model);
+  const Brdf brdf = diffuse_brdf();
+  std::vector<Eigen::Vector3f> rgb;
+  const FastShadeFrame frame{.lighting = random_lighting(1), .eye = Vec3(0, 0, 3), .brdf = &brdf};
+  const Pose rest = rest_pose(model.character);
+  const auto expect_error = [&](const std::function<void()>& f, const std::string& needle) {
+    try {
+      f();
+      ADD_FAILURE() << "no error for " << needle;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  std::vector<double> short_f(model.feature_count() - 1, 0.0);
+  expect_error([&] { engine.shade(rest, short_f, frame, rgb); }, "feature vector");
+  std::vector<double> nan_f(model.feature_count(), 0.0);
+  nan_f[0] = std::nan("");
+  expect_error([&] { engine.shade(rest, nan_f, frame, rgb); }, "not finite");
+  expect_error([&] { engine.shade(Pose(1), {}, frame, rgb); }, "joints");
+  FastShadeFrame nobrdf = frame;
+  nobrdf.brdf = nullptr;
+  expect_error([&] { engine.shade(rest, {}, nobrdf, rgb); }, "BRDF");
+  FastShadeFrame badlight = frame;
+  badlight.lighting(3, 1) = INFINITY;
+  expect_error([&] { engine.shade(rest, {}, badlight, rgb); }, "lighting");
+  PoseModel broken = model;
+  broken.coefficients.pop_back();
+  expect_error([&] { ShadeEngine e(broken); }, "model");
+}
+
+// Every lobe encoding (the fit ships kBand1Vector) decodes in the SIMD path exactly as
+// zh_decode does for the reference: random parameters in each encoding, against the reference.
+TEST(ShadeFast, EveryEncodingMatchesReference) {
+  for (ZhAxisEncoding enc : {ZhAxisEncoding::kHemisphereXY, ZhAxisEncoding::kUnitXYZ, ZhAxisEncoding::kBand1Vector}) {
+    for (int lobes : {1, 2, 3}) {
+      PoseModel m = make_tube_model();
+      m.lobes = lobes;
+      m.encoding = enc;
+      m.params_per_vertex = zh_param_count(lobes, enc);
+      const std::size_t F = m.feature_count(), d = m.params_per_vertex;
+      const int g0 = enc == ZhAxisEncoding::kHemisphereXY ? 2 : 3;
+      std::mt19937 rng(lobes * 10 + int(enc));
+      std::uniform_real_distribution<double> U(-1, 1);
+      m.coefficients.clear();
+      for (std::size_t r = 0; r < m.feature_index.size(); ++r) {
+        const bool constant = m.feature_index[r] + 1 == F;
+        for (std::size_t q = 0; q < d; ++q)
+          m.coefficients.push_back(float(constant ? (int(q) == g0 ? 1.5 : 0.8 * U(rng)) : 0.1 * U(rng)));
+      }
+      m.validate("test model");
+      ShadeEngine engine(m);
+      const Character& c = m.character;
+      for (const Brdf& brdf : {phong_brdf(8), translucency_brdf(0.5)}) {
+        ShadeInput in;
+        in.model = &m;
+        in.pose = sample_clip(c, c.clip("bend"), 0.55);
+        in.lighting = random_lighting(77);
+        in.camera.eye = Vec3(-0.6, -2.4, 1.1);
+        in.brdf = brdf;
+        const std::vector<Eigen::Vector3f> ref = shade_reference(in);
+        std::vector<Eigen::Vector3f> fast;
+        engine.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf}, fast);
+        EXPECT_LT(relative_error(fast, ref), 1e-4) << "encoding " << int(enc) << " lobes " << lobes << " " << brdf.spec;
+      }
+    }
+  }
+}
