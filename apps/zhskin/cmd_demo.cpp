@@ -1,5 +1,6 @@
 // zhskin demo: the main job on the default character, every output under --out.
-// Stages: lighting (SH projection and its picture) -> bake -> ambient picture -> fit.
+// Stages: character info -> lighting (SH projection and its picture) -> bake -> ambient
+// picture -> fit -> evaluation against ray-traced ground truth.
 // A stage whose inputs and settings did not change since the last run is reused (a
 // `.key` file beside each output holds the hash of what produced it).
 #include <chrono>
@@ -49,6 +50,7 @@ struct DemoOptions {
   std::vector<std::string> animations;
   int frames = 120, rays = 1024, lobes = 2;
   std::string holdout = "blocks:20";
+  int eval_rays = 512, eval_frames = 6;
 };
 
 void run_demo(const DemoOptions& o) {
@@ -61,13 +63,13 @@ void run_demo(const DemoOptions& o) {
   const std::string stem = fs::path(o.character).stem().string();
   std::printf("== zhskin demo: %s under %s, outputs in %s\n\n", o.character.c_str(), o.env.c_str(), o.out.c_str());
 
-  std::printf("== 1/5 character: %s\n", o.character.c_str());
+  std::printf("== 1/6 character: %s\n", o.character.c_str());
   run_info(o.character);
 
-  std::printf("\n== 2/5 lighting: %s\n", o.env.c_str());
+  std::printf("\n== 2/6 lighting: %s\n", o.env.c_str());
   run_light(o.env, o.out + "/lighting_sh.png", 512);
 
-  std::printf("\n== 3/5 bake\n");
+  std::printf("\n== 3/6 bake\n");
   BakeSettings bs;
   bs.animations = o.animations;
   bs.frames = o.frames;
@@ -86,10 +88,10 @@ void run_demo(const DemoOptions& o) {
     mark_done(bake_path, bake_key.str());
   }
 
-  std::printf("\n== 4/5 ambient-visibility picture\n");
+  std::printf("\n== 4/6 ambient-visibility picture\n");
   run_ambient(bake_path, o.out + "/bake_ambient.png", {}, 400, 0);
 
-  std::printf("\n== 5/5 fit\n");
+  std::printf("\n== 5/6 fit\n");
   FitSettings fs_;
   fs_.lobes = o.lobes;
   fs_.holdout = o.holdout;
@@ -101,10 +103,15 @@ void run_demo(const DemoOptions& o) {
   const FitSummary fit = run_fit(bake_path, fs_, 0, model_path, false);
   if (!fit_reused) mark_done(model_path, fit_key);
 
+  std::printf("\n== 6/6 evaluation against ray-traced ground truth (held-out frames)\n");
+  const EvalSummary eval = run_eval(model_path, bake_path, o.env, o.out + "/eval.json", o.out + "/plots", o.eval_rays,
+                                    o.eval_frames, 0, true);
+  std::printf("%s", eval.table.c_str());
+
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("\n== summary (%.1f s)\n", total);
-  std::printf("  files:           %s/{lighting_sh.png, bake_ambient.png, %s.zhbake, %s.zhmodel}\n", o.out.c_str(),
-              stem.c_str(), stem.c_str());
+  std::printf("  files:           %s/{lighting_sh.png, bake_ambient.png, %s.zhbake, %s.zhmodel, eval.json, plots/}\n",
+              o.out.c_str(), stem.c_str(), stem.c_str());
   if (bake_reused)
     std::printf("  bake:            reused (delete %s to redo it)\n", bake_path.c_str());
   else
@@ -128,6 +135,8 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--rays", o->rays, "Rays per vertex")->capture_default_str();
   cmd->add_option("--lobes", o->lobes, "ZH lobes")->capture_default_str();
   cmd->add_option("--holdout", o->holdout, "Hold-out spec of the fit")->capture_default_str();
+  cmd->add_option("--eval-rays", o->eval_rays, "Ground-truth rays per vertex and kernel")->capture_default_str();
+  cmd->add_option("--eval-frames", o->eval_frames, "Held-out frames with ray-traced ground truth")->capture_default_str();
   cmd->callback([o] { run_demo(*o); });
 });
 

@@ -29,7 +29,7 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
   EvalSettings s;
   s.rays = rays;
   s.shading_frames = shading_frames;
-  s.progress = !quiet;
+  s.progress = !quiet && interactive_terminal();
   const EvalReport rep = evaluate(model, double(model_file_bytes(model_path)) / 1e6, bake, env, s);
   EvalSummary sum;
   sum.table = eval_table(rep);

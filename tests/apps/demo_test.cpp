@@ -22,10 +22,11 @@ TEST(Demo, RunsEndToEndAndReusesTheBake) {
                           dir + "/demo";
   auto r = zhskin::test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  for (const char* f : {"lighting_sh.png", "bake_ambient.png", "tube.zhbake", "tube.zhmodel"})
+  for (const char* f : {"lighting_sh.png", "bake_ambient.png", "tube.zhbake", "tube.zhmodel", "eval.json"})
     EXPECT_GT(fs::file_size(dir + "/demo/" + std::string(f)), 100u) << f;
   EXPECT_NE(r.output.find("== summary"), std::string::npos);
   EXPECT_NE(r.output.find("held-out error"), std::string::npos);
+  EXPECT_NE(r.output.find("unshadowed"), std::string::npos) << "the eval table is missing";
   const Bake b = load_bake(dir + "/demo/tube.zhbake");
   EXPECT_EQ(b.frame_count(), 12u);
 
