@@ -8,6 +8,7 @@
 
 #include "command.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/progress.hpp"
 
 namespace zhskin::cli {
 
@@ -16,11 +17,7 @@ std::vector<CommandSetup>& command_registry() {
   return registry;
 }
 
-bool interactive_terminal() {
-  const char* ci = std::getenv("CI");
-  if (ci && *ci && std::string(ci) != "0" && std::string(ci) != "false") return false;
-  return ::isatty(STDERR_FILENO) == 1;
-}
+bool interactive_terminal() { return Progress::terminal_default(); }
 
 }  // namespace zhskin::cli
 

@@ -119,6 +119,18 @@ class BinaryReader {
   std::string path_;
 };
 
+// Checksummed files (bake, model): the writer's bytes followed by their u64 FNV-1a,
+// written atomically.
+void write_checksummed_file_atomic(const std::string& path, BinaryWriter& w);
+
+// Reads a checksummed file: checks the magic, that the version is in [min, max], and the
+// trailing checksum (so a truncated or bit-flipped file is refused as such), then returns
+// the bytes. open_checksummed_body() gives a reader over them, past the header and
+// without the checksum.
+std::vector<std::uint8_t> read_checksummed_file(const std::string& path, const char (&magic)[9], const char* what,
+                                                std::uint32_t min_version, std::uint32_t max_version);
+BinaryReader open_checksummed_body(const std::vector<std::uint8_t>& bytes, const std::string& path);
+
 // 64-bit FNV-1a, used for settings fingerprints and cache keys.
 std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t seed = 1469598103934665603ull);
 

@@ -33,22 +33,13 @@ void save_bake(const std::string& path, const Bake& b) {
   w.put_vector(b.features);
   w.put_vector(b.visibility);
   w.put_vector(b.visibility_cos);
-  w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
-  write_file_atomic(path, w.bytes());
+  write_checksummed_file_atomic(path, w);
 }
 
 Bake load_bake(const std::string& path) {
-  const std::vector<std::uint8_t> bytes = read_file(path);
-  BinaryReader r(bytes, path);
-  const std::uint32_t version = r.expect_header(kBakeMagic, "zhskin bake file");
-  r.expect_version(version, kBakeVersion, kBakeVersion, "bake file");
-  if (bytes.size() < 20) r.truncated();
-  std::uint64_t stored;
-  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
-  if (stored != fnv1a64(bytes.data(), bytes.size() - 8))
-    r.corrupt("checksum mismatch (the file is truncated or damaged)");
-  BinaryReader body(bytes.data(), bytes.size() - 8, path);
-  (void)body.expect_header(kBakeMagic, "zhskin bake file");
+  const std::vector<std::uint8_t> bytes =
+      read_checksummed_file(path, kBakeMagic, "zhskin bake file", kBakeVersion, kBakeVersion);
+  BinaryReader body = open_checksummed_body(bytes, path);
 
   Bake b;
   BakeSettings& s = b.settings;

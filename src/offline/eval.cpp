@@ -131,7 +131,7 @@ EvalReport evaluate(const PoseModel& model, double model_mb, const Bake& bake, c
   FitSettings fs;
   fs.holdout = model.holdout;
   std::vector<float> zh2_sh, zh2_lobes;
-  for (int c = 1; c <= 2; ++c) {
+  for (int c = 1; c <= 3; ++c) {
     fs.lobes = c;
     FitReport fr;
     const auto tf = Clock::now();
@@ -144,7 +144,7 @@ EvalReport evaluate(const PoseModel& model, double model_mb, const Bake& bake, c
       preds.push_back({"zhC", model_sh(model, bake, held), &bake.visibility, p.lobe_ref});
     }
     preds.push_back(std::move(p));
-    log(c == 1 ? "fitted zh1" : "fitted zh2");
+    log(("fitted zh" + std::to_string(c)).c_str());
   }
   if (std::none_of(preds.begin(), preds.end(), [](const Pred& p) { return p.name == "zhC"; })) {
     const LobeFits lf = fit_lobes(bake, model.lobes, model.encoding, fs.lobe_ridge, false);

@@ -67,6 +67,32 @@ void BinaryReader::expect_version(std::uint32_t version, std::uint32_t min_versi
                     std::to_string(min_version) + ".." + std::to_string(max_version) + ")");
 }
 
+void write_checksummed_file_atomic(const std::string& path, BinaryWriter& w) {
+  w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
+  write_file_atomic(path, w.bytes());
+}
+
+std::vector<std::uint8_t> read_checksummed_file(const std::string& path, const char (&magic)[9], const char* what,
+                                                std::uint32_t min_version, std::uint32_t max_version) {
+  std::vector<std::uint8_t> bytes = read_file(path);
+  BinaryReader r(bytes, path);
+  const std::uint32_t version = r.expect_header(magic, what);
+  r.expect_version(version, min_version, max_version, what);
+  if (bytes.size() < 20) r.truncated();
+  std::uint64_t stored;
+  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
+  if (stored != fnv1a64(bytes.data(), bytes.size() - 8)) r.corrupt("checksum mismatch (the file is truncated or damaged)");
+  return bytes;
+}
+
+BinaryReader open_checksummed_body(const std::vector<std::uint8_t>& bytes, const std::string& path) {
+  BinaryReader body(bytes.data(), bytes.size() - 8, path);
+  body.need(12);
+  (void)body.get<std::uint64_t>();  // magic, checked by read_checksummed_file
+  (void)body.get<std::uint32_t>();  // version
+  return body;
+}
+
 std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t h) {
   const auto* p = static_cast<const std::uint8_t*>(data);
   for (std::size_t i = 0; i < n; ++i) {

@@ -86,21 +86,13 @@ void save_model(const std::string& path, const PoseModel& m) {
   w.put(m.ridge);
   w.put_string(m.joint_subsets);
   w.put(m.fit_seconds);
-  w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
-  write_file_atomic(path, w.bytes());
+  write_checksummed_file_atomic(path, w);
 }
 
 PoseModel load_model(const std::string& path) {
-  const std::vector<std::uint8_t> bytes = read_file(path);
-  BinaryReader r(bytes, path);
-  const std::uint32_t version = r.expect_header(kModelMagic, "zhskin model file");
-  r.expect_version(version, kModelVersion, kModelVersion, "model file");
-  if (bytes.size() < 20) r.truncated();
-  std::uint64_t stored;
-  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
-  if (stored != fnv1a64(bytes.data(), bytes.size() - 8)) r.corrupt("checksum mismatch (the file is truncated or damaged)");
-  BinaryReader b(bytes.data(), bytes.size() - 8, path);
-  (void)b.expect_header(kModelMagic, "zhskin model file");
+  const std::vector<std::uint8_t> bytes =
+      read_checksummed_file(path, kModelMagic, "zhskin model file", kModelVersion, kModelVersion);
+  BinaryReader b = open_checksummed_body(bytes, path);
   PoseModel m;
   m.character = read_character(b);
   for (auto j : b.get_vector<std::int32_t>(m.character.joints.size())) m.feature_spec.joints.push_back(j);
