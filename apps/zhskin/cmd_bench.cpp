@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -19,6 +20,7 @@
 #include <tbb/parallel_for.h>
 
 #include "command.hpp"
+#include "stages.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/raycast.hpp"
@@ -151,11 +153,27 @@ struct BenchArgs {
   double seconds = 1.0;
 };
 
+// Without MODEL: the default character baked (120 frames x 1024 rays) and fitted (2 lobes,
+// the shipped defaults) into out/bench-cache/, reused when it is already there.
+std::string cached_default_model() {
+  const std::string dir = "out/bench-cache", bake = dir + "/BCN_Epileptic.zhbake", model = dir + "/BCN_Epileptic.zhmodel";
+  std::error_code ec;
+  if (std::filesystem::exists(model, ec)) {
+    std::printf("bench: using the cached default model %s\n", model.c_str());
+    return model;
+  }
+  std::filesystem::create_directories(dir, ec);
+  if (ec) fail(dir, "cannot create the bench cache: " + ec.message());
+  std::printf("bench: no MODEL given; baking and fitting the default character into %s (once)\n", dir.c_str());
+  if (!std::filesystem::exists(bake, ec))
+    run_bake("/usr/share/assimp/models/X/BCN_Epileptic.X", BakeSettings{}, 0, false, bake, false);
+  run_fit(bake, FitSettings{}, 0, model, false);
+  return model;
+}
+
 void run_bench(const BenchArgs& a) {
-  if (a.model.empty())
-    fail("", "bench: give MODEL (bake and fit the default character first: zhskin bake "
-             "/usr/share/assimp/models/X/BCN_Epileptic.X -o X.zhbake; zhskin fit X.zhbake -o X.zhmodel)");
-  const PoseModel model = load_model(a.model);
+  const std::string model_path = a.model.empty() ? cached_default_model() : a.model;
+  const PoseModel model = load_model(model_path);
   const int all = tbb::info::default_concurrency();
   nlohmann::json j;
   std::printf("machine: measuring STREAM triad and FMA throughput (%d threads)...\n", all);
@@ -166,7 +184,8 @@ void run_bench(const BenchArgs& a) {
   std::printf("  stream %.1f GB/s (1 thread %.1f), FMA %.1f GFLOP/s (1 thread %.1f)\n", stream, stream1, fma, fma1);
   const double model_bytes = double(model.coefficients.size()) * 4 + double(model.feature_index.size()) * 2 +
                              double(model.feature_offsets.size()) * 4;
-  j["model_mb"] = model_bytes / 1e6;
+  j["model_mb"] = double(model_file_bytes(model_path)) / 1e6;  // file bytes / 1e6, as everywhere
+  j["model_coefficient_mb"] = model_bytes / 1e6;
   j["vertices"] = model.vertex_count();
   j["lobes"] = model.lobes;
   j["features"] = model.feature_count();
@@ -250,7 +269,7 @@ void run_bench(const BenchArgs& a) {
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("bench", "Frames per second of the CPU shading for one character and crowds");
   auto a = std::make_shared<BenchArgs>();
-  cmd->add_option("MODEL", a->model, "Model file from zhskin fit (required for now)");
+  cmd->add_option("MODEL", a->model, "Model file from zhskin fit (default: the default character, baked and fitted once into out/bench-cache)");
   cmd->add_option("--json", a->json, "Write the figures as JSON (docs/formats.md, Bench JSON)");
   cmd->add_option("--env", a->env, "Environment map for the lighting")->capture_default_str();
   cmd->add_option("--seconds", a->seconds, "Seconds per case (at least)")->capture_default_str();
