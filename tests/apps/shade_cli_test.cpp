@@ -2,6 +2,7 @@
 // double reference shade_reference (itself tested against quadrature), and bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -13,6 +14,8 @@
 #include "zhskin/eval.hpp"
 #include "zhskin/fit.hpp"
 #include "zhskin/io.hpp"
+#include "zhskin/lighting.hpp"
+#include "zhskin/model.hpp"
 #include "zhskin/raycast.hpp"
 #include "zhskin/runtime.hpp"
 
@@ -206,11 +209,20 @@ TEST(ShadeCli, HeldOutFrameNearRayTracedTruth) {
   std::printf("held-out frame %u, diffuse: relative RMS vs ray tracing: zhskin shade %.4f, baked SH visibility "
               "%.4f, unshadowed %.4f\n",
               h, e_fast, e_baked, e_unshadowed);
-  // Measured here: 0.114 (model: 2 ZH lobes × a linear pose model on 20 training frames), the
-  // baked SH 0.030, unshadowed 1.045. The bounds are not the eval's figure (not run here): the
-  // synthesized shadows must remove most of the unshadowed error, and stay under 20 %.
-  EXPECT_LT(e_fast, 0.2);
-  EXPECT_LT(e_fast, 0.25 * e_unshadowed);
+  // The bound is the eval's own reported figure for this model: zhskin eval's diffuse shading
+  // error of zhC against ray-traced truth over its held-out frames (mean + 2 std, plus the
+  // truth's Monte Carlo noise at this ray count).
+  EvalSettings es;
+  es.rays = 1024;
+  const EvalReport rep = evaluate(model, double(model_file_bytes(path)) / 1e6, bake, load_environment(env), es);
+  const auto zhc = std::find_if(rep.methods.begin(), rep.methods.end(), [](const MethodEval& m) { return m.name == "zhC"; });
+  ASSERT_NE(zhc, rep.methods.end());
+  ASSERT_TRUE(zhc->shading_sh[0].has_value());  // kEvalKernelNames[0] = phong_1, the diffuse kernel
+  const double reported = zhc->shading_sh[0]->mean + 2 * zhc->shading_sh[0]->std + 0.01;
+  std::printf("eval's reported zhC diffuse error: %.4f +- %.4f -> bound %.4f\n", zhc->shading_sh[0]->mean,
+              zhc->shading_sh[0]->std, reported);
+  EXPECT_LT(e_fast, reported);
+  EXPECT_LT(e_fast, 0.25 * e_unshadowed);  // the synthesized shadows remove most of the unshadowed error
   EXPECT_LT(e_baked, e_fast);  // the order-4 bake itself is closer (the test sees the model's error)
   EXPECT_GT(e_fast, 0.0);
 }
