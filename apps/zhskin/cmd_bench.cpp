@@ -234,6 +234,23 @@ void run_bench(const BenchArgs& a) {
       j["cases"].push_back(cj);
     }
   }
+  // The single character with float16 coefficient storage (half the model bytes per frame).
+  {
+    ShadeEngine engine16(model, CoefficientStorage::f16);
+    for (int threads : {1, all}) {
+      const CaseResult r = run_case(engine16, sc, 1, threads, a.seconds, true);
+      const double bytes = engine16.bytes_per_frame();
+      const double flops = engine16.synthesis_flops() + n * shade_flops_v;
+      nlohmann::json cj = {{"name", "character_f16"}, {"characters", 1}, {"path", "cpu"}, {"threads", threads},
+                           {"frames", r.frames}, {"fps", r.fps}, {"vertex_shades_per_s", r.fps * n},
+                           {"bytes_per_frame", bytes}, {"achieved_gbps", bytes * r.fps / 1e9},
+                           {"flops_per_frame", flops}, {"achieved_gflops", flops * r.fps / 1e9},
+                           {"speedup_vs_raytrace", (rt + 1.0 / r.fps) * r.fps}};
+      std::printf("%-13s K=  1 threads=%d: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s (float16 coefficients)\n",
+                  "character_f16", threads, r.fps, r.fps * n, bytes * r.fps / 1e9);
+      j["cases"].push_back(cj);
+    }
+  }
   // Step 1 alone for the crowd of 256 (the mat-mat) against the FMA bound.
   {
     const std::size_t K = 256, F = model.feature_count();

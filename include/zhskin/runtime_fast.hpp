@@ -45,10 +45,16 @@ struct FastShadeFrame {
 // skinner, the BRDF-independent tables and per-frame workspaces. shade() allocates nothing
 // once warmed up (same vertex count). Not thread-safe for concurrent calls on one engine
 // (it owns its workspaces); use one engine per thread, or the parallel mode.
+// How step 1 stores the model's coefficients: float32, or float16 (IEEE half, converted with
+// F16C in the block loop): half the bytes read per frame, about 1e-3 relative rounding of each
+// coefficient (docs/runtime.md has the measured effect).
+enum class CoefficientStorage { f32, f16 };
+
 class ShadeEngine {
  public:
   // Validates the model (Error naming the problem).
-  explicit ShadeEngine(const PoseModel& model);
+  explicit ShadeEngine(const PoseModel& model, CoefficientStorage storage = CoefficientStorage::f32);
+  CoefficientStorage storage() const { return storage_; }
 
   std::size_t vertex_count() const { return n_; }
   std::size_t feature_count() const { return model_->feature_count(); }
@@ -105,6 +111,8 @@ class ShadeEngine {
   std::vector<std::uint32_t> block_rows_;
   std::vector<std::uint16_t> block_features_;
   std::vector<float> block_coeffs_;
+  CoefficientStorage storage_ = CoefficientStorage::f32;
+  std::vector<std::uint16_t> block_coeffs16_;  // the same, as float16 (storage_ == f16)
   std::vector<SkinnedMesh> crowd_meshes_;
   std::vector<float> crowd_features_;
 };

@@ -1,6 +1,8 @@
 // The fast float shading (runtime_fast.hpp, docs/runtime.md): METHOD.md §5 steps 1-5 and §6
 // in SoA blocks of kShadeLanes vertices. Every lane loop is a `#pragma omp simd` loop over
 // plain float arrays; sqrt is allowed to vectorise (no errno) in this file only.
+#include <immintrin.h>
+
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -427,6 +429,23 @@ void synthesize_block(const float* X, const std::uint16_t* feat, std::uint32_t r
   }
 }
 
+// The same from float16 coefficients: each row's 16 lanes are two F16C conversions.
+void synthesize_block_f16(const std::uint16_t* X, const std::uint16_t* feat, std::uint32_t r0, std::uint32_t r1,
+                          int d, const float* f, ParamBlock& P) {
+  static_assert(W == 16, "the float16 path converts 16 lanes as two groups of 8");
+  for (int q = 0; q < d; ++q) {
+    __m256 lo = _mm256_setzero_ps(), hi = _mm256_setzero_ps();
+    for (std::uint32_t r = r0; r < r1; ++r) {
+      const __m256 fj = _mm256_set1_ps(f[feat[r]]);
+      const std::uint16_t* x = X + (std::size_t(r) * d + q) * W;
+      lo = _mm256_fmadd_ps(fj, _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x))), lo);
+      hi = _mm256_fmadd_ps(fj, _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x + 8))), hi);
+    }
+    _mm256_storeu_ps(&P.p[q][0], lo);
+    _mm256_storeu_ps(&P.p[q][8], hi);
+  }
+}
+
 void gather_block(const float* params, int d, std::size_t n, std::size_t base, ParamBlock& P) {
   for (int i = 0; i < W; ++i) {
     const std::size_t p = std::min(base + std::size_t(i), n - 1);
@@ -475,8 +494,8 @@ std::vector<float> checked_features(const PoseModel& model, std::span<const doub
   return f;
 }
 
-ShadeEngine::ShadeEngine(const PoseModel& model)
-    : model_(&validated(model)), n_(model.vertex_count()), skinner_(model.character) {
+ShadeEngine::ShadeEngine(const PoseModel& model, CoefficientStorage storage)
+    : model_(&validated(model)), n_(model.vertex_count()), skinner_(model.character), storage_(storage) {
   (void)axis_basis();  // build the tables once, outside the first frame
   const int d = model.params_per_vertex;
   const std::size_t blocks = (n_ + W - 1) / W;
@@ -501,6 +520,11 @@ ShadeEngine::ShadeEngine(const PoseModel& model)
           block_coeffs_[(row * d + q) * W + (p - p0)] = model.coefficients[std::size_t(r) * d + q];
       }
     block_rows_.push_back(std::uint32_t(block_features_.size()));
+  }
+  if (storage_ == CoefficientStorage::f16) {
+    block_coeffs16_.resize(block_coeffs_.size());
+    for (std::size_t i = 0; i < block_coeffs_.size(); ++i)
+      block_coeffs16_[i] = static_cast<std::uint16_t>(_cvtss_sh(block_coeffs_[i], _MM_FROUND_TO_NEAREST_INT));
   }
 }
 
@@ -531,9 +555,14 @@ void ShadeEngine::shade_skinned(const SkinnedMesh& mesh, std::span<const float> 
     const std::size_t base = b * W;
     const int count = int(std::min<std::size_t>(W, n_ - base));
     ParamBlock P;
-    if (!c.hemisphere)
-      synthesize_block(block_coeffs_.data(), block_features_.data(), block_rows_[b], block_rows_[b + 1],
-                       model_->params_per_vertex, f, P);
+    if (!c.hemisphere) {
+      if (storage_ == CoefficientStorage::f16)
+        synthesize_block_f16(block_coeffs16_.data(), block_features_.data(), block_rows_[b], block_rows_[b + 1],
+                             model_->params_per_vertex, f, P);
+      else
+        synthesize_block(block_coeffs_.data(), block_features_.data(), block_rows_[b], block_rows_[b + 1],
+                         model_->params_per_vertex, f, P);
+    }
     shade_block(c, mesh, base, count, P, rgb.data());
   });
 }

@@ -131,7 +131,8 @@ double ShadeEngine::shading_flops_per_vertex(const Brdf& brdf, bool shadows) con
 }
 
 double ShadeEngine::bytes_per_frame() const {
-  const double coeff = double(model_->coefficients.size()) * 4 + double(model_->feature_index.size()) * 2 +
+  const double coeff = double(model_->coefficients.size()) * (storage_ == CoefficientStorage::f16 ? 2 : 4) +
+                       double(model_->feature_index.size()) * 2 +
                        double(model_->feature_offsets.size()) * 4;
   const double mesh = double(n_) * 12 * 4 * 2;  // skinner writes, shader reads
   const double out = double(n_) * 12;

@@ -237,6 +237,29 @@ TEST(ShadeFast, SerialEqualsParallelBitForBit) {
   for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]) << i;
 }
 
+TEST(ShadeFast, Float16StorageStaysCloseToFloat32) {
+  // Independent answer: the float32 engine, itself tested against shade_reference. Half
+  // precision rounds each coefficient by at most 2^-11 relative.
+  const PoseModel model = make_tube_model();
+  const Character& c = model.character;
+  ShadeEngine e32(model), e16(model, CoefficientStorage::f16);
+  EXPECT_LT(e16.bytes_per_frame(), e32.bytes_per_frame());
+  const Brdf brdf = phong_brdf(8);
+  const Pose pose = sample_clip(c, c.clip("bend"), 0.6);
+  const FastShadeFrame frame{.lighting = random_lighting(11), .eye = Vec3(1, -2, 1), .brdf = &brdf};
+  std::vector<Eigen::Vector3f> a, b;
+  e32.shade(pose, {}, frame, a);
+  e16.shade(pose, {}, frame, b);
+  double num = 0, den = 0, diff = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    num += (a[i] - b[i]).squaredNorm();
+    den += a[i].squaredNorm();
+    diff = std::max(diff, double((a[i] - b[i]).norm()));
+  }
+  EXPECT_LT(std::sqrt(num / den), 2e-3);
+  EXPECT_GT(diff, 0.0);  // it really is a different storage
+}
+
 TEST(ShadeFast, CrowdSynthesisEqualsPerCharacterSynthesis) {
   const PoseModel model = make_tube_model();
   const Character& c = model.character;
