@@ -6,6 +6,8 @@
 // crowd's mat-mat synthesis == PoseModel::synthesize, and bad input.
 #include <gtest/gtest.h>
 
+#include "quadrature.hpp"
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <functional>
@@ -88,25 +90,9 @@ double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<E
 }
 
 void gauss_legendre(int n, double a, double b, std::vector<double>& x, std::vector<double>& w) {
-  x.resize(n);
-  w.resize(n);
-  for (int i = 0; i < n; ++i) {
-    double t = std::cos(kPi * (i + 0.75) / (n + 0.5)), dp = 0;
-    for (int it = 0; it < 100; ++it) {
-      double p0 = 1, p1 = t;
-      for (int k = 2; k <= n; ++k) {
-        const double p2 = ((2 * k - 1) * t * p1 - (k - 1) * p0) / k;
-        p0 = p1;
-        p1 = p2;
-      }
-      dp = n * (t * p1 - p0) / (t * t - 1);
-      const double dt = p1 / dp;
-      t -= dt;
-      if (std::abs(dt) < 1e-16) break;
-    }
-    x[i] = 0.5 * (a + b) + 0.5 * (b - a) * t;
-    w[i] = (b - a) / ((1 - t * t) * dp * dp);
-  }
+  const zhskin::test::GaussLegendre g = zhskin::test::gauss_legendre(n, a, b);  // tests/support/quadrature.hpp
+  x = g.x;
+  w = g.w;
 }
 
 // ∫ ρ(s·w) f(s) ds with ρ(z) = (α+1)/(2π) z^α on z > 0 (z = u² so z^α dz is polynomial in u

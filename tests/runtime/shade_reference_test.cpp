@@ -9,6 +9,8 @@
 // h·L) must match it to rounding.
 #include <gtest/gtest.h>
 
+#include "quadrature.hpp"
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <fstream>
@@ -43,25 +45,9 @@ struct Rule {
   std::vector<double> z, w;  // z nodes; w weights including the kernel value
 };
 void gauss_legendre(int n, double a, double b, std::vector<double>& x, std::vector<double>& w) {
-  x.resize(n);
-  w.resize(n);
-  for (int i = 0; i < n; ++i) {
-    double t = std::cos(kPi * (i + 0.75) / (n + 0.5)), dp = 0;
-    for (int it = 0; it < 100; ++it) {
-      double p0 = 1, p1 = t;
-      for (int k = 2; k <= n; ++k) {
-        const double p2 = ((2 * k - 1) * t * p1 - (k - 1) * p0) / k;
-        p0 = p1;
-        p1 = p2;
-      }
-      dp = n * (t * p1 - p0) / (t * t - 1);
-      const double dt = p1 / dp;
-      t -= dt;
-      if (std::abs(dt) < 1e-16) break;
-    }
-    x[i] = 0.5 * (a + b) + 0.5 * (b - a) * t;
-    w[i] = (b - a) / ((1 - t * t) * dp * dp);
-  }
+  const zhskin::test::GaussLegendre g = zhskin::test::gauss_legendre(n, a, b);  // tests/support/quadrature.hpp
+  x = g.x;
+  w = g.w;
 }
 
 // ∫_0^1 ρ(z) (.) dz with z = u²: dz = 2u du (polynomial in u when ρ = z^α, 2α integer).
