@@ -69,15 +69,7 @@ bool has_warning(const ImportReport& r, const std::string& needle) {
   return false;
 }
 
-std::string expect_error(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no zhskin::Error thrown";
-  return {};
-}
+using zhskin::test::expect_error;  // tests/support/test_support.hpp
 
 // ---- an independent reference: assimp scene -> world positions at time t ----------
 

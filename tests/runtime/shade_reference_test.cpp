@@ -28,15 +28,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string expect_error(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no zhskin::Error thrown";
-  return {};
-}
+using zhskin::test::expect_error;  // tests/support/test_support.hpp
 
 // ---- independent quadrature -------------------------------------------------------------
 

@@ -7,6 +7,10 @@
 #include <cstdio>
 #include <filesystem>
 
+#include <gtest/gtest.h>
+
+#include "zhskin/error.hpp"
+
 namespace zhskin::test {
 
 std::string source_dir() { return ZHSKIN_SOURCE_DIR; }
@@ -38,6 +42,16 @@ CommandResult run_command(const std::string& command) {
   const int st = ::pclose(p);
   r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   return r;
+}
+
+std::string expect_error(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const zhskin::Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no zhskin::Error thrown";
+  return {};
 }
 
 }  // namespace zhskin::test

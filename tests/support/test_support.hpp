@@ -1,6 +1,7 @@
 // Helpers shared by the tests: paths to data, the CLI, and running a command.
 #pragma once
 
+#include <functional>
 #include <string>
 
 namespace zhskin::test {
@@ -17,5 +18,9 @@ struct CommandResult {
   std::string output;      // stdout and stderr together
 };
 CommandResult run_command(const std::string& command);
+
+// Runs f; returns the message of the zhskin::Error it throws, or records a test failure and
+// returns "" when it throws none.
+std::string expect_error(const std::function<void()>& f);
 
 }  // namespace zhskin::test
