@@ -155,6 +155,9 @@ using Pose = std::vector<Transform>;
 
 Pose rest_pose(const Character& c);  // every joint at bind_local
 
+// Throws Error("<what>: ...") unless the pose has one finite transform per joint of c.
+void check_pose(const Character& c, const Pose& pose, const std::string& what);
+
 // Samples a clip at time t (seconds): per component, linear interpolation of
 // translation and scale, shortest-path slerp of rotation between the two keys around t;
 // before the first key / after the last the end key is held (clamped). Components

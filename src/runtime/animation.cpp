@@ -111,4 +111,13 @@ std::vector<Mat4> pose_skinning_matrices(const Character& c, const Pose& pose) {
   return s;
 }
 
+void check_pose(const Character& c, const Pose& pose, const std::string& what) {
+  if (pose.size() != c.joints.size())
+    fail("", what + ": pose has " + std::to_string(pose.size()) + " joints, the character " +
+                 std::to_string(c.joints.size()));
+  for (std::size_t j = 0; j < pose.size(); ++j)
+    if (!pose[j].translation.allFinite() || !pose[j].rotation.coeffs().allFinite() || !pose[j].scale.allFinite())
+      fail("", what + ": pose joint " + std::to_string(j) + " is not finite");
+}
+
 }  // namespace zhskin

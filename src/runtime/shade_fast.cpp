@@ -464,15 +464,6 @@ void for_blocks(std::size_t blocks, Threading threading, F&& body) {
   });
 }
 
-void check_pose(const Character& c, const Pose& pose) {
-  if (pose.size() != c.joints.size())
-    fail("", "shade: pose has " + std::to_string(pose.size()) + " joints, the character " +
-                 std::to_string(c.joints.size()));
-  for (std::size_t j = 0; j < pose.size(); ++j)
-    if (!pose[j].translation.allFinite() || !pose[j].rotation.coeffs().allFinite() || !pose[j].scale.allFinite())
-      fail("", "shade: pose joint " + std::to_string(j) + " is not finite");
-}
-
 const PoseModel& validated(const PoseModel& m) {
   m.validate("model");
   if (m.params_per_vertex > kMaxParams) fail("", "model: too many parameters per vertex");
@@ -532,7 +523,7 @@ void ShadeEngine::shade(const Pose& pose_in, std::span<const double> features, c
                         std::vector<Eigen::Vector3f>& rgb, Threading threading) {
   const Character& c = model_->character;
   const Pose pose = pose_in.empty() ? rest_pose(c) : pose_in;
-  check_pose(c, pose);
+  check_pose(c, pose, "shade");
   if (features.empty()) {
     const std::vector<double> f = pose_features(c, model_->feature_spec, pose);
     features_f_ = checked_features(*model_, f);

@@ -169,12 +169,7 @@ std::vector<Eigen::Vector3f> shade_reference(const ShadeInput& in) {
   const Character& c = model.character;
 
   const Pose pose = in.pose.empty() ? rest_pose(c) : in.pose;
-  if (pose.size() != c.joints.size())
-    fail("", "shade: pose has " + std::to_string(pose.size()) + " joints, the character " +
-                 std::to_string(c.joints.size()));
-  for (std::size_t j = 0; j < pose.size(); ++j)
-    if (!pose[j].translation.allFinite() || !pose[j].rotation.coeffs().allFinite() || !pose[j].scale.allFinite())
-      fail("", "shade: pose joint " + std::to_string(j) + " is not finite");
+  check_pose(c, pose, "shade");
 
   // Step 0: skin (world-space positions and frames F = [t b n]).
   SkinnedMesh mesh;
