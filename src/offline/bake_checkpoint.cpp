@@ -33,13 +33,7 @@ void write_all(int fd, const std::uint8_t* p, std::size_t n, const std::string& 
 
 std::uint64_t bake_fingerprint(const Bake& bake) {
   BinaryWriter w;
-  const BakeSettings& s = bake.settings;
-  w.put<std::int32_t>(s.frames);
-  w.put<std::int32_t>(s.rays);
-  w.put(s.offset_fraction);
-  w.put(s.seed);
-  w.put<std::int32_t>(static_cast<std::int32_t>(s.encoding));
-  for (const auto& a : s.animations) w.put_string(a);
+  write_bake_settings(w, bake.settings);
   for (const auto& f : bake.frames) {
     w.put(f.animation);
     w.put(f.index);

@@ -8,8 +8,13 @@
 #include <vector>
 
 #include "zhskin/bake.hpp"
+#include "zhskin/io.hpp"
 
 namespace zhskin {
+
+// The settings block of the bake file (docs/formats.md), shared by save_bake and the
+// checkpoint fingerprint so that both describe a bake by the same fields.
+void write_bake_settings(BinaryWriter& w, const BakeSettings& s);
 
 // Hash of everything that determines a bake's numbers: settings, the character, the
 // frame list and the feature definition.

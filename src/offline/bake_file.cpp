@@ -3,16 +3,14 @@
 #include <cmath>
 #include <cstring>
 
+#include "bake_checkpoint.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/io.hpp"
 
 namespace zhskin {
 
-void save_bake(const std::string& path, const Bake& b) {
-  BinaryWriter w;
-  w.put_header(kBakeMagic, kBakeVersion);
-  const BakeSettings& s = b.settings;
+void write_bake_settings(BinaryWriter& w, const BakeSettings& s) {
   w.put<std::int32_t>(s.frames);
   w.put<std::int32_t>(s.rays);
   w.put(s.offset_fraction);
@@ -20,6 +18,12 @@ void save_bake(const std::string& path, const Bake& b) {
   w.put<std::int32_t>(static_cast<std::int32_t>(s.encoding));
   w.put<std::uint64_t>(s.animations.size());
   for (const auto& a : s.animations) w.put_string(a);
+}
+
+void save_bake(const std::string& path, const Bake& b) {
+  BinaryWriter w;
+  w.put_header(kBakeMagic, kBakeVersion);
+  write_bake_settings(w, b.settings);
   write_character(w, b.character);
   std::vector<std::int32_t> joints(b.feature_spec.joints.begin(), b.feature_spec.joints.end());
   w.put_vector(joints);
