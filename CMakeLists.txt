@@ -21,6 +21,14 @@ option(BUILD_SHARED_LIBS "Build zhskin's libraries as shared libraries" ON)
 option(ZHSKIN_BUILD_TESTS "Build the test suite" ON)
 option(ZHSKIN_BUILD_BENCH "Build the benchmarks" ON)
 option(ZHSKIN_BUILD_OFFLINE "Build the offline library (assimp, Embree)" ON)
+option(ZHSKIN_BUILD_GL "Build the OpenGL library (EGL, libepoxy): GPU shading and rendering" ON)
+
+# ccache, when installed, shares compiled objects between build directories and clones
+# (paths are made relative to the source tree).
+find_program(ZHSKIN_CCACHE ccache)
+if(ZHSKIN_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR} ${ZHSKIN_CCACHE})
+endif()
 
 add_compile_options(${ZHSKIN_ARCH_FLAGS} -fopenmp-simd -Wall -Wextra -Wno-unused-parameter)
 
@@ -49,6 +57,20 @@ set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
 
 set(ZHSKIN_EXPORT_TARGETS zhskin_runtime)
 
+# ---- OpenGL library: headless EGL context, GPU shading, rendering ------------
+if(ZHSKIN_BUILD_GL)
+  pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+  file(GLOB ZHSKIN_GL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/gl/*.cpp)
+  add_library(zhskin_gl ${ZHSKIN_GL_SOURCES})
+  add_library(zhskin::gl ALIAS zhskin_gl)
+  target_include_directories(zhskin_gl PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(zhskin_gl PUBLIC zhskin_runtime PRIVATE PkgConfig::EPOXY)
+  set_target_properties(zhskin_gl PROPERTIES EXPORT_NAME gl)
+  list(APPEND ZHSKIN_EXPORT_TARGETS zhskin_gl)
+endif()
+
 # ---- offline library -------------------------------------------------------
 if(ZHSKIN_BUILD_OFFLINE)
   find_package(assimp REQUIRED)
@@ -70,6 +92,10 @@ if(ZHSKIN_BUILD_OFFLINE)
   add_executable(zhskin ${ZHSKIN_APP_SOURCES})
   target_link_libraries(zhskin PRIVATE zhskin_offline zhskin_runtime CLI11::CLI11
     nlohmann_json::nlohmann_json PkgConfig::STB TBB::tbb)
+  if(ZHSKIN_BUILD_GL)
+    target_link_libraries(zhskin PRIVATE zhskin_gl PkgConfig::EPOXY)
+    target_compile_definitions(zhskin PRIVATE ZHSKIN_HAVE_GL=1)
+  endif()
   install(TARGETS zhskin RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 
