@@ -1,0 +1,410 @@
+// zhskin render MODEL -o OUT.png|DIR: pictures of the skinned character with its per-vertex
+// shades (METHOD.md §5 steps 0-5 on the fast CPU path), drawn by OpenGL through EGL
+// (zhskin/gl_render.hpp: skinning in the vertex shader) or, without OpenGL 4.5, by the
+// software rasteriser (zhskin/render.hpp). --frames N: an image sequence over the clip, and
+// an .mp4 when ffmpeg is installed. --compare: unshadowed | zhskin | ray-traced ground truth
+// (METHOD.md §5 integrated per vertex with fresh rays at that pose, eval.hpp) side by side,
+// drawn the same way, with the error numbers under them. docs/rendering.md has the details.
+#include <unistd.h>
+
+#include <stb/stb_easy_font.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "command.hpp"
+#include "zhskin/error.hpp"
+#include "zhskin/eval.hpp"
+#include "zhskin/image.hpp"
+#include "zhskin/io.hpp"
+#include "zhskin/raycast.hpp"
+#include "zhskin/render.hpp"
+#include "zhskin/runtime_fast.hpp"
+#ifdef ZHSKIN_HAVE_GL
+#include "zhskin/gl_context.hpp"
+#include "zhskin/gl_render.hpp"
+#endif
+
+namespace zhskin::cli {
+namespace {
+
+namespace fs = std::filesystem;
+const char* kRenderDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+
+struct RenderArgs {
+  std::string model, animation, env = kRenderDefaultEnv, brdf = "phong:16", camera, output;
+  double time = 0;
+  int frames = 0;  // 0: one image at --time
+  int width = 512, height = 512;
+  bool compare = false, no_shadows = false, software = false;
+  int rays = 1024;
+  float exposure = 0;  // 0: automatic
+  double fps = 24;
+  std::uint64_t seed = 1;
+};
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// "EX,EY,EZ,TX,TY,TZ[,FOV]": eye then target (world space), optionally the vertical field of view.
+Camera parse_render_camera(const std::string& spec) {
+  std::vector<double> v;
+  std::stringstream ss(spec);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(x))
+      fail("", "--camera '" + spec + "': '" + item + "' is not a finite number");
+    v.push_back(x);
+  }
+  if (v.size() != 6 && v.size() != 7)
+    fail("", "--camera '" + spec + "': want EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES]");
+  Camera c;
+  c.eye = Eigen::Vector3d(v[0], v[1], v[2]);
+  c.target = Eigen::Vector3d(v[3], v[4], v[5]);
+  if ((c.eye - c.target).norm() == 0) fail("", "--camera '" + spec + "': eye equals target");
+  if (v.size() == 7) {
+    if (!(v[6] > 1 && v[6] < 170)) fail("", "--camera '" + spec + "': field of view outside (1, 170) degrees");
+    c.fov_y_degrees = v[6];
+  }
+  // Up: +y unless the view is nearly vertical.
+  const Eigen::Vector3d f = (c.target - c.eye).normalized();
+  c.up = std::abs(f.y()) > 0.99 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY();
+  c.near_plane = std::max(1e-6, 1e-4 * (c.eye - c.target).norm());
+  return c;
+}
+
+// Fails early (before any work) when the output cannot be written.
+void check_output(const RenderArgs& a) {
+  if (a.output.empty()) fail("", "no output given (-o OUT.png or -o DIR)");
+  if (ends_with(a.output, ".png")) {
+    if (a.frames > 1) fail(a.output, "--frames N writes an image sequence: give a directory, not a .png");
+    const fs::path parent = fs::path(a.output).parent_path().empty() ? fs::path(".") : fs::path(a.output).parent_path();
+    std::error_code ec;
+    if (!fs::is_directory(parent, ec)) fail(a.output, "cannot write: directory " + parent.string() + " does not exist");
+    if (::access(parent.c_str(), W_OK) != 0) fail(a.output, "cannot write: directory " + parent.string() + " is not writable");
+    if (fs::is_directory(a.output, ec)) fail(a.output, "is a directory");
+    return;
+  }
+  std::error_code ec;
+  if (fs::exists(a.output, ec)) {
+    if (!fs::is_directory(a.output, ec)) fail(a.output, "output is neither a .png nor a directory");
+    if (::access(a.output.c_str(), W_OK) != 0) fail(a.output, "cannot write: the directory is not writable");
+    return;
+  }
+  const fs::path parent = fs::path(a.output).parent_path().empty() ? fs::path(".") : fs::path(a.output).parent_path();
+  if (!fs::is_directory(parent, ec)) fail(a.output, "cannot create: directory " + parent.string() + " does not exist");
+  if (::access(parent.c_str(), W_OK) != 0) fail(a.output, "cannot create: directory " + parent.string() + " is not writable");
+}
+
+void create_output_directory(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) fail(dir, "cannot create the output directory: " + ec.message());
+}
+
+// ---- text (stb_easy_font quads, filled as rectangles) ------------------------------------
+
+void draw_text(ImageRGB8& img, int x, int y, const std::string& text, int scale, std::uint8_t grey) {
+  static char buffer[200000];
+  std::string copy = text;
+  const int quads = stb_easy_font_print(0, 0, copy.data(), nullptr, buffer, sizeof buffer);
+  for (int q = 0; q < quads; ++q) {
+    const float* v = reinterpret_cast<const float*>(buffer + q * 4 * 16);  // 4 vertices of 16 bytes
+    const float x0 = v[0], y0 = v[1], x1 = v[2 * 4], y1 = v[2 * 4 + 1];  // corners 0 and 2
+    for (int py = int(y0 * scale); py < int(y1 * scale); ++py)
+      for (int px = int(x0 * scale); px < int(x1 * scale); ++px) {
+        const int X = x + px, Y = y + py;
+        if (X >= 0 && Y >= 0 && X < img.width && Y < img.height) img.set(X, Y, grey, grey, grey);
+      }
+  }
+}
+int text_width(const std::string& text, int scale) {
+  std::string copy = text;
+  return stb_easy_font_width(copy.data()) * scale;
+}
+
+// ---- drawing: OpenGL or the software rasteriser ----------------------------------------
+
+// Draws n colour sets of one skinned pose as n panels side by side.
+class PanelDrawer {
+ public:
+  PanelDrawer(const Character& c, bool software) : character_(c) {
+#ifdef ZHSKIN_HAVE_GL
+    if (!software) {
+      try {
+        context_ = gl::HeadlessContext::create();
+        draw_ = std::make_unique<gl::CharacterDraw>(c);
+      } catch (const Error& e) {
+        std::fprintf(stderr, "zhskin render: %s; falling back to the software rasteriser\n", e.what());
+        draw_.reset();
+        context_.reset();
+      }
+    }
+#else
+    if (!software) std::fprintf(stderr, "zhskin render: built without OpenGL; using the software rasteriser\n");
+#endif
+  }
+  std::string backend() const {
+#ifdef ZHSKIN_HAVE_GL
+    if (context_) return "OpenGL (" + context_->renderer() + ", " + context_->platform() + ")";
+#endif
+    return "software rasteriser";
+  }
+
+  ImageRGB8 draw(const std::vector<Mat4>& skinning, const std::vector<Vec3f>& positions,
+                 const std::vector<std::vector<Eigen::Vector3f>>& colour_sets, const Camera& cam, int w, int h,
+                 float exposure, const Eigen::Vector3f& background) {
+    const int n = int(colour_sets.size());
+#ifdef ZHSKIN_HAVE_GL
+    if (draw_) {
+      if (!target_ || target_->width() != n * w || target_->height() != h)
+        target_ = std::make_unique<gl::OffscreenTarget>(n * w, h, 4);
+      draw_->set_skinning(skinning);
+      target_->begin(background);
+      for (int k = 0; k < n; ++k) {
+        draw_->set_colours(colour_sets[k]);
+        draw_->draw(cam, k * w, 0, w, h, {.exposure = exposure});
+      }
+      return target_->read();
+    }
+#endif
+    ImageRGB8 out(n * w, h);
+    for (int k = 0; k < n; ++k) {
+      std::vector<Vec3f> display(colour_sets[k].size());
+      for (std::size_t i = 0; i < display.size(); ++i)  // tone mapped per vertex, interpolated as is
+        display[i] = tonemap_rgb(colour_sets[k][i], exposure).cast<float>() / 255.0f;
+      out.paste(render_mesh(positions, display, character_.triangles, cam, w, h, background), k * w, 0);
+    }
+    return out;
+  }
+
+ private:
+  const Character& character_;
+#ifdef ZHSKIN_HAVE_GL
+  std::unique_ptr<gl::HeadlessContext> context_;
+  std::unique_ptr<gl::CharacterDraw> draw_;
+  std::unique_ptr<gl::OffscreenTarget> target_;
+#endif
+};
+
+// ---- ground truth (eval.hpp) ---------------------------------------------------------------
+
+TruthKernel truth_kernel(const RenderArgs& a, const Brdf& brdf) {
+  switch (brdf.mode) {
+    case BrdfMode::kPhong: return phong_truth(brdf.alpha, BrdfAxis::kReflection);
+    case BrdfMode::kDiffuse: return phong_truth(1.0, BrdfAxis::kNormal);
+    case BrdfMode::kTranslucency: return translucency_truth(brdf.tau);
+    case BrdfMode::kKernel: break;
+  }
+  // "kernel:FILE[:normal|:reflection]"
+  std::string file = a.brdf.substr(std::string("kernel:").size());
+  for (const char* suffix : {":normal", ":reflection"})
+    if (ends_with(file, suffix)) file.resize(file.size() - std::string(suffix).size());
+  const KernelTable table = load_kernel_table(file);
+  if (table.domain != KernelDomain::kHemisphere)
+    fail(file, "--compare: the ray-traced truth takes hemisphere kernels only (this one is 'domain sphere')");
+  return kernel_truth(file, table, brdf.axis);
+}
+
+// Relative RMS difference over vertices: sqrt(Σ ||x - g||² / Σ ||g||²).
+double relative_rms(const std::vector<Eigen::Vector3f>& x, const std::vector<Eigen::Vector3f>& g) {
+  double num = 0, den = 0;
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    num += (x[i] - g[i]).cast<double>().squaredNorm();
+    den += g[i].cast<double>().squaredNorm();
+  }
+  return den > 0 ? std::sqrt(num / den) : 0.0;
+}
+
+float luminance(const Eigen::Vector3f& c) { return 0.2126f * c.x() + 0.7152f * c.y() + 0.0722f * c.z(); }
+
+// ---- the command ------------------------------------------------------------------------------
+
+std::optional<std::string> find_ffmpeg() {
+  const char* path = std::getenv("PATH");
+  std::stringstream ss(path ? path : "");
+  std::string dir;
+  while (std::getline(ss, dir, ':'))
+    if (!dir.empty() && ::access((dir + "/ffmpeg").c_str(), X_OK) == 0) return dir + "/ffmpeg";
+  return std::nullopt;
+}
+
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+void run_render(const RenderArgs& a) {
+  if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
+    fail("", "--size: width and height must be in 16..8192");
+  if (!std::isfinite(a.time)) fail("", "--time is not finite");
+  if (a.compare && a.rays < 16) fail("", "--rays must be >= 16");
+  if (!(a.exposure >= 0) || !std::isfinite(a.exposure)) fail("", "--exposure must be >= 0 (0: automatic)");
+  if (a.compare && a.no_shadows) fail("", "--compare already shows the unshadowed panel; drop --no-shadows");
+  check_output(a);
+  const Brdf brdf = parse_brdf(a.brdf);
+  const ShLighting lighting = project_environment(load_environment(a.env));
+  const PoseModel model = load_model(a.model);
+  const Character& c = model.character;
+  std::optional<TruthKernel> kernel;
+  if (a.compare) kernel = truth_kernel(a, brdf);
+
+  // Times: one (--time) or --frames N spread over the clip.
+  const Clip* clip = nullptr;
+  if (!a.animation.empty()) clip = &c.clip(a.animation);
+  else if (!c.clips.empty()) clip = &c.clips.front();
+  if (!clip && a.frames > 1) fail(a.model, "--frames: the character has no animation clip");
+  std::vector<double> times = {a.time};
+  if (a.frames >= 1) times = clip ? clip_times(*clip, std::size_t(a.frames)) : std::vector<double>{0.0};
+  std::vector<Pose> poses;
+  for (double t : times) poses.push_back(clip ? sample_clip(c, *clip, t) : rest_pose(c));
+
+  // CPU skinning of every pose: the camera frames them all, the truth and the fallback use them.
+  const Skinner skinner(c);
+  std::vector<SkinnedMesh> meshes(poses.size());
+  Box3 box;
+  for (std::size_t f = 0; f < poses.size(); ++f) {
+    skinner.skin_pose(poses[f], meshes[f]);
+    const Box3 b = bounding_box(meshes[f].positions());
+    box = f == 0 ? b : Box3{box.min.cwiseMin(b.min), box.max.cwiseMax(b.max)};
+  }
+  const Camera cam = a.camera.empty() ? character_camera(box, 0, double(a.width) / a.height)
+                                      : parse_render_camera(a.camera);
+
+  ShadeEngine engine(model);
+  PanelDrawer drawer(c, a.software);
+  const bool sequence = !ends_with(a.output, ".png");
+  if (sequence) create_output_directory(a.output);
+  std::printf("render %s (%zu vertices, %s, %s) with %s, %zu frame%s\n", a.model.c_str(), c.vertex_count(),
+              brdf.spec.c_str(), a.env.c_str(), drawer.backend().c_str(), times.size(), times.size() > 1 ? "s" : "");
+  float exposure = a.exposure;
+  const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<Eigen::Vector3f> shadowed, unshadowed;
+  for (std::size_t f = 0; f < poses.size(); ++f) {
+    const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows};
+    engine.shade(poses[f], {}, frame, shadowed);
+    if (a.compare || exposure == 0) {
+      FastShadeFrame open = frame;
+      open.shadows = false;
+      engine.shade(poses[f], {}, open, unshadowed);
+    }
+    if (exposure == 0) {  // automatic, once: the mean unshadowed luminance maps to 0.3 / 1.3
+      double mean = 0;
+      for (const auto& s : unshadowed) mean += std::max(0.0f, luminance(s));
+      mean /= double(std::max<std::size_t>(1, unshadowed.size()));
+      exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
+    }
+    const std::vector<Mat4> skinning = pose_skinning_matrices(c, poses[f]);
+    const std::vector<Vec3f> positions = meshes[f].positions();
+    ImageRGB8 image;
+    if (!a.compare) {
+      image = drawer.draw(skinning, positions, {shadowed}, cam, a.width, a.height, exposure, background);
+    } else {
+      RayScene scene;
+      const SkinnedMesh& m = meshes[f];
+      scene.build(m.px.data(), m.py.data(), m.pz.data(), m.count, c.triangles);
+      TruthSettings ts;
+      ts.rays = a.rays;
+      ts.seed = a.seed + 7919 * f;  // fresh rays per frame
+      const TruthKernel kernels[] = {*kernel};
+      const TruthFrame truth = ground_truth(m, scene, cam.eye, kernels, &lighting, nullptr, ts);
+      const std::vector<Eigen::Vector3f>& g = truth.sh[0];
+      double var = 0, energy = 0;
+      for (std::size_t i = 0; i < g.size(); ++i) var += truth.sh_var[0][i].sum(), energy += g[i].squaredNorm();
+      const double e_open = relative_rms(unshadowed, g), e_zh = relative_rms(shadowed, g);
+      const double noise = energy > 0 ? std::sqrt(var / energy) : 0.0;
+      const ImageRGB8 panels =
+          drawer.draw(skinning, positions, {unshadowed, shadowed, g}, cam, a.width, a.height, exposure, background);
+      const int scale = std::max(1, a.width / 200), line = 12 * scale;
+      image = ImageRGB8(panels.width, panels.height + 3 * line + line / 2, 255);
+      image.paste(panels, 0, 0);
+      const char* captions[3] = {"unshadowed", "zhskin (ZH lobes)", "ray-traced truth"};
+      for (int k = 0; k < 3; ++k) {
+        std::string cap = captions[k];
+        if (k == 2) cap += " (" + std::to_string(a.rays) + " rays/vertex)";
+        draw_text(image, k * a.width + (a.width - text_width(cap, scale)) / 2, panels.height + line / 3, cap, scale, 0);
+      }
+      char text[512];
+      std::snprintf(text, sizeof text, "%s  t = %.2f s   rel. RMS error vs truth: unshadowed %.3f, zhskin %.3f"
+                    "  (truth noise %.3f)", brdf.spec.c_str(), times[f], e_open, e_zh, noise);
+      draw_text(image, (image.width - text_width(text, scale)) / 2, panels.height + line + line * 2 / 3, text, scale, 40);
+      std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
+                  "(truth noise %.4f)\n", f, times[f], e_open, e_zh, noise);
+    }
+    char name[64];
+    std::snprintf(name, sizeof name, "frame_%04zu.png", f);
+    const std::string path = sequence ? (fs::path(a.output) / name).string() : a.output;
+    write_png(path, image);
+    if (!sequence) std::printf("wrote %s (%dx%d)\n", path.c_str(), image.width, image.height);
+  }
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (sequence) {
+    std::printf("wrote %zu frames to %s/frame_NNNN.png in %.1f s\n", times.size(), a.output.c_str(), secs);
+    if (const auto ffmpeg = find_ffmpeg()) {
+      const std::string mp4 = (fs::path(a.output) / "animation.mp4").string(), tmp = mp4 + ".tmp.mp4";
+      const std::string cmd = shell_quote(*ffmpeg) + " -y -loglevel error -framerate " + std::to_string(a.fps) +
+                              " -i " + shell_quote((fs::path(a.output) / "frame_%04d.png").string()) +
+                              " -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -c:v libx264 -pix_fmt yuv420p " + shell_quote(tmp);
+      if (std::system(cmd.c_str()) != 0) {
+        std::remove(tmp.c_str());
+        fail(mp4, "ffmpeg failed to encode the image sequence (the PNG frames are written)");
+      }
+      std::error_code ec;
+      fs::rename(tmp, mp4, ec);
+      if (ec) fail(mp4, "cannot rename the encoded video: " + ec.message());
+      std::printf("wrote %s\n", mp4.c_str());
+    } else {
+      std::printf("ffmpeg not found: no .mp4 (the PNG frames are written)\n");
+    }
+  }
+}
+
+ZHSKIN_COMMAND([](CLI::App& app) {
+  auto* cmd = app.add_subcommand("render", "Pictures of the shaded character (OpenGL, headless): PNG, sequences, "
+                                           "--compare with ray-traced truth");
+  auto a = std::make_shared<RenderArgs>();
+  cmd->add_option("MODEL", a->model, "Model file from `zhskin fit`")->required();
+  cmd->add_option("-o,--output", a->output, "OUT.png, or a directory for --frames (frame_NNNN.png, animation.mp4)")
+      ->required();
+  cmd->add_option("--env", a->env, "Environment map (.exr/.hdr)")->capture_default_str();
+  cmd->add_option("--brdf", a->brdf, brdf_syntax())->capture_default_str();
+  cmd->add_option("--camera", a->camera,
+                  "EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y] (default: framing the character from the front)");
+  cmd->add_option("--animation", a->animation, "Clip name (default: the first clip)");
+  auto* time = cmd->add_option("--time", a->time, "Clip time in seconds (clamped to the clip)")->capture_default_str();
+  auto* frames = cmd->add_option("--frames", a->frames, "N frames spread over the clip (an image sequence)")
+                     ->check(CLI::Range(1, 100000));
+  time->excludes(frames);
+  cmd->add_option("--width", a->width, "Width of one panel in pixels")->capture_default_str();
+  cmd->add_option("--height", a->height, "Height of one panel in pixels")->capture_default_str();
+  cmd->add_flag("--compare", a->compare, "Unshadowed | zhskin | ray-traced truth side by side, with the errors");
+  cmd->add_option("--rays", a->rays, "Ground-truth rays per vertex (--compare)")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Ground-truth ray seed (--compare)")->capture_default_str();
+  cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the lobes");
+  cmd->add_option("--exposure", a->exposure, "Tone-map exposure (0: automatic, from the unshadowed mean)")
+      ->capture_default_str();
+  cmd->add_option("--fps", a->fps, "Frame rate of the .mp4")->capture_default_str()->check(CLI::Range(1.0, 240.0));
+  cmd->add_flag("--software", a->software, "Use the software rasteriser instead of OpenGL");
+  cmd->callback([a] { run_render(*a); });
+});
+
+}  // namespace
+}  // namespace zhskin::cli
