@@ -9,6 +9,7 @@
 
 #include <stb/stb_easy_font.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -21,6 +22,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/eval.hpp"
 #include "zhskin/image.hpp"
@@ -40,7 +42,7 @@ namespace fs = std::filesystem;
 const char* kRenderDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
 struct RenderArgs {
-  std::string model, animation, env = kRenderDefaultEnv, brdf = "phong:16", camera, output;
+  std::string model, animation, env = kRenderDefaultEnv, brdf = "phong:16", camera, up, output;
   double time = 0;
   int frames = 0;  // 0: one image at --time
   int width = 512, height = 512;
@@ -55,8 +57,9 @@ bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-// "EX,EY,EZ,TX,TY,TZ[,FOV]": eye then target (world space), optionally the vertical field of view.
-Camera parse_render_camera(const std::string& spec) {
+// "EX,EY,EZ,TX,TY,TZ[,FOV]": eye then target (world space), optionally the vertical field of
+// view; up is `up` (the character's tallest axis) unless the view is nearly along it.
+Camera parse_render_camera(const std::string& spec, const Eigen::Vector3d& up) {
   std::vector<double> v;
   std::stringstream ss(spec);
   std::string item;
@@ -82,9 +85,9 @@ Camera parse_render_camera(const std::string& spec) {
     if (!(v[6] > 1 && v[6] < 170)) fail("", "--camera '" + spec + "': field of view outside (1, 170) degrees");
     c.fov_y_degrees = v[6];
   }
-  // Up: +y unless the view is nearly vertical.
   const Eigen::Vector3d f = (c.target - c.eye).normalized();
-  c.up = std::abs(f.y()) > 0.99 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY();
+  c.up = up;
+  if (std::abs(f.dot(up)) > 0.99) c.up = Eigen::Vector3d(up.z(), up.x(), up.y());  // another axis
   c.near_plane = std::max(1e-6, 1e-4 * (c.eye - c.target).norm());
   return c;
 }
@@ -285,8 +288,12 @@ void run_render(const RenderArgs& a) {
     const Box3 b = bounding_box(meshes[f].positions());
     box = f == 0 ? b : Box3{box.min.cwiseMin(b.min), box.max.cwiseMax(b.max)};
   }
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();  // --up, else the tallest axis as character_camera
+  const Eigen::Vector3d extent = box.max - box.min;
+  if (a.up.empty()) up[int(std::max_element(extent.data(), extent.data() + 3) - extent.data())] = 1;
+  else up[a.up[0] - 'x'] = 1;
   const Camera cam = a.camera.empty() ? character_camera(box, 0, double(a.width) / a.height)
-                                      : parse_render_camera(a.camera);
+                                      : parse_render_camera(a.camera, up);
 
   ShadeEngine engine(model);
   PanelDrawer drawer(c, a.software);
@@ -323,6 +330,8 @@ void run_render(const RenderArgs& a) {
       scene.build(m.px.data(), m.py.data(), m.pz.data(), m.count, c.triangles);
       TruthSettings ts;
       ts.rays = a.rays;
+      // The bake's default origin offset (BakeSettings::offset_fraction × the rest diagonal), as eval.
+      ts.offset = float(BakeSettings{}.offset_fraction * bounding_box(c.rest_positions).diagonal());
       ts.seed = a.seed + 7919 * f;  // fresh rays per frame
       const TruthKernel kernels[] = {*kernel};
       const TruthFrame truth = ground_truth(m, scene, cam.eye, kernels, &lighting, nullptr, ts);
@@ -388,6 +397,8 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--brdf", a->brdf, brdf_syntax())->capture_default_str();
   cmd->add_option("--camera", a->camera,
                   "EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y] (default: framing the character from the front)");
+  cmd->add_option("--up", a->up, "World up axis of --camera (default: the character's tallest axis)")
+      ->check(CLI::IsMember({"x", "y", "z"}));
   cmd->add_option("--animation", a->animation, "Clip name (default: the first clip)");
   auto* time = cmd->add_option("--time", a->time, "Clip time in seconds (clamped to the clip)")->capture_default_str();
   auto* frames = cmd->add_option("--frames", a->frames, "N frames spread over the clip (an image sequence)")

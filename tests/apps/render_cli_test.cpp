@@ -1,0 +1,196 @@
+// `zhskin render` on a baked and fitted tube: single images, sequences (and the .mp4),
+// --compare (its zhskin panel must be nearer the ray-traced panel than the unshadowed one
+// is, in the printed numbers and in the pixels), the software fall-back, and bad input.
+#include <gtest/gtest.h>
+
+#define STB_IMAGE_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#include <stb/stb_image.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <regex>
+
+#include "test_support.hpp"
+#include "zhskin/bake.hpp"
+#include "zhskin/fit.hpp"
+#include "zhskin/image.hpp"
+#include "zhskin/model.hpp"
+
+using namespace zhskin;
+using zhskin::test::cli_path;
+using zhskin::test::run_command;
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string shq(const std::string& s) { return "'" + s + "'"; }
+
+// A tube with its ground plane, baked over its bend clip and fitted: the real pipeline.
+const std::string& tube_model_path() {
+  static const std::string path = [] {
+    const Tube tube = make_bending_tube({.segments = 16, .rings = 13});
+    BakeSettings bs;
+    bs.frames = 30;
+    bs.rays = 512;
+    const Bake bake = bake_visibility(tube.character, bs).bake;
+    const std::string p = zhskin::test::temp_dir() + "/tube.zhmodel";
+    save_model(p, fit_model(bake, FitSettings{}));
+    return p;
+  }();
+  return path;
+}
+
+const std::string kCamera = "--camera 1.2,-2.2,0.9,0,-0.2,0.45 --up z";
+
+ImageRGB8 read_png(const std::string& path) {
+  int w = 0, h = 0, n = 0;
+  unsigned char* data = stbi_load(path.c_str(), &w, &h, &n, 3);
+  EXPECT_NE(data, nullptr) << path;
+  ImageRGB8 img;
+  if (!data) return img;
+  img = ImageRGB8(w, h);
+  std::copy(data, data + std::size_t(w) * h * 3, img.rgb.begin());
+  stbi_image_free(data);
+  return img;
+}
+
+test::CommandResult render(const std::string& args) {
+  return run_command(shq(cli_path()) + " render " + shq(tube_model_path()) + " " + args);
+}
+
+// Mean absolute difference per channel of two panels of `img` (x ranges [a, a+w), [b, b+w)).
+double panel_difference(const ImageRGB8& img, int a, int b, int w, int h) {
+  double sum = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < 3; ++k)
+        sum += std::abs(int(img.rgb[(std::size_t(y) * img.width + a + x) * 3 + k]) -
+                        int(img.rgb[(std::size_t(y) * img.width + b + x) * 3 + k]));
+  return sum / (3.0 * w * h);
+}
+
+int distinct_colours(const ImageRGB8& img) {
+  std::vector<std::uint32_t> seen;
+  for (std::size_t i = 0; i < img.rgb.size(); i += 3)
+    seen.push_back(std::uint32_t(img.rgb[i]) << 16 | std::uint32_t(img.rgb[i + 1]) << 8 | img.rgb[i + 2]);
+  std::sort(seen.begin(), seen.end());
+  return int(std::unique(seen.begin(), seen.end()) - seen.begin());
+}
+
+TEST(RenderCli, WritesAShadedPng) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string out = zhskin::test::temp_dir() + "/one.png";
+  const auto r = render("--time 1 --width 96 --height 80 --brdf diffuse " + kCamera + " -o " + shq(out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const ImageRGB8 img = read_png(out);
+  EXPECT_EQ(img.width, 96);
+  EXPECT_EQ(img.height, 80);
+  EXPECT_GT(distinct_colours(img), 30) << "a shaded character, not a flat image";
+}
+
+TEST(RenderCli, CompareZhskinPanelIsNearerTheRayTracedTruthThanUnshadowed) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string out = zhskin::test::temp_dir() + "/compare.png";
+  const int w = 120, h = 120;
+  const auto r = render("--compare --time 1 --animation bend --rays 512 --brdf diffuse --width 120 --height 120 " +
+                        kCamera + " -o " + shq(out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.output, m, std::regex("unshadowed ([0-9.]+), zhskin ([0-9.]+) \\(truth noise ([0-9.]+)\\)")))
+      << r.output;
+  const double e_open = std::stod(m[1]), e_zh = std::stod(m[2]), noise = std::stod(m[3]);
+  EXPECT_LT(e_zh, 0.6 * e_open) << r.output;
+  EXPECT_LT(noise, 0.5 * e_zh + 0.02) << r.output;
+  const ImageRGB8 img = read_png(out);
+  ASSERT_EQ(img.width, 3 * w);
+  ASSERT_GT(img.height, h);
+  const double d_open = panel_difference(img, 0, 2 * w, w, h), d_zh = panel_difference(img, w, 2 * w, w, h);
+  std::printf("per-vertex rel. RMS: unshadowed %.4f, zhskin %.4f (noise %.4f); panel |diff| vs truth: unshadowed "
+              "%.3f, zhskin %.3f\n", e_open, e_zh, noise, d_open, d_zh);
+  EXPECT_GT(d_open, 0.5) << "the shadows must show in the picture";
+  EXPECT_LT(d_zh, 0.7 * d_open);
+}
+
+TEST(RenderCli, SequenceWritesFramesAndAVideo) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir() + "/seq";
+  const auto r = render("--frames 3 --width 64 --height 64 " + kCamera + " -o " + shq(dir));
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (int f = 0; f < 3; ++f) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame_%04d.png", f);
+    EXPECT_EQ(read_png(dir + name).width, 64);
+  }
+  if (run_command("command -v ffmpeg").status == 0) {
+    EXPECT_TRUE(fs::exists(dir + "/animation.mp4")) << r.output;
+    EXPECT_GT(fs::file_size(dir + "/animation.mp4"), 100u);
+  }
+  // The pose changes along the clip: first and last frames differ.
+  EXPECT_NE(read_png(dir + "/frame_0000.png").rgb, read_png(dir + "/frame_0002.png").rgb);
+}
+
+TEST(RenderCli, SoftwareFallbackDrawsTheSamePicture) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir();
+  const auto gl = render("--time 0.5 --width 100 --height 100 " + kCamera + " -o " + shq(dir + "/gl.png"));
+  const auto sw = render("--software --time 0.5 --width 100 --height 100 " + kCamera + " -o " + shq(dir + "/sw.png"));
+  ASSERT_EQ(gl.status, 0) << gl.output;
+  ASSERT_EQ(sw.status, 0) << sw.output;
+  EXPECT_NE(sw.output.find("software rasteriser"), std::string::npos) << sw.output;
+  const ImageRGB8 a = read_png(dir + "/gl.png"), b = read_png(dir + "/sw.png");
+  ASSERT_EQ(a.rgb.size(), b.rgb.size());
+  double diff = 0;
+  for (std::size_t i = 0; i < a.rgb.size(); ++i) diff += std::abs(int(a.rgb[i]) - int(b.rgb[i]));
+  EXPECT_LT(diff / double(a.rgb.size()), 6.0) << "the same picture up to anti-aliasing and interpolation";
+}
+
+TEST(RenderCli, NoOpenGL45FallsBackToTheSoftwareRasteriser) {
+  ASSERT_FALSE(cli_path().empty());
+  // Mesa offers at most OpenGL 3.3 under this override: no 4.5 context can be made.
+  const std::string out = zhskin::test::temp_dir() + "/fallback.png";
+  const auto r = run_command("MESA_GL_VERSION_OVERRIDE=3.3 " + shq(cli_path()) + " render " + shq(tube_model_path()) +
+                             " --width 48 --height 48 -o " + shq(out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_TRUE(fs::exists(out));
+  if (r.output.find("OpenGL (") == std::string::npos) {  // the override took: the message says why
+    EXPECT_NE(r.output.find("falling back to the software rasteriser"), std::string::npos) << r.output;
+  }
+}
+
+TEST(RenderCli, BadInputIsAClearError) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir();
+  auto expect_fail = [&](const std::string& command, const std::string& needle) {
+    const auto r = run_command(command);
+    EXPECT_NE(r.status, 0) << command;
+    EXPECT_NE(r.output.find(needle), std::string::npos) << command << "\n" << r.output;
+    EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
+  };
+  expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " -o /nonexistent-dir/x.png", "/nonexistent-dir");
+  const std::string readonly = dir + "/readonly";
+  fs::create_directories(readonly);
+  fs::permissions(readonly, fs::perms::owner_read | fs::perms::owner_exec);
+  if (run_command("test -w " + shq(readonly)).status != 0)  // (root can write anywhere)
+    expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " -o " + shq(readonly + "/x.png"),
+                "not writable");
+  expect_fail(shq(cli_path()) + " render /etc/hostname -o " + shq(dir + "/x.png"), "/etc/hostname");
+  expect_fail(shq(cli_path()) + " render " + shq(dir + "/missing.zhmodel") + " -o " + shq(dir + "/x.png"),
+              "missing.zhmodel");
+  expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " --camera 1,2,3 -o " + shq(dir + "/x.png"),
+              "--camera");
+  expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " --frames 3 -o " + shq(dir + "/x.png"),
+              "directory");
+  expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " --time 1 --frames 3 -o " + shq(dir + "/d"),
+              "excludes");
+  expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " --brdf phong:-1 -o " + shq(dir + "/x.png"),
+              "brdf");
+  expect_fail(shq(cli_path()) + " render " + shq(tube_model_path()) + " --env /nonexistent.exr -o " +
+                  shq(dir + "/x.png"), "nonexistent.exr");
+  EXPECT_FALSE(fs::exists(dir + "/x.png")) << "no half-written output";
+}
+
+}  // namespace
