@@ -342,19 +342,26 @@ void run_render(const RenderArgs& a) {
       const double noise = energy > 0 ? std::sqrt(var / energy) : 0.0;
       const ImageRGB8 panels =
           drawer.draw(skinning, positions, {unshadowed, shadowed, g}, cam, a.width, a.height, exposure, background);
-      const int scale = std::max(1, a.width / 200), line = 12 * scale;
+      // Under each panel its name and its number; then one line saying what the numbers are.
+      const int scale = std::max(1, (a.width + 120) / 220), line = 12 * scale;
       image = ImageRGB8(panels.width, panels.height + 3 * line + line / 2, 255);
       image.paste(panels, 0, 0);
+      char num[3][96];
+      std::snprintf(num[0], sizeof num[0], "error %.3f", e_open);
+      std::snprintf(num[1], sizeof num[1], "error %.3f", e_zh);
+      std::snprintf(num[2], sizeof num[2], "noise %.3f (%d rays)", noise, a.rays);
       const char* captions[3] = {"unshadowed", "zhskin (ZH lobes)", "ray-traced truth"};
       for (int k = 0; k < 3; ++k) {
-        std::string cap = captions[k];
-        if (k == 2) cap += " (" + std::to_string(a.rays) + " rays/vertex)";
-        draw_text(image, k * a.width + (a.width - text_width(cap, scale)) / 2, panels.height + line / 3, cap, scale, 0);
+        draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
+                  captions[k], scale, 0);
+        draw_text(image, k * a.width + (a.width - text_width(num[k], scale)) / 2, panels.height + line + line / 3,
+                  num[k], scale, 0);
       }
-      char text[512];
-      std::snprintf(text, sizeof text, "%s  t = %.2f s   rel. RMS error vs truth: unshadowed %.3f, zhskin %.3f"
-                    "  (truth noise %.3f)", brdf.spec.c_str(), times[f], e_open, e_zh, noise);
-      draw_text(image, (image.width - text_width(text, scale)) / 2, panels.height + line + line * 2 / 3, text, scale, 40);
+      char text[256];
+      std::snprintf(text, sizeof text, "%s  t = %.2f s  error: relative RMS vs truth over vertices", brdf.spec.c_str(),
+                    times[f]);
+      const int small = std::max(1, scale - (text_width(text, scale) > image.width - 8 ? 1 : 0));
+      draw_text(image, (image.width - text_width(text, small)) / 2, panels.height + 2 * line + line / 2, text, small, 90);
       std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
                   "(truth noise %.4f)\n", f, times[f], e_open, e_zh, noise);
     }
