@@ -1,0 +1,536 @@
+// The interactive viewer (view_app.hpp): a GLFW window with an OpenGL 4.5 core context, the
+// character drawn by gl_render.hpp's CharacterDraw from per-vertex shades computed every frame
+// (METHOD.md §5 steps 0-5: ShadeEngine on the CPU, or the GPU compute path when this build has
+// it), Dear ImGui controls on the left. docs/viewer.md lists the controls.
+#include "view_app.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "zhskin/error.hpp"
+#include "zhskin/image.hpp"
+#include "zhskin/lighting.hpp"
+#include "zhskin/model.hpp"
+#include "zhskin/raycast.hpp"
+#include "zhskin/render.hpp"
+#include "zhskin/runtime.hpp"
+#include "zhskin/runtime_fast.hpp"
+
+#ifdef ZHSKIN_HAVE_VIEWER
+#include <epoxy/gl.h>
+#define GLFW_INCLUDE_NONE
+#include <GLFW/glfw3.h>
+#include <backends/imgui_impl_glfw.h>
+#include <backends/imgui_impl_opengl3.h>
+#include <imgui.h>
+
+#include "zhskin/gl_render.hpp"
+#if __has_include("zhskin/gpu_shade.hpp")
+#include "zhskin/gpu_shade.hpp"
+#define ZHSKIN_VIEW_GPU 1
+#endif
+#endif
+
+namespace zhskin::cli {
+
+#ifndef ZHSKIN_HAVE_VIEWER
+void run_view(const ViewOptions&) {
+  fail("", "this zhskin was built without the viewer (needs GLFW and Dear ImGui: libglfw3-dev, libimgui-dev, and "
+           "OpenGL); draw pictures with `zhskin render`");
+}
+#else
+
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+const char* kWorldDir = "/usr/share/blender/datafiles/studiolights/world";
+const char* kDefaultMap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+constexpr float kPanelWidth = 330;
+
+// The model with only its first `lobes` lobes (lobe 1 first in every encoding, zh.hpp): the
+// first zh_param_count(lobes) columns of each coefficient row.
+std::unique_ptr<PoseModel> first_lobes(const PoseModel& m, int lobes) {
+  auto out = std::make_unique<PoseModel>(m);
+  const int d = m.params_per_vertex, d1 = zh_param_count(lobes, m.encoding);
+  out->lobes = lobes;
+  out->params_per_vertex = d1;
+  out->coefficients.clear();
+  const std::size_t rows = m.coefficients.size() / std::size_t(d);
+  out->coefficients.reserve(rows * d1);
+  for (std::size_t r = 0; r < rows; ++r)
+    out->coefficients.insert(out->coefficients.end(), m.coefficients.begin() + r * d,
+                             m.coefficients.begin() + r * d + d1);
+  out->validate("model (first lobes)");
+  return out;
+}
+
+// Orbit camera about a target: direction from the target to the eye, distance, world up.
+struct Orbit {
+  Eigen::Vector3d target = Eigen::Vector3d::Zero(), dir = Eigen::Vector3d::UnitZ(), up = Eigen::Vector3d::UnitY();
+  double distance = 3, fov = 30;
+  Camera camera() const {
+    Camera c;
+    c.target = target;
+    c.eye = target + distance * dir;
+    c.up = up;
+    c.fov_y_degrees = fov;
+    c.near_plane = std::max(1e-6, 1e-3 * distance);
+    return c;
+  }
+  void rotate(double yaw, double pitch) {
+    dir = Eigen::AngleAxisd(-yaw, up) * dir;
+    const Eigen::Vector3d right = up.cross(dir).normalized();
+    const Eigen::Vector3d d = Eigen::AngleAxisd(pitch, right) * dir;
+    if (std::abs(d.dot(up)) < 0.98) dir = d;
+    dir.normalize();
+  }
+  void pan(double dx, double dy) {
+    const Eigen::Vector3d right = up.cross(dir).normalized(), cam_up = dir.cross(right);
+    target += distance * (-dx * right + dy * cam_up);
+  }
+};
+
+struct EnvChoice {
+  std::string path;
+  std::optional<ShLighting> lighting;  // projected on first use
+};
+
+struct Viewer {
+  const ViewOptions& opt;
+  std::unique_ptr<PoseModel> model;
+  std::map<int, std::unique_ptr<PoseModel>> lobe_models;  // lobes -> model (lobes < model->lobes)
+  std::map<int, std::unique_ptr<ShadeEngine>> engines;    // lobes -> CPU engine
+#ifdef ZHSKIN_VIEW_GPU
+  std::map<int, std::unique_ptr<gl::GpuShadeEngine>> gpu_engines;
+#endif
+  std::unique_ptr<gl::CharacterDraw> draw;
+  Box3 box;
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();
+
+  // Controls.
+  int clip = 0;
+  double time = 0;
+  bool playing = true;
+  float speed = 1;
+  std::vector<EnvChoice> envs;
+  int env = 0;
+  float env_yaw = 0, env_pitch = 0;  // degrees
+  Orbit orbit, orbit_home;
+  int mode = 0;  // 0 Phong, 1 diffuse, 2 translucency, 3 kernel
+  float alpha = 16, tau = float(kDefaultTranslucency), exposure = 1;
+  char kernel_path[512] = "";
+  bool kernel_normal = false;
+  std::optional<Brdf> kernel;
+  int lobes = 2;
+  bool shadows = true, split = false;
+  int path = 0;  // 0 CPU, 1 GPU
+  std::string message;
+
+  // Stats (smoothed).
+  double frame_ms = 0, shade_ms = 0;
+  std::vector<Eigen::Vector3f> rgb, rgb_open;
+
+  explicit Viewer(const ViewOptions& o) : opt(o) {}
+
+  ShadeEngine& cpu_engine() {
+    auto& e = engines[lobes];
+    if (!e) e = std::make_unique<ShadeEngine>(model_for(lobes));
+    return *e;
+  }
+  const PoseModel& model_for(int n) {
+    if (n >= model->lobes) return *model;
+    auto& m = lobe_models[n];
+    if (!m) m = first_lobes(*model, n);
+    return *m;
+  }
+
+  Brdf current_brdf() {
+    switch (mode) {
+      case 0: return phong_brdf(alpha);
+      case 1: return diffuse_brdf();
+      case 2: return translucency_brdf(tau);
+      default: break;
+    }
+    if (kernel) return *kernel;
+    return phong_brdf(alpha);
+  }
+
+  const ShLighting& base_lighting() {
+    EnvChoice& e = envs[env];
+    if (!e.lighting) {
+      try {
+        e.lighting = project_environment(load_environment(e.path));
+      } catch (const Error& err) {
+        message = err.what();
+        envs.erase(envs.begin() + env);
+        env = 0;
+        return base_lighting();
+      }
+    }
+    return *e.lighting;
+  }
+  ShLighting lighting() {
+    const Eigen::Vector3d right = up.unitOrthogonal();
+    const Mat3 R = (Eigen::AngleAxisd(env_yaw * kPi / 180, up) * Eigen::AngleAxisd(env_pitch * kPi / 180, right))
+                       .toRotationMatrix();
+    return rotate_lighting(base_lighting(), R);
+  }
+
+  void shade(const Pose& pose, const FastShadeFrame& frame, bool need_open) {
+    FastShadeFrame open = frame;
+    open.shadows = false;
+#ifdef ZHSKIN_VIEW_GPU
+    if (path == 1) {
+      try {
+        auto& g = gpu_engines[lobes];
+        if (!g) g = std::make_unique<gl::GpuShadeEngine>(model_for(lobes));
+        if (need_open) g->shade(pose, {}, open, rgb_open);  // read back: drawn from the CPU copy
+        g->shade(pose, {}, frame);
+        g->finish();
+        draw->use_colour_buffer(g->shades_buffer(), 4);
+        return;
+      } catch (const Error& e) {
+        message = std::string("GPU path: ") + e.what() + "; back to the CPU path";
+        path = 0;
+      }
+    }
+#endif
+    ShadeEngine& e = cpu_engine();
+    if (need_open) e.shade(pose, {}, open, rgb_open);
+    e.shade(pose, {}, frame, rgb);
+    draw->set_colours(rgb);
+  }
+};
+
+void glfw_error(int code, const char* description) {
+  std::fprintf(stderr, "zhskin view: GLFW error %d: %s\n", code, description);
+}
+
+bool slider_log(const char* label, float* v, float lo, float hi, const char* fmt) {
+  return ImGui::SliderFloat(label, v, lo, hi, fmt, ImGuiSliderFlags_Logarithmic);
+}
+
+void controls(Viewer& v, const Character& c) {
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(ImVec2(kPanelWidth, ImGui::GetIO().DisplaySize.y));
+  ImGui::Begin("zhskin", nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
+  ImGui::Text("%s: %zu vertices, %d lobe%s", c.name.c_str(), c.vertex_count(), v.model->lobes,
+              v.model->lobes > 1 ? "s" : "");
+  ImGui::Text("frame %.2f ms (%.0f fps)", v.frame_ms, v.frame_ms > 0 ? 1000.0 / v.frame_ms : 0.0);
+  ImGui::Text("runtime (steps 0-5, %s) %.3f ms", v.path == 1 ? "GPU" : "CPU", v.shade_ms);
+
+  if (ImGui::CollapsingHeader("Animation", ImGuiTreeNodeFlags_DefaultOpen) && !c.clips.empty()) {
+    if (ImGui::BeginCombo("clip", c.clips[v.clip].name.c_str())) {
+      for (int k = 0; k < int(c.clips.size()); ++k)
+        if (ImGui::Selectable(c.clips[k].name.c_str(), k == v.clip)) v.clip = k, v.time = 0;
+      ImGui::EndCombo();
+    }
+    if (ImGui::Button(v.playing ? "pause" : "play")) v.playing = !v.playing;
+    ImGui::SameLine();
+    ImGui::SetNextItemWidth(150);
+    ImGui::SliderFloat("speed", &v.speed, 0.0f, 4.0f, "%.2fx");
+    float t = float(v.time);
+    if (ImGui::SliderFloat("time", &t, 0.0f, float(c.clips[v.clip].duration), "%.3f s")) v.time = t, v.playing = false;
+  }
+  if (ImGui::CollapsingHeader("Lighting", ImGuiTreeNodeFlags_DefaultOpen)) {
+    const std::string name = fs::path(v.envs[v.env].path).filename().string();
+    if (ImGui::BeginCombo("map", name.c_str())) {
+      for (int k = 0; k < int(v.envs.size()); ++k)
+        if (ImGui::Selectable(fs::path(v.envs[k].path).filename().string().c_str(), k == v.env)) v.env = k;
+      ImGui::EndCombo();
+    }
+    ImGui::SliderFloat("yaw", &v.env_yaw, -180, 180, "%.0f deg");
+    ImGui::SliderFloat("pitch", &v.env_pitch, -90, 90, "%.0f deg");
+    ImGui::TextDisabled("right-drag in the view turns the map");
+    slider_log("exposure", &v.exposure, 0.01f, 100.0f, "%.3f");
+  }
+  if (ImGui::CollapsingHeader("Camera", ImGuiTreeNodeFlags_DefaultOpen)) {
+    ImGui::TextDisabled("left-drag orbit, middle or shift+left pan, wheel zoom");
+    if (ImGui::Button("reset camera")) v.orbit = v.orbit_home;
+  }
+  if (ImGui::CollapsingHeader("BRDF", ImGuiTreeNodeFlags_DefaultOpen)) {
+    ImGui::RadioButton("Phong", &v.mode, 0);
+    ImGui::SameLine();
+    ImGui::RadioButton("diffuse", &v.mode, 1);
+    ImGui::SameLine();
+    ImGui::RadioButton("transl.", &v.mode, 2);
+    ImGui::SameLine();
+    ImGui::RadioButton("kernel", &v.mode, 3);
+    if (v.mode == 0) slider_log("alpha", &v.alpha, 1.0f, 256.0f, "%.1f");
+    if (v.mode == 2) ImGui::SliderFloat("tau", &v.tau, 0.0f, 1.0f, "%.2f");
+    if (v.mode == 3) {
+      ImGui::InputText("file", v.kernel_path, sizeof v.kernel_path);
+      ImGui::Checkbox("about n (else r)", &v.kernel_normal);
+      ImGui::SameLine();
+      if (ImGui::Button("load")) {
+        try {
+          v.kernel = parse_brdf(std::string("kernel:") + v.kernel_path + (v.kernel_normal ? ":normal" : ""));
+          v.message = "loaded " + v.kernel->spec;
+        } catch (const Error& e) {
+          v.message = e.what();
+        }
+      }
+      ImGui::Text("%s", v.kernel ? v.kernel->spec.c_str() : "(no kernel loaded: Phong)");
+    }
+  }
+  if (ImGui::CollapsingHeader("Shadows", ImGuiTreeNodeFlags_DefaultOpen)) {
+    if (v.model->lobes > 1) {
+      for (int n = 1; n <= v.model->lobes; ++n) {
+        char label[32];
+        std::snprintf(label, sizeof label, "%d lobe%s", n, n > 1 ? "s" : "");
+        if (n > 1) ImGui::SameLine();
+        ImGui::RadioButton(label, &v.lobes, n);
+      }
+    }
+    ImGui::Checkbox("shadows", &v.shadows);
+    ImGui::SameLine();
+    ImGui::Checkbox("split vs unshadowed", &v.split);
+  }
+  if (ImGui::CollapsingHeader("Path", ImGuiTreeNodeFlags_DefaultOpen)) {
+    ImGui::RadioButton("CPU", &v.path, 0);
+    ImGui::SameLine();
+#ifdef ZHSKIN_VIEW_GPU
+    ImGui::RadioButton("GPU (compute)", &v.path, 1);
+#else
+    ImGui::BeginDisabled();
+    int none = 0;
+    ImGui::RadioButton("GPU (not in this build)", &none, 1);
+    ImGui::EndDisabled();
+#endif
+  }
+  if (!v.message.empty()) ImGui::TextWrapped("%s", v.message.c_str());
+  ImGui::End();
+}
+
+// Mouse in the 3D view (not over the panel): orbit, pan, zoom, turn the map.
+void mouse(Viewer& v) {
+  const ImGuiIO& io = ImGui::GetIO();
+  if (io.WantCaptureMouse) return;
+  const double k = 0.008;
+  const bool shift = io.KeyShift;
+  if (io.MouseDown[0] && !shift) v.orbit.rotate(k * io.MouseDelta.x, -k * io.MouseDelta.y);
+  if (io.MouseDown[2] || (io.MouseDown[0] && shift))
+    v.orbit.pan(io.MouseDelta.x / std::max(1.0f, io.DisplaySize.y), io.MouseDelta.y / std::max(1.0f, io.DisplaySize.y));
+  if (io.MouseDown[1]) {
+    v.env_yaw = std::remainder(v.env_yaw + 0.4f * io.MouseDelta.x, 360.0f);
+    v.env_pitch = std::clamp(v.env_pitch + 0.4f * io.MouseDelta.y, -90.0f, 90.0f);
+  }
+  if (io.MouseWheel != 0) v.orbit.distance *= std::pow(0.9, double(io.MouseWheel));
+}
+
+void check_screenshot_path(const std::string& path) {
+  if (path.empty()) return;
+  if (path.size() < 4 || path.compare(path.size() - 4, 4, ".png") != 0) fail(path, "--screenshot must end in .png");
+  const fs::path parent = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(parent, ec)) fail(path, "cannot write: directory " + parent.string() + " does not exist");
+}
+
+ImageRGB8 read_back_buffer(int w, int h) {
+  std::vector<std::uint8_t> rgba(std::size_t(w) * h * 4);
+  glReadBuffer(GL_BACK);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  ImageRGB8 img(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::uint8_t* p = &rgba[(std::size_t(h - 1 - y) * w + x) * 4];
+      img.set(x, y, p[0], p[1], p[2]);
+    }
+  return img;
+}
+
+}  // namespace
+
+void run_view(const ViewOptions& o) {
+  check_screenshot_path(o.screenshot);
+  const char* display = std::getenv("DISPLAY");
+  const char* wayland = std::getenv("WAYLAND_DISPLAY");
+  if ((!display || !*display) && (!wayland || !*wayland))
+    fail("", "no display (DISPLAY is not set): `zhskin view` needs a window; draw pictures headless with "
+             "`zhskin render` (or run the viewer under xvfb-run)");
+
+  Viewer v(o);
+  // Everything that can fail on bad input, before any window opens.
+  v.model = std::make_unique<PoseModel>(load_model(o.model));
+  const Character& c = v.model->character;
+  const std::string first_map = o.env.empty() ? kDefaultMap : o.env;
+  v.envs.push_back({first_map, project_environment(load_environment(first_map))});
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(kWorldDir, ec))
+    if (e.path().extension() == ".exr" && fs::absolute(e.path()) != fs::absolute(first_map))
+      v.envs.push_back({e.path().string(), std::nullopt});
+  std::sort(v.envs.begin() + 1, v.envs.end(), [](const EnvChoice& a, const EnvChoice& b) { return a.path < b.path; });
+  const Brdf start = parse_brdf(o.brdf);
+  v.mode = start.mode == BrdfMode::kPhong ? 0 : start.mode == BrdfMode::kDiffuse ? 1
+         : start.mode == BrdfMode::kTranslucency ? 2 : 3;
+  v.alpha = float(std::clamp(start.alpha, 1.0, 256.0));
+  v.tau = float(start.tau);
+  if (start.mode == BrdfMode::kKernel) v.kernel = start;
+  if (!o.animation.empty()) v.clip = int(&c.clip(o.animation) - c.clips.data());
+  v.time = o.time;
+  v.playing = !o.paused;
+  v.shadows = !o.no_shadows;
+  v.split = o.split;
+  v.lobes = v.model->lobes;
+
+  glfwSetErrorCallback(glfw_error);
+  if (!glfwInit())
+    fail("", std::string("cannot open the display '") + (display ? display : "") +
+                 "' (GLFW init failed): draw pictures headless with `zhskin render`");
+  glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
+  glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
+  glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
+  glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
+  glfwWindowHint(GLFW_SAMPLES, 4);
+  GLFWwindow* window = glfwCreateWindow(o.width, o.height, ("zhskin view: " + c.name).c_str(), nullptr, nullptr);
+  if (!window) {
+    glfwTerminate();
+    fail("", "cannot open an OpenGL 4.5 core window on this display; draw pictures headless with `zhskin render`");
+  }
+  struct Cleanup {
+    GLFWwindow* w;
+    bool imgui = false;
+    ~Cleanup() {
+      if (imgui) {
+        ImGui_ImplOpenGL3_Shutdown();
+        ImGui_ImplGlfw_Shutdown();
+        ImGui::DestroyContext();
+      }
+      glfwDestroyWindow(w);
+      glfwTerminate();
+    }
+  } cleanup{window};
+  glfwMakeContextCurrent(window);
+  glfwSwapInterval(o.screenshot.empty() ? 1 : 0);
+  IMGUI_CHECKVERSION();
+  ImGui::CreateContext();
+  ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini beside the user's files
+  ImGui::StyleColorsDark();
+  ImGui_ImplGlfw_InitForOpenGL(window, true);
+  ImGui_ImplOpenGL3_Init("#version 410 core");
+  cleanup.imgui = true;
+
+  // The GL objects must go before the context: their own scope.
+  {
+    v.draw = std::make_unique<gl::CharacterDraw>(c);
+    // Framing: the rest pose's box, up its tallest axis, from the front (as zhskin render).
+    SkinnedMesh rest;
+    Skinner(c).skin_pose(c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time), rest);
+    v.box = bounding_box(rest.positions());
+    const Eigen::Vector3d ext = v.box.max - v.box.min;
+    v.up = Eigen::Vector3d::Zero();
+    v.up[int(std::max_element(ext.data(), ext.data() + 3) - ext.data())] = 1;
+    int fw = 0, fh = 0;
+    glfwGetFramebufferSize(window, &fw, &fh);
+    const Camera home = character_camera(v.box, 0, std::max(1.0, double(fw - kPanelWidth)) / std::max(1, fh));
+    v.orbit.target = home.target;
+    v.orbit.up = home.up;
+    v.orbit.distance = (home.eye - home.target).norm();
+    v.orbit.dir = (home.eye - home.target) / v.orbit.distance;
+    v.orbit.rotate(0.35, 0.12);  // a three-quarter view
+    v.orbit.fov = home.fov_y_degrees;
+    v.orbit_home = v.orbit;
+    // Exposure as zhskin render: 0.3 / the mean unshadowed luminance.
+    {
+      const Brdf b = v.current_brdf();
+      std::vector<Eigen::Vector3f> open;
+      v.cpu_engine().shade(rest_pose(c), {}, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false},
+                           open);
+      double mean = 0;
+      for (const auto& s : open) mean += std::max(0.0f, 0.2126f * s.x() + 0.7152f * s.y() + 0.0722f * s.z());
+      mean /= double(std::max<std::size_t>(1, open.size()));
+      v.exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
+    }
+
+    const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);
+    auto last = std::chrono::steady_clock::now();
+    Pose pose = rest_pose(c);
+    for (int frame = 0; !glfwWindowShouldClose(window); ++frame) {
+      glfwPollEvents();
+      const auto now = std::chrono::steady_clock::now();
+      const double dt = std::chrono::duration<double>(now - last).count();
+      last = now;
+      v.frame_ms = frame == 0 ? dt * 1e3 : 0.9 * v.frame_ms + 0.1 * dt * 1e3;
+      ImGui_ImplOpenGL3_NewFrame();
+      ImGui_ImplGlfw_NewFrame();
+      ImGui::NewFrame();
+      controls(v, c);
+      mouse(v);
+
+      // Pose: playing advances the clip (a fixed 1/30 s a frame for screenshots, so they
+      // do not depend on the machine's speed), wrapping at its end.
+      if (!c.clips.empty()) {
+        const Clip& clip = c.clips[v.clip];
+        if (v.playing) v.time += v.speed * (o.screenshot.empty() ? dt : 1.0 / 30);
+        if (clip.duration > 0) v.time = std::fmod(std::max(0.0, v.time), clip.duration);
+        sample_clip(c, clip, v.time, pose);
+      }
+      int fw = 0, fh = 0;
+      glfwGetFramebufferSize(window, &fw, &fh);
+      const int x0 = std::min(fw - 1, int(kPanelWidth)), w3 = std::max(1, fw - x0), h3 = std::max(1, fh);
+      const Camera cam = v.orbit.camera();
+      const Brdf brdf = v.current_brdf();
+      const FastShadeFrame sf{.lighting = v.lighting(), .eye = cam.eye, .brdf = &brdf, .shadows = v.shadows};
+      const auto t0 = std::chrono::steady_clock::now();
+      try {
+        v.shade(pose, sf, v.split);
+      } catch (const Error& e) {
+        v.message = e.what();
+      }
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      v.shade_ms = frame == 0 ? ms : 0.9 * v.shade_ms + 0.1 * ms;
+
+      glBindFramebuffer(GL_FRAMEBUFFER, 0);
+      glViewport(0, 0, fw, fh);
+      glDisable(GL_SCISSOR_TEST);
+      gl::clear_for_draw(background);
+      v.draw->set_skinning(pose_skinning_matrices(c, pose));
+      const gl::DrawStyle style{.exposure = v.exposure};
+      if (v.split) {  // left half: zhskin (as the shadows box says); right half: unshadowed
+        glEnable(GL_SCISSOR_TEST);
+        glScissor(x0, 0, w3 / 2, h3);
+        v.draw->draw(cam, x0, 0, w3, h3, style);
+        v.draw->set_colours(v.rgb_open);
+        glScissor(x0 + w3 / 2, 0, w3 - w3 / 2, h3);
+        v.draw->draw(cam, x0, 0, w3, h3, style);
+        glDisable(GL_SCISSOR_TEST);
+        ImDrawList* dl = ImGui::GetBackgroundDrawList();
+        const float sx = float(x0 + w3 / 2) * ImGui::GetIO().DisplaySize.x / float(fw);
+        dl->AddLine(ImVec2(sx, 0), ImVec2(sx, ImGui::GetIO().DisplaySize.y), IM_COL32(255, 255, 255, 200), 2);
+        dl->AddText(ImVec2(sx - 110, 10), IM_COL32(255, 255, 255, 255), v.shadows ? "zhskin shadows" : "shadows off");
+        dl->AddText(ImVec2(sx + 12, 10), IM_COL32(255, 255, 255, 255), "unshadowed");
+      } else {
+        v.draw->draw(cam, x0, 0, w3, h3, style);
+      }
+      glViewport(0, 0, fw, fh);
+      ImGui::Render();
+      ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+      if (!o.screenshot.empty() && frame + 1 >= o.frames) {
+        write_png(o.screenshot, read_back_buffer(fw, fh));
+        std::printf("wrote %s (%dx%d) after %d frames\n", o.screenshot.c_str(), fw, fh, frame + 1);
+        break;
+      }
+      glfwSwapBuffers(window);
+    }
+#ifdef ZHSKIN_VIEW_GPU
+    v.gpu_engines.clear();
+#endif
+    v.draw.reset();
+  }
+}
+
+#endif  // ZHSKIN_HAVE_VIEWER
+
+}  // namespace zhskin::cli
