@@ -18,6 +18,8 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--animation", a->animation, "Clip to start with (default: the first)");
   cmd->add_option("--time", a->time, "Clip time to start at (seconds)")->capture_default_str();
   cmd->add_option("--brdf", a->brdf, brdf_syntax())->capture_default_str();
+  cmd->add_option("--up", a->up, "World up axis (default: the character's tallest axis)")
+      ->check(CLI::IsMember({"x", "y", "z"}));
   cmd->add_flag("--no-shadows", a->no_shadows, "Start with shadows off");
   cmd->add_flag("--split", a->split, "Start in split view (zhskin | unshadowed)");
   cmd->add_flag("--paused", a->paused, "Start with the animation paused");

@@ -431,10 +431,18 @@ void run_view(const ViewOptions& o) {
     v.box = bounding_box(rest.positions());
     const Eigen::Vector3d ext = v.box.max - v.box.min;
     v.up = Eigen::Vector3d::Zero();
-    v.up[int(std::max_element(ext.data(), ext.data() + 3) - ext.data())] = 1;
+    if (o.up.empty()) v.up[int(std::max_element(ext.data(), ext.data() + 3) - ext.data())] = 1;
+    else v.up[o.up[0] - 'x'] = 1;
     int fw = 0, fh = 0;
     glfwGetFramebufferSize(window, &fw, &fh);
-    const Camera home = character_camera(v.box, 0, std::max(1.0, double(fw - kPanelWidth)) / std::max(1, fh));
+    const double aspect = std::max(1.0, double(fw - kPanelWidth)) / std::max(1, fh);
+    Camera home = character_camera(v.box, 0, aspect);
+    if (!o.up.empty()) {  // from the front (the shorter horizontal axis) about the given up
+      const int u = o.up[0] - 'x', h1 = (u + 1) % 3, h2 = (u + 2) % 3;
+      Eigen::Vector3d view = Eigen::Vector3d::Zero();
+      view[ext[h1] < ext[h2] ? h1 : h2] = 1;
+      home = camera_framing(v.box, view, v.up, 30, aspect);
+    }
     v.orbit.target = home.target;
     v.orbit.up = home.up;
     v.orbit.distance = (home.eye - home.target).norm();
@@ -473,8 +481,11 @@ void run_view(const ViewOptions& o) {
       // do not depend on the machine's speed), wrapping at its end.
       if (!c.clips.empty()) {
         const Clip& clip = c.clips[v.clip];
-        if (v.playing) v.time += v.speed * (o.screenshot.empty() ? dt : 1.0 / 30);
-        if (clip.duration > 0) v.time = std::fmod(std::max(0.0, v.time), clip.duration);
+        if (v.playing) {
+          v.time += v.speed * (o.screenshot.empty() ? dt : 1.0 / 30);
+          if (clip.duration > 0 && v.time > clip.duration) v.time = std::fmod(v.time, clip.duration);
+        }
+        v.time = std::clamp(v.time, 0.0, clip.duration);
         sample_clip(c, clip, v.time, pose);
       }
       int fw = 0, fh = 0;
