@@ -447,14 +447,16 @@ void run_view(const ViewOptions& o) {
     v.orbit.up = home.up;
     v.orbit.distance = (home.eye - home.target).norm();
     v.orbit.dir = (home.eye - home.target) / v.orbit.distance;
-    v.orbit.rotate(0.35, 0.12);  // a three-quarter view
+    v.orbit.rotate(0.35, 0.12);  // a three-quarter view, a little farther so the box still fits
+    v.orbit.distance *= 1.1;
     v.orbit.fov = home.fov_y_degrees;
     v.orbit_home = v.orbit;
-    // Exposure as zhskin render: 0.3 / the mean unshadowed luminance.
+    // Exposure as zhskin render: 0.3 / the mean unshadowed luminance of the starting pose.
     {
       const Brdf b = v.current_brdf();
       std::vector<Eigen::Vector3f> open;
-      v.cpu_engine().shade(rest_pose(c), {}, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false},
+      const Pose start_pose = c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time);
+      v.cpu_engine().shade(start_pose, {}, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false},
                            open);
       double mean = 0;
       for (const auto& s : open) mean += std::max(0.0f, 0.2126f * s.x() + 0.7152f * s.y() + 0.0722f * s.z());
