@@ -33,6 +33,10 @@
 #ifdef ZHSKIN_HAVE_GL
 #include "zhskin/gl_context.hpp"
 #include "zhskin/gl_render.hpp"
+#if __has_include("zhskin/gpu_shade.hpp")
+#include "zhskin/gpu_shade.hpp"
+#define ZHSKIN_RENDER_GPU 1
+#endif
 #endif
 
 namespace zhskin::cli {
@@ -46,7 +50,7 @@ struct RenderArgs {
   double time = 0;
   int frames = 0;  // 0: one image at --time
   int width = 512, height = 512;
-  bool compare = false, no_shadows = false, software = false;
+  bool compare = false, no_shadows = false, software = false, gpu = false;
   int rays = 1024;
   float exposure = 0;  // 0: automatic
   double fps = 24;
@@ -161,6 +165,13 @@ class PanelDrawer {
     }
 #else
     if (!software) std::fprintf(stderr, "zhskin render: built without OpenGL; using the software rasteriser\n");
+#endif
+  }
+  bool has_gl() const {
+#ifdef ZHSKIN_HAVE_GL
+    return context_ != nullptr;
+#else
+    return false;
 #endif
   }
   std::string backend() const {
@@ -297,21 +308,40 @@ void run_render(const RenderArgs& a) {
 
   ShadeEngine engine(model);
   PanelDrawer drawer(c, a.software);
+  // --gpu: steps 0-5 by the OpenGL compute path (gpu_shade.hpp) in the drawer's context,
+  // read back (the error numbers and the software fall-back need the values on the CPU).
+#ifdef ZHSKIN_RENDER_GPU
+  std::unique_ptr<gl::GpuShadeEngine> gpu;
+  if (a.gpu) {
+    if (!drawer.has_gl()) fail("", "--gpu needs OpenGL 4.5 (see the message above); drop --gpu for the CPU path");
+    gpu = std::make_unique<gl::GpuShadeEngine>(model);
+  }
+  auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
+    if (gpu) gpu->shade(pose, {}, frame, rgb);
+    else engine.shade(pose, {}, frame, rgb);
+  };
+#else
+  if (a.gpu) fail("", "--gpu: this zhskin was built without the GPU compute path");
+  auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
+    engine.shade(pose, {}, frame, rgb);
+  };
+#endif
   const bool sequence = !ends_with(a.output, ".png");
   if (sequence) create_output_directory(a.output);
-  std::printf("render %s (%zu vertices, %s, %s) with %s, %zu frame%s\n", a.model.c_str(), c.vertex_count(),
-              brdf.spec.c_str(), a.env.c_str(), drawer.backend().c_str(), times.size(), times.size() > 1 ? "s" : "");
+  std::printf("render %s (%zu vertices, %s, %s): shading on the %s, drawn with %s, %zu frame%s\n", a.model.c_str(),
+              c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), a.gpu ? "GPU" : "CPU", drawer.backend().c_str(),
+              times.size(), times.size() > 1 ? "s" : "");
   float exposure = a.exposure;
   const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<Eigen::Vector3f> shadowed, unshadowed;
   for (std::size_t f = 0; f < poses.size(); ++f) {
     const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows};
-    engine.shade(poses[f], {}, frame, shadowed);
+    shade(poses[f], frame, shadowed);
     if (a.compare || exposure == 0) {
       FastShadeFrame open = frame;
       open.shadows = false;
-      engine.shade(poses[f], {}, open, unshadowed);
+      shade(poses[f], open, unshadowed);
     }
     if (exposure == 0) {  // automatic, once: the mean unshadowed luminance maps to 0.3 / 1.3
       double mean = 0;
@@ -421,6 +451,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--fps", a->fps, "Frame rate of the .mp4")->capture_default_str()->check(CLI::Range(1.0, 240.0));
   cmd->add_flag("--software", a->software, "Use the software rasteriser instead of OpenGL");
+  cmd->add_flag("--gpu", a->gpu, "Shade with the OpenGL compute path (gpu_shade.hpp) instead of the CPU");
   cmd->callback([a] { run_render(*a); });
 });
 
