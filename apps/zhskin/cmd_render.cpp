@@ -267,7 +267,7 @@ std::string shell_quote(const std::string& s) {
 
 void run_render(const RenderArgs& a) {
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
-    fail("", "--size: width and height must be in 16..8192");
+    fail("", "--width and --height must be in 16..8192");
   if (!std::isfinite(a.time)) fail("", "--time is not finite");
   if (a.compare && a.rays < 16) fail("", "--rays must be >= 16");
   if (!(a.exposure >= 0) || !std::isfinite(a.exposure)) fail("", "--exposure must be >= 0 (0: automatic)");
