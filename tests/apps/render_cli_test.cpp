@@ -6,6 +6,7 @@
 #define STB_IMAGE_STATIC
 #define STB_IMAGE_IMPLEMENTATION
 #include <stb/stb_image.h>
+#include <tinyexr.h>
 
 #include <algorithm>
 #include <cmath>
@@ -17,7 +18,9 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/fit.hpp"
 #include "zhskin/image.hpp"
+#include "zhskin/lighting.hpp"
 #include "zhskin/model.hpp"
+#include "zhskin/render.hpp"
 
 using namespace zhskin;
 using zhskin::test::cli_path;
@@ -113,6 +116,83 @@ TEST(RenderCli, CompareZhskinPanelIsNearerTheRayTracedTruthThanUnshadowed) {
               "%.3f, zhskin %.3f\n", e_open, e_zh, noise, d_open, d_zh);
   EXPECT_GT(d_open, 0.5) << "the shadows must show in the picture";
   EXPECT_LT(d_zh, 0.7 * d_open);
+}
+
+// An environment that is one small bright disc (a directional light, 10° radius) around `l`
+// over a faint uniform floor, as an EXR.
+std::string directional_map(const Eigen::Vector3d& l) {
+  const int W = 256, H = 128;
+  std::vector<float> rgb(std::size_t(W) * H * 3, 0.01f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (equirect_direction((x + 0.5) / W, (y + 0.5) / H).dot(l) > std::cos(10 * 3.14159265358979 / 180))
+        for (int k = 0; k < 3; ++k) rgb[(std::size_t(y) * W + x) * 3 + k] = 20.0f;
+  const std::string path = zhskin::test::temp_dir() + "/sun.exr";
+  const char* err = nullptr;
+  EXPECT_EQ(SaveEXR(rgb.data(), W, H, 3, 0, path.c_str(), &err), 0) << (err ? err : "");
+  return path;
+}
+
+// Pixel of a world point for render.hpp's camera conventions (look-at, vertical fov, aspect),
+// computed here independently of the renderer.
+Eigen::Vector2d project(const Camera& c, const Eigen::Vector3d& p, int w, int h) {
+  const Eigen::Vector3d f = (c.target - c.eye).normalized(), r = f.cross(c.up).normalized(), u = r.cross(f);
+  const double focal = 1 / std::tan(0.5 * c.fov_y_degrees * 3.14159265358979 / 180), z = (p - c.eye).dot(f);
+  return {(focal * (p - c.eye).dot(r) / (z * double(w) / h) + 1) * 0.5 * w, (1 - focal * (p - c.eye).dot(u) / z) * 0.5 * h};
+}
+
+double patch_luminance(const ImageRGB8& img, const Eigen::Vector2d& at) {
+  double sum = 0;
+  int n = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int x = int(at.x()) + dx, y = int(at.y()) + dy;
+      if (x < 0 || y < 0 || x >= img.width || y >= img.height) continue;
+      const std::uint8_t* p = &img.rgb[(std::size_t(y) * img.width + x) * 3];
+      sum += (p[0] + p[1] + p[2]) / 3.0, ++n;
+    }
+  return n ? sum / n : -1;
+}
+
+// The whole pipeline (bake, fit, zhskin render) under a directional light from the -y side,
+// a little above: the side facing it is lit, the side facing away dark, and the crook of the
+// bent joint (its upper half overhead toward -y) darker with shadows on than off.
+TEST(RenderCli, DirectionalLightLitSideDarkSideAndCrookShadow) {
+  ASSERT_FALSE(cli_path().empty());
+  const Eigen::Vector3d l = Eigen::Vector3d(0, -1, 0.25).normalized();
+  const std::string env = directional_map(l), dir = zhskin::test::temp_dir();
+  const Tube tube = make_bending_tube({.segments = 16, .rings = 13});
+  const Character& c = tube.character;
+  SkinnedMesh mesh;
+  Skinner(c).skin_pose(sample_clip(c, c.clip("bend"), 1.0), mesh);
+  const int w = 240, h = 240;
+  auto shot = [&](const Eigen::Vector3d& view, const std::string& extra, const std::string& name, Camera& cam) {
+    cam.target = Eigen::Vector3d(0, -0.2, 0.5);
+    cam.eye = cam.target + 1.6 * view.normalized();
+    cam.up = Eigen::Vector3d::UnitZ();
+    char spec[160];
+    std::snprintf(spec, sizeof spec, "--camera %.17g,%.17g,%.17g,%.17g,%.17g,%.17g,40 --up z", cam.eye.x(), cam.eye.y(),
+                  cam.eye.z(), cam.target.x(), cam.target.y(), cam.target.z());
+    const auto r = render("--time 1 --animation bend --brdf diffuse --exposure 1.5 --width 240 --height 240 --env " +
+                          shq(env) + " " + spec + " " + extra + " -o " + shq(dir + "/" + name));
+    EXPECT_EQ(r.status, 0) << r.output;
+    return read_png(dir + "/" + name);
+  };
+  Camera side, crook;
+  const ImageRGB8 side_img = shot({1, 0, 0.1}, "", "side.png", side);
+  const ImageRGB8 crook_on = shot({0.8, -1, 0.15}, "", "crook_on.png", crook);
+  const ImageRGB8 crook_off = shot({0.8, -1, 0.15}, "--no-shadows", "crook_off.png", crook);
+  const int S = tube.params.segments, low = 2;
+  // Segment s sits at φ = 2π s / S, normal (sin φ, cos φ, 0): 3S/8 faces -y and +x (lit, seen
+  // from +x), S/8 faces +y and +x (away from the light, seen from +x).
+  const auto at = [&](const Camera& cam, int v) { return project(cam, mesh.position(v).cast<double>(), w, h); };
+  const double lit = patch_luminance(side_img, at(side, tube.side_vertex(low, 3 * S / 8)));
+  const double dark = patch_luminance(side_img, at(side, tube.side_vertex(low, S / 8)));
+  const double on = patch_luminance(crook_on, at(crook, tube.crook_inner()));
+  const double off = patch_luminance(crook_off, at(crook, tube.crook_inner()));
+  std::printf("lit side %.1f, dark side %.1f; crook %.1f with shadows, %.1f without\n", lit, dark, on, off);
+  EXPECT_GT(lit, 2 * dark + 20);
+  EXPECT_LT(on, 0.75 * off);
 }
 
 TEST(RenderCli, SequenceWritesFramesAndAVideo) {
