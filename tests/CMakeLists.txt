@@ -32,6 +32,15 @@ if(ZHSKIN_BUILD_OFFLINE)
   endforeach()
 endif()
 
+# The README's library example, compiled against the runtime library alone.
+add_executable(example_shade_pose ${PROJECT_SOURCE_DIR}/examples/shade_pose.cpp)
+target_link_libraries(example_shade_pose PRIVATE zhskin_runtime)
+if(TARGET readme_example_test)
+  add_dependencies(readme_example_test example_shade_pose)
+  target_compile_definitions(readme_example_test PRIVATE
+    ZHSKIN_EXAMPLE_SHADE_POSE="$<TARGET_FILE:example_shade_pose>")
+endif()
+
 # find_package(zhskin) from a tiny consumer project, against a real `cmake --install`.
 add_test(NAME consumer_find_package
   COMMAND ${CMAKE_COMMAND}

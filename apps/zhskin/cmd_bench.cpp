@@ -32,7 +32,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-const char* kBenchDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
 // STREAM triad a = b + s c over 3 × 32 MiB, best of 5, on `threads` threads: GB/s (3 arrays).
 double stream_triad_gbps(int threads) {
@@ -148,10 +147,6 @@ double raytrace_frame_seconds(const PoseModel& model, Scenario& sc) {
   return best;
 }
 
-struct BenchArgs {
-  std::string model, json, env = kBenchDefaultEnv;
-  double seconds = 1.0;
-};
 
 // Without MODEL: the default character baked (120 frames x 1024 rays) and fitted (2 lobes,
 // the shipped defaults) into out/bench-cache/, reused when it is already there.
@@ -170,6 +165,8 @@ std::string cached_default_model() {
   run_fit(bake, FitSettings{}, 0, model, false);
   return model;
 }
+
+}  // namespace
 
 void run_bench(const BenchArgs& a) {
   const std::string model_path = a.model.empty() ? cached_default_model() : a.model;
@@ -282,6 +279,8 @@ void run_bench(const BenchArgs& a) {
     std::printf("wrote %s\n", a.json.c_str());
   }
 }
+
+namespace {
 
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("bench", "Frames per second of the CPU shading for one character and crowds");

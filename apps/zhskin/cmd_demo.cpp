@@ -1,25 +1,30 @@
-// zhskin demo: the main job on the default character, every output under --out.
-// Stages: character info -> lighting (SH projection and its picture) -> bake -> ambient
-// picture -> fit -> evaluation against ray-traced ground truth.
-// A stage whose inputs and settings did not change since the last run is reused (a
-// `.key` file beside each output holds the hash of what produced it).
+// zhskin demo: the main job on a character (default: X/BCN_Epileptic.X under Blender's
+// forest.exr), every output under --out:
+//   info -> lighting -> bake -> ambient picture -> fit -> eval against ray-traced truth ->
+//   comparison images and an animation (when built with OpenGL) -> bench -> report.html.
+// A stage whose inputs and settings did not change since the last run is reused and says so
+// (a `.key` file beside each output holds the hash of what produced it, then the stage's
+// figures as JSON for the summary).
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
 #include "command.hpp"
+#include "demo_report.hpp"
 #include "stages.hpp"
 #include "zhskin/bake.hpp"
-#include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/io.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
+using Json = nlohmann::json;
 const char* kDefaultCharacter = "/usr/share/assimp/models/X/BCN_Epileptic.X";
 const char* kDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
@@ -29,20 +34,13 @@ std::string hex(std::uint64_t v) {
   return b;
 }
 
-std::uint64_t file_hash(const std::string& path) {
+std::string file_hash(const std::string& path) {
   const auto bytes = zhskin::read_file(path);
-  return zhskin::fnv1a64(bytes.data(), bytes.size());
+  return hex(zhskin::fnv1a64(bytes.data(), bytes.size()));
 }
 
-// True when `output` exists and its key file holds `key`.
-bool up_to_date(const std::string& output, const std::string& key) {
-  std::ifstream in(output + ".key");
-  std::string k;
-  return fs::exists(output) && std::getline(in, k) && k == key;
-}
-void mark_done(const std::string& output, const std::string& key) {
-  const std::vector<std::uint8_t> bytes(key.begin(), key.end());
-  zhskin::write_file_atomic(output + ".key", bytes);
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 struct DemoOptions {
@@ -51,7 +49,56 @@ struct DemoOptions {
   int frames = 120, rays = 1024, lobes = 2;
   std::string holdout = "blocks:20";
   int eval_rays = 512, eval_frames = 6;
+  double bench_seconds = 0.3;
+  bool pictures = true, bench = true;
 };
+
+// One reusable stage: `output` is up to date when it exists and its key file's first line
+// is `key`; the second line holds the stage's figures (JSON) from the run that made it.
+class Stages {
+ public:
+  explicit Stages(zhskin::cli::DemoReport& report) : report_(report) {}
+
+  // Runs `work` (which returns the figures to remember) unless `output` is up to date.
+  // Returns the figures, fresh or remembered.
+  Json run(const std::string& name, const std::string& output, const std::string& key,
+           const std::function<Json()>& work) {
+    std::ifstream in(output + ".key");
+    std::string k, figures;
+    if (fs::exists(output) && std::getline(in, k) && k == key) {
+      std::getline(in, figures);
+      std::printf("reused %s (its inputs and settings did not change)\n", output.c_str());
+      report_.stages.push_back({name, "reused " + fs::path(output).filename().string()});
+      reused_.push_back(name);
+      return figures.empty() ? Json::object() : Json::parse(figures, nullptr, false);
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    Json j = work();
+    const double s = seconds_since(t0);
+    j["stage_seconds"] = s;
+    const std::string text = key + "\n" + j.dump() + "\n";
+    zhskin::write_file_atomic(output + ".key", std::vector<std::uint8_t>(text.begin(), text.end()));
+    char b[64];
+    std::snprintf(b, sizeof b, "ran in %.1f s", s);
+    report_.stages.push_back({name, b});
+    return j;
+  }
+  const std::vector<std::string>& reused() const { return reused_; }
+
+ private:
+  zhskin::cli::DemoReport& report_;
+  std::vector<std::string> reused_;
+};
+
+std::vector<std::string> pngs_starting(const std::string& dir, const std::string& prefix) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.path().extension() == ".png" && e.path().filename().string().rfind(prefix, 0) == 0)
+      out.push_back(e.path().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
 
 void run_demo(const DemoOptions& o) {
   using namespace zhskin;
@@ -60,72 +107,158 @@ void run_demo(const DemoOptions& o) {
   std::error_code ec;
   fs::create_directories(o.out, ec);
   if (ec) fail(o.out, "cannot create the output directory: " + ec.message());
+  if (!fs::exists(o.character)) fail(o.character, "no such character file");
+  if (!fs::exists(o.env)) fail(o.env, "no such environment map");
   const std::string stem = fs::path(o.character).stem().string();
+  DemoReport report;
+  report.character = o.character;
+  report.env = o.env;
+  Stages stages(report);
   std::printf("== zhskin demo: %s under %s, outputs in %s\n\n", o.character.c_str(), o.env.c_str(), o.out.c_str());
 
-  std::printf("== 1/6 character: %s\n", o.character.c_str());
+  std::printf("== 1/8 character: %s\n", o.character.c_str());
   run_info(o.character);
 
-  std::printf("\n== 2/6 lighting: %s\n", o.env.c_str());
-  run_light(o.env, o.out + "/lighting_sh.png", 512);
+  std::printf("\n== 2/8 lighting: %s\n", o.env.c_str());
+  const std::string light_png = o.out + "/lighting_sh.png";
+  stages.run("lighting", light_png, "light " + file_hash(o.env), [&] {
+    run_light(o.env, light_png, 512);
+    return Json::object();
+  });
 
-  std::printf("\n== 3/6 bake\n");
+  std::printf("\n== 3/8 bake\n");
   BakeSettings bs;
   bs.animations = o.animations;
   bs.frames = o.frames;
   bs.rays = o.rays;
   const std::string bake_path = o.out + "/" + stem + ".zhbake";
   std::ostringstream bake_key;
-  bake_key << "bake " << hex(file_hash(o.character)) << " frames " << bs.frames << " rays " << bs.rays << " seed "
+  bake_key << "bake " << file_hash(o.character) << " frames " << bs.frames << " rays " << bs.rays << " seed "
            << bs.seed << " offset " << bs.offset_fraction;
   for (const auto& a : bs.animations) bake_key << " anim " << a;
-  BakeSummary bake{};
-  bool bake_reused = up_to_date(bake_path, bake_key.str());
-  if (bake_reused) {
-    std::printf("reused %s (its character and settings did not change)\n", bake_path.c_str());
-  } else {
-    bake = run_bake(o.character, bs, 0, false, bake_path, false);
-    mark_done(bake_path, bake_key.str());
-  }
+  const Json bake = stages.run("bake", bake_path, bake_key.str(), [&] {
+    const BakeSummary s = run_bake(o.character, bs, 0, false, bake_path, false);
+    return Json{{"seconds", s.seconds}, {"frames", s.frames}, {"vertices", s.vertices},
+                {"mrays_per_second", s.rays_per_second / 1e6}};
+  });
+  const std::string bake_hash = file_hash(bake_path);
 
-  std::printf("\n== 4/6 ambient-visibility picture\n");
-  run_ambient(bake_path, o.out + "/bake_ambient.png", {}, 400, 0);
+  std::printf("\n== 4/8 ambient-visibility picture\n");
+  const std::string ambient_png = o.out + "/bake_ambient.png";
+  stages.run("ambient picture", ambient_png, "ambient " + bake_hash, [&] {
+    run_ambient(bake_path, ambient_png, {}, 400, 0);
+    return Json::object();
+  });
 
-  std::printf("\n== 5/6 fit\n");
+  std::printf("\n== 5/8 fit\n");
   FitSettings fs_;
   fs_.lobes = o.lobes;
   fs_.holdout = o.holdout;
   const std::string model_path = o.out + "/" + stem + ".zhmodel";
-  const std::string fit_key = "fit " + hex(file_hash(bake_path)) + " lobes " + std::to_string(o.lobes) + " holdout " +
-                              o.holdout;
-  // The fit is cheap; it is rerun whenever its inputs changed, and re-evaluated either way.
-  const bool fit_reused = up_to_date(model_path, fit_key);
-  const FitSummary fit = run_fit(bake_path, fs_, 0, model_path, false);
-  if (!fit_reused) mark_done(model_path, fit_key);
+  const Json fit = stages.run("fit", model_path,
+                              "fit " + bake_hash + " lobes " + std::to_string(o.lobes) + " holdout " + o.holdout, [&] {
+                                const FitSummary s = run_fit(bake_path, fs_, 0, model_path, false);
+                                return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
+                              });
+  const std::string model_hash = file_hash(model_path);
 
-  std::printf("\n== 6/6 evaluation against ray-traced ground truth (held-out frames)\n");
-  const EvalSummary eval = run_eval(model_path, bake_path, o.env, o.out + "/eval.json", o.out + "/plots", o.eval_rays,
-                                    o.eval_frames, 0, true);
-  std::printf("%s", eval.table.c_str());
+  std::printf("\n== 6/8 evaluation against ray-traced ground truth (held-out frames)\n");
+  const std::string eval_path = o.out + "/eval.json";
+  stages.run("eval", eval_path,
+             "eval " + model_hash + " " + bake_hash + " " + file_hash(o.env) + " rays " + std::to_string(o.eval_rays) +
+                 " frames " + std::to_string(o.eval_frames),
+             [&] {
+               const EvalSummary s = run_eval(model_path, bake_path, o.env, eval_path, o.out + "/plots", o.eval_rays,
+                                              o.eval_frames, 0, false);
+               return Json{{"seconds", s.seconds}};
+             });
 
-  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("\n== summary (%.1f s)\n", total);
-  std::printf("  files:           %s/{lighting_sh.png, bake_ambient.png, %s.zhbake, %s.zhmodel, eval.json, plots/}\n",
-              o.out.c_str(), stem.c_str(), stem.c_str());
-  if (bake_reused)
-    std::printf("  bake:            reused (delete %s to redo it)\n", bake_path.c_str());
+  std::printf("\n== 7/8 pictures: unshadowed | zhskin | ray-traced ground truth\n");
+  if (!o.pictures)
+    std::printf("skipped (--no-pictures)\n");
   else
-    std::printf("  bake:            %zu frames x %zu vertices in %.1f s (%.1f M rays/s)   paper: 1-10 hours\n",
-                bake.frames, bake.vertices, bake.seconds, bake.rays_per_second / 1e6);
-  std::printf("  fit:             %.1f s                                           paper: < 5 minutes\n", fit.seconds);
-  std::printf("  model:           %.2f MB (%d lobes)                               paper: 4.6-11.2 MB\n", fit.model_mb,
+    std::printf("not available in this build\n");
+
+  std::printf("\n== 8/8 bench\n");
+  const std::string bench_path = o.out + "/bench.json";
+  if (o.bench) {
+    stages.run("bench", bench_path, "bench " + model_hash + " seconds " + std::to_string(o.bench_seconds), [&] {
+      BenchArgs a;
+      a.model = model_path;
+      a.json = bench_path;
+      a.env = o.env;
+      a.seconds = o.bench_seconds;
+      run_bench(a);
+      return Json::object();
+    });
+  } else {
+    std::printf("skipped (--no-bench)\n");
+  }
+
+  // The report and the summary read the stages' own outputs, fresh or reused.
+  const auto bytes = read_file(eval_path);
+  const Json eval = Json::parse(bytes.begin(), bytes.end(), nullptr, false);
+  if (eval.is_discarded()) fail(eval_path, "not valid JSON");
+  const Json& zhc = eval["methods"]["zhC"];
+  report.settings = {{"character", o.character},
+                     {"environment", o.env},
+                     {"animations", o.animations.empty() ? std::string("all") : o.animations.front()},
+                     {"bake", std::to_string(o.frames) + " frames per clip x " + std::to_string(o.rays) + " rays"},
+                     {"fit", std::to_string(o.lobes) + " lobes, hold-out " + o.holdout},
+                     {"ground truth", std::to_string(o.eval_frames) + " held-out frames x " +
+                                          std::to_string(o.eval_rays) + " rays per vertex and kernel"}};
+  report.bake_seconds = bake.value("seconds", -1.0);
+  report.bake_mrays_per_second = bake.value("mrays_per_second", -1.0);
+  report.fit_seconds = fit.value("seconds", -1.0);
+  report.model_mb = eval.value("model_mb", -1.0);
+  report.eval_json = eval_path;
+  if (o.bench) report.bench_json = bench_path;
+  for (const auto& p : pngs_starting(o.out + "/plots", "fig3_")) report.figures.push_back({p, "Figure 3, redrawn"});
+  for (const auto& p : pngs_starting(o.out + "/plots", "fig5_")) report.figures.push_back({p, "Figure 5, redrawn"});
+  report.figures.push_back({ambient_png, "Baked ambient visibility at three frames (ray-cast with Embree)"});
+  report.figures.push_back({light_png, "The environment map and its order-4 SH projection"});
+  const std::string report_path = o.out + "/report.html";
+  write_demo_report(report_path, report);
+
+  std::printf("\n== summary (%.1f s)\n", seconds_since(t0));
+  std::printf("  report:          %s\n", report_path.c_str());
+  std::printf("  files:           %s/{%s.zhbake, %s.zhmodel, eval.json, bench.json, plots/, *.png}\n", o.out.c_str(),
+              stem.c_str(), stem.c_str());
+  if (!stages.reused().empty()) {
+    std::string list;
+    for (const auto& s : stages.reused()) list += (list.empty() ? "" : ", ") + s;
+    std::printf("  reused stages:   %s (delete their outputs to redo them)\n", list.c_str());
+  }
+  std::printf("  bake:            %d frames x %d rays in %.1f s (%.1f M rays/s)        paper: 1-10 hours\n",
+              bake.value("frames", 0), o.rays, report.bake_seconds, report.bake_mrays_per_second);
+  std::printf("  fit:             %.1f s                                          paper: < 5 minutes\n",
+              report.fit_seconds);
+  std::printf("  model:           %.2f MB (%d lobes)                              paper: 4.6-11.2 MB\n", report.model_mb,
               o.lobes);
-  std::printf("  held-out error:  %.4f +- %.4f (visibility, %s); variance share left %.3f\n", fit.heldout_error.mean,
-              fit.heldout_error.std, o.holdout.c_str(), fit.variance_share_total);
+  const auto& ve = zhc["visibility_error"];
+  std::printf("  held-out error:  %.4f +- %.4f (visibility, %s); variance share left %.3f\n", ve.value("mean", 0.0),
+              ve.value("std", 0.0), o.holdout.c_str(), zhc.value("variance_share_total", 0.0));
+  const auto shade = [&](const char* method, const char* kernel) {
+    const Json& m = eval["methods"][method]["shading_error"]["sh"][kernel];
+    return m.is_object() ? m.value("mean", 0.0) : 0.0;
+  };
+  std::printf("  shading error:   diffuse %.3f, phong_32 %.3f vs ray-traced truth (unshadowed: %.3f, %.3f)\n",
+              shade("zhC", "phong_1"), shade("zhC", "phong_32"), shade("unshadowed", "phong_1"),
+              shade("unshadowed", "phong_32"));
+  if (o.bench) {
+    const auto bb = read_file(bench_path);
+    const Json b = Json::parse(bb.begin(), bb.end(), nullptr, false);
+    if (!b.is_discarded())
+      for (const auto& c : b["cases"])
+        if (c.value("name", "") == "character" && c.value("threads", 0) == b["machine"].value("threads", 0))
+          std::printf("  shading speed:   %.0f frames/s (%s, %d threads), %.0fx ray tracing  paper: > 170 Hz\n",
+                      c.value("fps", 0.0), c.value("path", "").c_str(), c.value("threads", 0),
+                      c.value("speedup_vs_raytrace", 0.0));
+  }
 }
 
 ZHSKIN_COMMAND([](CLI::App& app) {
-  auto* cmd = app.add_subcommand("demo", "Run the main job (bake, fit, pictures) on a character; outputs under --out");
+  auto* cmd = app.add_subcommand("demo", "Run the main job (bake, fit, eval, pictures, bench, report) on a character");
   auto o = std::make_shared<DemoOptions>();
   cmd->add_option("--out", o->out, "Output directory")->capture_default_str();
   cmd->add_option("--character", o->character, "Character file (any assimp-readable skinned mesh)")->capture_default_str();
@@ -137,6 +270,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--holdout", o->holdout, "Hold-out spec of the fit")->capture_default_str();
   cmd->add_option("--eval-rays", o->eval_rays, "Ground-truth rays per vertex and kernel")->capture_default_str();
   cmd->add_option("--eval-frames", o->eval_frames, "Held-out frames with ray-traced ground truth")->capture_default_str();
+  cmd->add_option("--bench-seconds", o->bench_seconds, "Seconds per bench case")->capture_default_str();
+  cmd->add_flag("!--no-pictures", o->pictures, "Skip the comparison images and the animation");
+  cmd->add_flag("!--no-bench", o->bench, "Skip the bench");
   cmd->callback([o] { run_demo(*o); });
 });
 

@@ -51,4 +51,13 @@ struct EvalSummary {
 EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
                      const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
                      int threads, bool quiet);
+
+// zhskin bench (cmd_bench.cpp): frames per second of the shading paths beside the machine's
+// own limits; model "" = the default character, baked and fitted once into out/bench-cache.
+struct BenchArgs {
+  std::string model, json, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+  double seconds = 1.0;  // per case (at least)
+};
+void run_bench(const BenchArgs& args);
+
 }  // namespace zhskin::cli

@@ -1,8 +1,15 @@
 // zhskin demo end to end on a small procedural character: every stage runs, its outputs
-// exist and are sane, and a second run reuses the bake.
+// exist and are sane (errors finite and below the unshadowed baseline's, pictures not blank),
+// the report loads in headless Chromium with no missing image, and a second run reuses every
+// stage and says so.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
 
 #include "test_support.hpp"
 #include "zhskin/bake.hpp"
@@ -11,26 +18,85 @@
 using namespace zhskin;
 namespace fs = std::filesystem;
 
-TEST(Demo, RunsEndToEndAndReusesTheBake) {
-  const std::string cli = zhskin::test::cli_path(), dir = zhskin::test::temp_dir();
-  if (!fs::exists(zhskin::test::blender_world("forest.exr"))) GTEST_SKIP() << "blender-data not installed";
+namespace {
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+// Loads `html` in headless Chromium and returns its DOM after the load event.
+std::string chromium_dom(const std::string& html) {
+  const auto r = test::run_command(
+      "timeout 120 chromium --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --dump-dom file://" +
+      fs::absolute(html).string() + " 2>/dev/null");
+  return r.status == 0 ? r.output : "";
+}
+
+bool have_chromium() { return test::run_command("command -v chromium >/dev/null").status == 0; }
+
+}  // namespace
+
+TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
+  const std::string cli = test::cli_path(), dir = test::temp_dir();
+  if (!fs::exists(test::blender_world("forest.exr"))) GTEST_SKIP() << "blender-data not installed";
   TubeParams p;
   p.segments = 12;
   p.rings = 9;
   save_character(dir + "/tube.zhchar", make_bending_tube(p).character);
-  const std::string cmd = cli + " demo --character " + dir + "/tube.zhchar --frames 12 --rays 256 --holdout every:3 --out " +
-                          dir + "/demo";
-  auto r = zhskin::test::run_command(cmd);
+  const std::string out = dir + "/demo";
+  const std::string cmd = cli + " demo --character " + dir + "/tube.zhchar --frames 12 --rays 256 --holdout every:3 " +
+                          "--eval-rays 128 --eval-frames 2 --bench-seconds 0.05 --out " + out;
+  auto r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  for (const char* f : {"lighting_sh.png", "bake_ambient.png", "tube.zhbake", "tube.zhmodel", "eval.json"})
-    EXPECT_GT(fs::file_size(dir + "/demo/" + std::string(f)), 100u) << f;
+  for (const char* f : {"lighting_sh.png", "bake_ambient.png", "tube.zhbake", "tube.zhmodel", "eval.json", "bench.json",
+                        "report.html"})
+    EXPECT_GT(fs::file_size(out + "/" + std::string(f)), 100u) << f;
   EXPECT_NE(r.output.find("== summary"), std::string::npos);
   EXPECT_NE(r.output.find("held-out error"), std::string::npos);
-  EXPECT_NE(r.output.find("unshadowed"), std::string::npos) << "the eval table is missing";
-  const Bake b = load_bake(dir + "/demo/tube.zhbake");
-  EXPECT_EQ(b.frame_count(), 12u);
+  EXPECT_NE(r.output.find("paper: > 170 Hz"), std::string::npos) << "the bench line is missing";
+  EXPECT_EQ(load_bake(out + "/tube.zhbake").frame_count(), 12u);
 
-  r = zhskin::test::run_command(cmd);
+  // Errors finite, and the model beats the unshadowed baseline against ray-traced truth.
+  const nlohmann::json e = read_json(out + "/eval.json");
+  const auto& m = e["methods"];
+  for (const char* kernel : {"phong_1", "phong_32", "translucency"}) {
+    const double ours = m["zhC"]["shading_error"]["sh"][kernel]["mean"].get<double>();
+    const double flat = m["unshadowed"]["shading_error"]["sh"][kernel]["mean"].get<double>();
+    EXPECT_TRUE(std::isfinite(ours)) << kernel;
+    EXPECT_LT(ours, flat) << kernel;
+  }
+  const nlohmann::json b = read_json(out + "/bench.json");
+  ASSERT_FALSE(b["cases"].empty());
+  for (const auto& c : b["cases"]) EXPECT_GT(c["fps"].get<double>(), 0.0);
+
+  // The report is self-contained: every image is inlined, and all of them decode.
+  std::ifstream in(out + "/report.html");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string html = ss.str();
+  EXPECT_EQ(html.find("src=\"file:"), std::string::npos);
+  EXPECT_EQ(html.find("missing picture"), std::string::npos);
+  EXPECT_NE(html.find("paper (2008)"), std::string::npos);
+  if (have_chromium()) {
+    const std::string dom = chromium_dom(out + "/report.html");
+    std::smatch images, broken;
+    ASSERT_TRUE(std::regex_search(dom, images, std::regex("data-images=\"([0-9]+)\""))) << "the page did not load";
+    ASSERT_TRUE(std::regex_search(dom, broken, std::regex("data-broken-images=\"([0-9]+)\"")));
+    EXPECT_GE(std::stoi(images[1]), 3);
+    EXPECT_EQ(std::stoi(broken[1]), 0);
+  } else {
+    ADD_FAILURE() << "chromium is not installed (scripts/install-deps brings it)";
+  }
+
+  r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("reused"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, eval"), std::string::npos) << r.output;
+}
+
+TEST(Demo, RefusesAMissingCharacterWithOneLine) {
+  const std::string dir = test::temp_dir();
+  const auto r = test::run_command(test::cli_path() + " demo --character " + dir + "/nope.fbx --out " + dir + "/d");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("nope.fbx: no such character file"), std::string::npos) << r.output;
 }
