@@ -285,10 +285,46 @@ struct Importer {
         split_tris.push_back(base + face.mIndices[k]);
       }
     }
+    // A mirroring node transform (det < 0) reverses the winding of what it places.
+    if (a.determinant() < 0)
+      for (std::size_t t = tris0; t < split_tris.size(); t += 3) std::swap(split_tris[t + 1], split_tris[t + 2]);
     if (!normals_ok) {
       ++missing_normal_meshes;
       compute_normals(base, nv, tris0);
     }
+    if (inside_out(tris0)) {
+      // Both the winding and the normals face inward (the enclosed volume is negative):
+      // every ray would start inside the body, and the bake would be black.
+      for (std::size_t t = tris0; t < split_tris.size(); t += 3) std::swap(split_tris[t + 1], split_tris[t + 2]);
+      for (unsigned i = 0; i < nv; ++i) split[base + i].n = -split[base + i].n;
+      warn("mesh '" + mname + "' is inside out (its faces and normals point inward): flipped");
+    }
+  }
+
+  // True when the triangles from tris0 on enclose a clearly negative volume (divergence
+  // theorem about their centroid, beyond 1 % of the bounding box) and their normals agree
+  // with that inward winding: an inside-out closed mesh. Open meshes have a small,
+  // origin-dependent volume and are left alone.
+  bool inside_out(std::size_t tris0) const {
+    if (split_tris.size() == tris0) return false;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+    for (std::size_t t = tris0; t < split_tris.size(); ++t) {
+      const Eigen::Vector3d& p = split[split_tris[t]].p;
+      centroid += p;
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    centroid /= double(split_tris.size() - tris0);
+    double volume = 0, agree = 0;
+    for (std::size_t t = tris0; t < split_tris.size(); t += 3) {
+      const auto& A = split[split_tris[t]];
+      const auto& B = split[split_tris[t + 1]];
+      const auto& C = split[split_tris[t + 2]];
+      const Eigen::Vector3d a = A.p - centroid, b = B.p - centroid, c = C.p - centroid;
+      volume += a.dot(b.cross(c)) / 6;
+      agree += (b - a).cross(c - a).dot(A.n + B.n + C.n) >= 0 ? 1 : -1;
+    }
+    return volume < -0.01 * (hi - lo).prod() && agree > 0;
   }
 
   // Area-weighted face normals summed over the split vertices of one mesh instance that

@@ -17,6 +17,7 @@
 #include "zhskin/character.hpp"
 #include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/raycast.hpp"
 
 using namespace zhskin;
 
@@ -429,6 +430,52 @@ TEST(Import, TrianglesFaceAlongTheVertexNormals) {
       agree += fn.dot(c.rest_normals[i] + c.rest_normals[j] + c.rest_normals[k]) > 0;
     }
     EXPECT_GE(agree, c.triangle_count() * 99 / 100) << rel;
+  }
+}
+
+// Independent check of orientation: from each vertex, a ray along +n leaves a closed body
+// (only other parts can block it), a ray along -n enters it and must hit its far side.
+double fraction_blocked_along_normal(const Character& c, float sign) {
+  const std::size_t n = c.vertex_count();
+  std::vector<float> x(n), y(n), z(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    x[i] = c.rest_positions[i].x();
+    y[i] = c.rest_positions[i].y();
+    z[i] = c.rest_positions[i].z();
+  }
+  RayScene scene;
+  scene.build(x.data(), y.data(), z.data(), n, c.triangles);
+  const float eps = 1e-4f * bounding_box(c.rest_positions).diagonal();
+  std::size_t blocked = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    blocked += scene.occluded(c.rest_positions[i], sign * c.rest_normals[i], eps, 1e30f);
+  return double(blocked) / double(n);
+}
+
+TEST(Import, InsideOutMeshesAreTurnedOutwardWithAWarning) {
+  // FBX/animation_with_skeleton.fbx is inside out in the file (faces and normals inward).
+  const auto imp = import_character(model("FBX/animation_with_skeleton.fbx"));
+  bool warned = false;
+  for (const auto& w : imp.report.warnings) warned |= w.find("inside out") != std::string::npos;
+  EXPECT_TRUE(warned);
+  EXPECT_LT(fraction_blocked_along_normal(imp.character, +1), 0.5);
+  EXPECT_GT(fraction_blocked_along_normal(imp.character, -1), 0.9);
+
+  // The same tetrahedron wound outward and inward: only the inward one is flipped.
+  const std::string dir = test::temp_dir();
+  const char* verts = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n";
+  for (bool inward : {false, true}) {
+    const std::string p = dir + (inward ? "/in.obj" : "/out.obj");
+    {
+      std::ofstream f(p);
+      f << verts << (inward ? "f 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n" : "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
+    }
+    const auto t = import_character(p);
+    bool flipped = false;
+    for (const auto& w : t.report.warnings) flipped |= w.find("inside out") != std::string::npos;
+    EXPECT_EQ(flipped, inward) << p;
+    EXPECT_EQ(fraction_blocked_along_normal(t.character, +1), 0.0) << p;
+    EXPECT_EQ(fraction_blocked_along_normal(t.character, -1), 1.0) << p;
   }
 }
 
