@@ -1,0 +1,39 @@
+// Internals of the GPU shading path (zhskin/gpu_shade.hpp): the per-frame constant block shared
+// by the C++ side and the shaders, and the GLSL sources.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "zhskin/runtime_fast.hpp"
+
+namespace zhskin::gl::detail {
+
+// Offsets (in floats) into the per-frame constant buffer (binding kBindConsts), as in
+// shade_fast.cpp's FrameConsts: the |m| blocks of M (row-major), band-0 lighting, the zonal
+// weights w^c_lk ([channel][axis]), the fixed axes u_k ([axis][xyz]), the translucency back
+// coefficients ([channel][16]: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)), the eye,
+// and the unoccluded-hemisphere lobe g (shadows off).
+inline constexpr int kConstM0 = 0, kConstM1 = 16, kConstM2 = 25, kConstM3 = 29, kConstL0 = 30, kConstW1 = 33,
+                     kConstW2 = 42, kConstW3 = 57, kConstU1 = 78, kConstU2 = 87, kConstU3 = 102, kConstBack = 123,
+                     kConstEye = 171, kConstHemi = 174, kConstCount = 178;
+
+// Shader storage binding points.
+inline constexpr int kBindPositions = 0, kBindNormals = 1, kBindTangents = 2, kBindBitangents = 3, kBindShades = 4,
+                     kBindConsts = 5, kBindParams = 6, kBindCoefficients = 7, kBindFeatureOffsets = 8,
+                     kBindFeatureIndex = 9, kBindFeatures = 10, kBindRest = 11, kBindBones = 12, kBindWeights = 13,
+                     kBindMatrices = 14;
+
+inline constexpr int kLocalSize = 64;  // invocations per work group (both passes)
+
+// Shading-pass flags (uniform `flags`).
+inline constexpr int kFlagView = 1, kFlagTranslucent = 2, kFlagHemisphere = 4, kFlagGpuSynthesis = 8;
+
+// Validates the frame (Error for a null BRDF, non-finite lighting or eye: ShadeEngine's
+// messages) and writes the kConstCount floats; returns the kFlag* bits of the BRDF mode.
+int frame_constants(const FastShadeFrame& frame, std::vector<float>& out);
+
+std::string skinning_shader_source();
+std::string shading_shader_source();
+
+}  // namespace zhskin::gl::detail

@@ -1,0 +1,326 @@
+// GLSL 4.50 compute shaders of the GPU shading path (gpu_shade_detail.hpp): the skinning pass
+// (METHOD.md §5 step 0) and the shading pass (steps 1-5, §6), line for line the CPU fast path's
+// formulas (skinning.cpp's skin_block, shade_fast.cpp's shade_block), one invocation per
+// (character, vertex). The shared prelude defines the bindings, the constant-block offsets and the
+// SH / ZH constants from the C++ side, so both sides use one set of numbers.
+#include <cstdio>
+#include <string>
+
+#include "gpu_shade_detail.hpp"
+#include "zhskin/zh.hpp"
+
+namespace zhskin::gl::detail {
+namespace {
+
+std::string define(const char* name, int value) { return std::string("#define ") + name + " " + std::to_string(value) + "\n"; }
+std::string define(const char* name, double value) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "#define %s %.9e\n", name, value);
+  return buf;
+}
+
+std::string prelude() {
+  std::string s = "#version 450 core\n";
+  s += define("LOCAL_SIZE", kLocalSize);
+  s += define("B_POS", kBindPositions) + define("B_NRM", kBindNormals) + define("B_TAN", kBindTangents) +
+       define("B_BIT", kBindBitangents) + define("B_SHADE", kBindShades) + define("B_CONSTS", kBindConsts) +
+       define("B_PARAMS", kBindParams) + define("B_COEFF", kBindCoefficients) +
+       define("B_FOFF", kBindFeatureOffsets) + define("B_FIDX", kBindFeatureIndex) +
+       define("B_FEAT", kBindFeatures) + define("B_REST", kBindRest) + define("B_BONES", kBindBones) +
+       define("B_WEIGHTS", kBindWeights) + define("B_MATS", kBindMatrices);
+  s += define("C_M0", kConstM0) + define("C_M1", kConstM1) + define("C_M2", kConstM2) + define("C_M3", kConstM3) +
+       define("C_L0", kConstL0) + define("C_W1", kConstW1) + define("C_W2", kConstW2) + define("C_W3", kConstW3) +
+       define("C_U1", kConstU1) + define("C_U2", kConstU2) + define("C_U3", kConstU3) +
+       define("C_BACK", kConstBack) + define("C_EYE", kConstEye) + define("C_HEMI", kConstHemi);
+  s += define("F_VIEW", kFlagView) + define("F_TRANSLUCENT", kFlagTranslucent) +
+       define("F_HEMISPHERE", kFlagHemisphere) + define("F_GPU_SYNTHESIS", kFlagGpuSynthesis);
+  s += define("ENC_HEMISPHERE_XY", int(ZhAxisEncoding::kHemisphereXY)) +
+       define("ENC_UNIT_XYZ", int(ZhAxisEncoding::kUnitXYZ)) +
+       define("ENC_BAND1_VECTOR", int(ZhAxisEncoding::kBand1Vector));
+  // sqrt(4π/(2l+1)) (zh.hpp, paper eq. 1)
+  s += define("ZF0", kZhBandFactor[0]) + define("ZF1", kZhBandFactor[1]) + define("ZF2", kZhBandFactor[2]) +
+       define("ZF3", kZhBandFactor[3]);
+  // SH normalisation constants (sh.hpp's sh_eval_unit).
+  s += define("Y0", 0.28209479177387814) + define("Y1", 0.48860251190291992) + define("Y4", 1.0925484305920792) +
+       define("Y6", 0.31539156525252005) + define("Y8", 0.54627421529603959) + define("Y9", 0.59004358992664352) +
+       define("Y10", 2.8906114426405538) + define("Y11", 0.45704579946446572) + define("Y12", 0.3731763325901154) +
+       define("Y14", 1.4453057213202769);
+  s += R"GLSL(
+layout(local_size_x = LOCAL_SIZE) in;
+// The flat invocation index over a 2D dispatch (grids wider than 65535 groups wrap into y).
+uint invocation() { return gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * LOCAL_SIZE; }
+)GLSL";
+  return s;
+}
+
+}  // namespace
+
+std::string skinning_shader_source() {
+  return prelude() + R"GLSL(
+// Step 0: linear blend skinning (character.hpp): M = Σ_k w_k S_k, p' = M p,
+// n' = sign(det A) cof(A) n / |.|, t' = A t - (A t · n') n' normalised, b' = n' × t'.
+layout(std430, binding = B_POS) writeonly buffer Positions { vec4 positions[]; };
+layout(std430, binding = B_NRM) writeonly buffer Normals { vec4 normals[]; };
+layout(std430, binding = B_TAN) writeonly buffer Tangents { vec4 tangents[]; };
+layout(std430, binding = B_BIT) writeonly buffer Bitangents { vec4 bitangents[]; };
+layout(std430, binding = B_REST) readonly buffer Rest { vec4 rest[]; };          // 3 per vertex: p, n, t
+layout(std430, binding = B_BONES) readonly buffer Bones { uint bones[]; };       // influences per vertex
+layout(std430, binding = B_WEIGHTS) readonly buffer Weights { float weights[]; };
+layout(std430, binding = B_MATS) readonly buffer Mats { vec4 mats[]; };          // 3 rows per (character, bone)
+
+uniform uint n_vertices;
+uniform uint n_characters;
+uniform uint n_influences;
+uniform uint n_bones;
+
+// Duff et al. 2017 (sh.hpp's frame_from_z): columns t, b of the frame whose z is n.
+void frame_from_z(vec3 n, out vec3 t, out vec3 b) {
+  float sgn = n.z >= 0.0 ? 1.0 : -1.0;
+  float a = -1.0 / (sgn + n.z);
+  float c = n.x * n.y * a;
+  t = vec3(1.0 + sgn * n.x * n.x * a, sgn * c, -sgn * n.x);
+  b = vec3(c, sgn + n.y * n.y * a, -n.y);
+}
+
+void main() {
+  uint id = invocation();
+  if (id >= n_vertices * n_characters) return;
+  uint ch = id / n_vertices, v = id - ch * n_vertices;
+  vec4 r0 = vec4(0.0), r1 = vec4(0.0), r2 = vec4(0.0);  // rows of the blended 3x4 M
+  for (uint q = 0u; q < n_influences; ++q) {
+    uint slot = v * n_influences + q;
+    float w = weights[slot];
+    uint m = (ch * n_bones + bones[slot]) * 3u;
+    r0 += w * mats[m], r1 += w * mats[m + 1u], r2 += w * mats[m + 2u];
+  }
+  vec3 p0 = rest[3u * v].xyz, n0 = rest[3u * v + 1u].xyz, t0 = rest[3u * v + 2u].xyz;
+  vec3 a0 = vec3(r0.x, r1.x, r2.x), a1 = vec3(r0.y, r1.y, r2.y), a2 = vec3(r0.z, r1.z, r2.z);  // columns of A
+  vec3 p = a0 * p0.x + a1 * p0.y + a2 * p0.z + vec3(r0.w, r1.w, r2.w);
+  vec3 c0 = cross(a1, a2), c1 = cross(a2, a0), c2 = cross(a0, a1);  // cof(A) = det(A) A⁻ᵀ, columns
+  float det = dot(a0, c0);
+  vec3 qn = c0 * n0.x + c1 * n0.y + c2 * n0.z;
+  vec3 n = qn * ((det < 0.0 ? -1.0 : 1.0) * inversesqrt(max(dot(qn, qn), 1e-30)));
+  vec3 u = a0 * t0.x + a1 * t0.y + a2 * t0.z;
+  u -= dot(u, n) * n;
+  vec3 t = u * inversesqrt(max(dot(u, u), 1e-30));
+  vec3 b = cross(n, t);
+  // A blend that collapses the tangent plane leaves n' or t' undefined: n' = A n_rest (else
+  // n_rest), t and b from its Frisvad basis (the CPU Skinner's repair).
+  bool n_zero = dot(n, n) < 0.5, t_zero = dot(t, t) < 0.5;
+  if (n_zero || t_zero) {
+    vec3 nn = n;
+    if (n_zero) {
+      nn = a0 * n0.x + a1 * n0.y + a2 * n0.z;
+      if (!(length(nn) > 1e-12)) nn = n0;
+    }
+    n = normalize(nn);
+    frame_from_z(n, t, b);
+  }
+  positions[id] = vec4(p, 1.0);
+  normals[id] = vec4(n, 0.0);
+  tangents[id] = vec4(t, 0.0);
+  bitangents[id] = vec4(b, 0.0);
+}
+)GLSL";
+}
+
+std::string shading_shader_source() {
+  return prelude() + R"GLSL(
+// Steps 1-5 and §6 per (character, vertex), as shade_fast.cpp's shade_block.
+layout(std430, binding = B_POS) readonly buffer Positions { vec4 positions[]; };
+layout(std430, binding = B_NRM) readonly buffer Normals { vec4 normals[]; };
+layout(std430, binding = B_TAN) readonly buffer Tangents { vec4 tangents[]; };
+layout(std430, binding = B_BIT) readonly buffer Bitangents { vec4 bitangents[]; };
+layout(std430, binding = B_SHADE) writeonly buffer Shades { vec4 shades[]; };
+layout(std430, binding = B_CONSTS) readonly buffer Consts { float C[]; };
+layout(std430, binding = B_PARAMS) readonly buffer Params { float params[]; };   // CPU synthesis
+layout(std430, binding = B_COEFF) readonly buffer Coeffs { float coeffs[]; };    // GPU synthesis: CSR rows × d
+layout(std430, binding = B_FOFF) readonly buffer FOff { uint feature_offsets[]; };
+layout(std430, binding = B_FIDX) readonly buffer FIdx { uint feature_index[]; };
+layout(std430, binding = B_FEAT) readonly buffer Feat { float features[]; };     // F per character
+
+uniform uint n_vertices;
+uniform uint n_characters;
+uniform uint n_features;
+uniform int d;        // lobe parameters per vertex
+uniform int lobes;    // c
+uniform int encoding; // ZhAxisEncoding
+uniform int flags;
+
+float P[21];   // lobe parameters of this vertex (d <= 19)
+float V[16];   // v*
+float T[16];   // t = M v*
+
+void add_lobe(vec3 a, vec4 g) {  // step 3: v*_i += sqrt(4π/(2l+1)) g_l y_i(a), paper eq. 1
+  float x = a.x, y = a.y, z = a.z;
+  float h0 = ZF0 * g.x, h1 = ZF1 * g.y, h2 = ZF2 * g.z, h3 = ZF3 * g.w;
+  float x2 = x * x, y2 = y * y, z2 = z * z;
+  V[0] += h0 * Y0;
+  V[1] += h1 * (-Y1 * y);
+  V[2] += h1 * (Y1 * z);
+  V[3] += h1 * (-Y1 * x);
+  V[4] += h2 * (Y4 * x * y);
+  V[5] += h2 * (-Y4 * y * z);
+  V[6] += h2 * (Y6 * (3.0 * z2 - 1.0));
+  V[7] += h2 * (-Y4 * x * z);
+  V[8] += h2 * (Y8 * (x2 - y2));
+  V[9] += h3 * (-Y9 * y * (3.0 * x2 - y2));
+  V[10] += h3 * (Y10 * x * y * z);
+  V[11] += h3 * (-Y11 * y * (5.0 * z2 - 1.0));
+  V[12] += h3 * (Y12 * z * (5.0 * z2 - 3.0));
+  V[13] += h3 * (-Y11 * x * (5.0 * z2 - 1.0));
+  V[14] += h3 * (Y14 * z * (x2 - y2));
+  V[15] += h3 * (-Y9 * x * (x2 - 3.0 * y2));
+}
+
+vec3 axis_u(int base, int k) { return vec3(C[base + 3 * k], C[base + 3 * k + 1], C[base + 3 * k + 2]); }
+
+void main() {
+  uint id = invocation();
+  if (id >= n_vertices * n_characters) return;
+  uint ch = id / n_vertices, v = id - ch * n_vertices;
+  vec3 p = positions[id].xyz, tt = tangents[id].xyz, bb = bitangents[id].xyz, nn = normals[id].xyz;
+  bool hemisphere = (flags & F_HEMISPHERE) != 0;
+
+  // Step 1: params_p = Σ_{j ∈ J_p} f_j X_p[j] (on the GPU), or the uploaded CPU result.
+  if (!hemisphere) {
+    if ((flags & F_GPU_SYNTHESIS) != 0) {
+      for (int q = 0; q < d; ++q) P[q] = 0.0;
+      uint fbase = ch * n_features;
+      for (uint r = feature_offsets[v]; r < feature_offsets[v + 1u]; ++r) {
+        float fj = features[fbase + feature_index[r]];
+        uint x = r * uint(d);
+        for (int q = 0; q < d; ++q) P[q] += fj * coeffs[x + uint(q)];
+      }
+    } else {
+      uint x = id * uint(d);
+      for (int q = 0; q < d; ++q) P[q] = params[x + uint(q)];
+    }
+  }
+
+  // Step 2: R (rows R0 R1 R2): R_r for the view-dependent modes (minimal rotation taking
+  // u = Fᵀ r to +z; for u_z < 0 a half turn about x first), else I. Q = R Fᵀ.
+  vec3 R0 = vec3(1, 0, 0), R1 = vec3(0, 1, 0), R2 = vec3(0, 0, 1);
+  if ((flags & F_VIEW) != 0) {
+    vec3 wo = normalize(vec3(C[C_EYE], C[C_EYE + 1], C[C_EYE + 2]) - p);  // ω_o
+    vec3 r = 2.0 * dot(nn, wo) * nn - wo;
+    vec3 u = normalize(vec3(dot(tt, r), dot(bb, r), dot(nn, r)));
+    float s = u.z < 0.0 ? -1.0 : 1.0;
+    float vy = s * u.y, vz = s * u.z;
+    float k = 1.0 / (1.0 + vz);
+    R0 = vec3(1.0 - u.x * u.x * k, -s * u.x * vy * k, -s * u.x);
+    R1 = vec3(-u.x * vy * k, s * (1.0 - vy * vy * k), -s * vy);
+    R2 = vec3(u.x, s * vy, s * vz);
+  }
+
+  // Step 3: v* = Σ_x zh_to_sh(R a_x, g^x) (decoding zh.hpp's flat encodings).
+  for (int i = 0; i < 16; ++i) V[i] = 0.0;
+  if (hemisphere) {
+    add_lobe(vec3(dot(R0, vec3(0, 0, 1)), dot(R1, vec3(0, 0, 1)), dot(R2, vec3(0, 0, 1))),
+             vec4(C[C_HEMI], C[C_HEMI + 1], C[C_HEMI + 2], C[C_HEMI + 3]));
+  } else {
+    int off = 0;
+    for (int x = 0; x < lobes; ++x) {
+      vec3 a;
+      vec4 g;
+      if (encoding == ENC_HEMISPHERE_XY) {  // [a_x a_y (g0) g1 g2 g3]
+        float ax = P[off], ay = P[off + 1], az = 0.0;
+        float r2 = ax * ax + ay * ay;
+        if (r2 > 1.0) {
+          float sc = inversesqrt(r2);
+          ax *= sc, ay *= sc;
+        } else {
+          az = sqrt(1.0 - r2);
+        }
+        a = vec3(ax, ay, az) * inversesqrt(ax * ax + ay * ay + az * az);
+        int gb = off + 2;
+        if (x == 0) {
+          g = vec4(P[gb], P[gb + 1], P[gb + 2], P[gb + 3]);
+          off += 6;
+        } else {
+          g = vec4(0.0, P[gb], P[gb + 1], P[gb + 2]);
+          off += 5;
+        }
+      } else {  // kUnitXYZ [a (g0) g1 g2 g3] normalised, kBand1Vector [w (g0) g2 g3'], a = w/|w|, g1 = |w|
+        vec3 w = vec3(P[off], P[off + 1], P[off + 2]);
+        float nrm = length(w);
+        bool ok = nrm > 0.0 && !isinf(nrm);
+        a = ok ? w / nrm : vec3(0.0, 0.0, 1.0);
+        g.y = nrm;
+        int k = off + 3;
+        g.x = 0.0;
+        if (x == 0) g.x = P[k++];
+        if (encoding == ENC_UNIT_XYZ) g.y = P[k++];
+        g.z = P[k], g.w = P[k + 1];
+        off = k + 2;
+      }
+      add_lobe(vec3(dot(R0, a), dot(R1, a), dot(R2, a)), g);
+    }
+  }
+
+  // Step 4: t = M v*, one symmetric block per |m| (+m and -m share it).
+  const int g0i[4] = int[4](0, 2, 6, 12);
+  const int p1[3] = int[3](3, 7, 13), n1[3] = int[3](1, 5, 11);
+  const int p2[2] = int[2](8, 14), n2[2] = int[2](4, 10);
+  for (int a = 0; a < 4; ++a) {
+    float s = 0.0;
+    for (int b = 0; b < 4; ++b) s += C[C_M0 + 4 * a + b] * V[g0i[b]];
+    T[g0i[a]] = s;
+  }
+  for (int a = 0; a < 3; ++a) {
+    float sp = 0.0, sn = 0.0;
+    for (int b = 0; b < 3; ++b) sp += C[C_M1 + 3 * a + b] * V[p1[b]], sn += C[C_M1 + 3 * a + b] * V[n1[b]];
+    T[p1[a]] = sp, T[n1[a]] = sn;
+  }
+  for (int a = 0; a < 2; ++a) {
+    float sp = 0.0, sn = 0.0;
+    for (int b = 0; b < 2; ++b) sp += C[C_M2 + 2 * a + b] * V[p2[b]], sn += C[C_M2 + 2 * a + b] * V[n2[b]];
+    T[p2[a]] = sp, T[n2[a]] = sn;
+  }
+  T[15] = C[C_M3] * V[15];
+  T[9] = C[C_M3] * V[9];
+
+  // Step 5: shade_c = t0 L0_c + Σ_l Σ_k w^c_lk (t_l · y_l(Q u_k)), Q = R Fᵀ (rows Q0 Q1 Q2).
+  vec3 Q0 = R0.x * tt + R0.y * bb + R0.z * nn;
+  vec3 Q1 = R1.x * tt + R1.y * bb + R1.z * nn;
+  vec3 Q2 = R2.x * tt + R2.y * bb + R2.z * nn;
+  vec3 s = T[0] * vec3(C[C_L0], C[C_L0 + 1], C[C_L0 + 2]);
+  for (int k = 0; k < 3; ++k) {
+    vec3 u = axis_u(C_U1, k);
+    float x = dot(Q0, u), y = dot(Q1, u), z = dot(Q2, u);
+    float dt = Y1 * (-T[1] * y + T[2] * z - T[3] * x);
+    s += dt * vec3(C[C_W1 + k], C[C_W1 + 3 + k], C[C_W1 + 6 + k]);
+  }
+  for (int k = 0; k < 5; ++k) {
+    vec3 u = axis_u(C_U2, k);
+    float x = dot(Q0, u), y = dot(Q1, u), z = dot(Q2, u);
+    float dt = T[4] * (Y4 * x * y) - T[5] * (Y4 * y * z) + T[6] * (Y6 * (3.0 * z * z - 1.0)) -
+               T[7] * (Y4 * x * z) + T[8] * (Y8 * (x * x - y * y));
+    s += dt * vec3(C[C_W2 + k], C[C_W2 + 5 + k], C[C_W2 + 10 + k]);
+  }
+  for (int k = 0; k < 7; ++k) {
+    vec3 u = axis_u(C_U3, k);
+    float x = dot(Q0, u), y = dot(Q1, u), z = dot(Q2, u);
+    float x2 = x * x, y2 = y * y, z2 = z * z;
+    float dt = -T[9] * (Y9 * y * (3.0 * x2 - y2)) + T[10] * (Y10 * x * y * z) - T[11] * (Y11 * y * (5.0 * z2 - 1.0)) +
+               T[12] * (Y12 * z * (5.0 * z2 - 3.0)) - T[13] * (Y11 * x * (5.0 * z2 - 1.0)) +
+               T[14] * (Y14 * z * (x2 - y2)) - T[15] * (Y9 * x * (x2 - 3.0 * y2));
+    s += dt * vec3(C[C_W3 + k], C[C_W3 + 7 + k], C[C_W3 + 14 + k]);
+  }
+
+  // §6: the unshadowed zonal back lobe about -n, y(-n) folded into the constants' parity.
+  if ((flags & F_TRANSLUCENT) != 0) {
+    float x = nn.x, y = nn.y, z = nn.z;
+    float x2 = x * x, y2 = y * y, z2 = z * z;
+    float yv[16] = float[16](Y0, -Y1 * y, Y1 * z, -Y1 * x, Y4 * x * y, -Y4 * y * z, Y6 * (3.0 * z2 - 1.0),
+                             -Y4 * x * z, Y8 * (x2 - y2), -Y9 * y * (3.0 * x2 - y2), Y10 * x * y * z,
+                             -Y11 * y * (5.0 * z2 - 1.0), Y12 * z * (5.0 * z2 - 3.0), -Y11 * x * (5.0 * z2 - 1.0),
+                             Y14 * z * (x2 - y2), -Y9 * x * (x2 - 3.0 * y2));
+    for (int q = 0; q < 16; ++q) s += yv[q] * vec3(C[C_BACK + q], C[C_BACK + 16 + q], C[C_BACK + 32 + q]);
+  }
+  shades[id] = vec4(s, 1.0);
+}
+)GLSL";
+}
+
+}  // namespace zhskin::gl::detail
