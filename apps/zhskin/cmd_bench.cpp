@@ -1,5 +1,6 @@
-// zhskin bench MODEL [--json FILE]: frames per second of the fast CPU shading (runtime_fast.hpp)
-// for one character and crowds, beside a STREAM-like triad and an FMA-throughput loop measured
+// zhskin bench MODEL [--json FILE] [--paths cpu,gpu]: frames per second of the fast CPU shading
+// (runtime_fast.hpp) and, where an OpenGL 4.5 device is present, of the GPU compute path
+// (gpu_shade.hpp, docs/gpu.md) for one character and crowds, beside a STREAM-like triad and an FMA-throughput loop measured
 // in the same run, and against ray tracing each frame's visibility with Embree (docs/runtime.md,
 // docs/formats.md "Bench JSON").
 #include <immintrin.h>
@@ -25,6 +26,10 @@
 #include "zhskin/error.hpp"
 #include "zhskin/raycast.hpp"
 #include "zhskin/runtime_fast.hpp"
+#ifdef ZHSKIN_HAVE_GL
+#include "zhskin/gl_context.hpp"
+#include "zhskin/gpu_shade.hpp"
+#endif
 
 namespace zhskin::cli {
 namespace {
@@ -151,7 +156,111 @@ double raytrace_frame_seconds(const PoseModel& model, Scenario& sc) {
 struct BenchArgs {
   std::string model, json, env = kBenchDefaultEnv;
   double seconds = 1.0;
+  std::string paths = "cpu,gpu";  // which shading paths to measure
 };
+
+#ifdef ZHSKIN_HAVE_GL
+// GPU frames (as run_case: new poses, light rotation, view and α each frame) for >= seconds. A
+// frame ends when the GPU has finished (glFinish), the shades left in GPU buffers for drawing, or,
+// with readback, once they are back in CPU memory (K = 1 only).
+CaseResult run_gpu_case(gl::GpuShadeEngine& engine, Scenario& sc, std::size_t K, double seconds, bool shadows,
+                        bool readback) {
+  std::vector<Pose> poses(K);
+  std::vector<Eigen::Vector3f> rgb;
+  ShLighting L;
+  Vec3 eye;
+  Brdf brdf;
+  CaseResult r;
+  double busy = 0;
+  const auto t_all = Clock::now();
+  for (int warm = 0; warm < 2; ++warm) {  // shader and buffer warm-up, not timed
+    for (auto& p : poses) p = sc.random_pose();
+    sc.next_frame(L, eye, brdf);
+    engine.shade_crowd(poses, {}, {.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows});
+    engine.finish();
+  }
+  while (r.frames < 3 || seconds_since(t_all) < seconds) {
+    for (auto& p : poses) p = sc.random_pose();  // scenario generation is not timed
+    const auto t0 = Clock::now();
+    sc.next_frame(L, eye, brdf);
+    const FastShadeFrame frame{.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows};
+    engine.shade_crowd(poses, {}, frame);
+    if (readback) engine.read_shades(rgb, 0);
+    else engine.finish();
+    busy += seconds_since(t0);
+    ++r.frames;
+  }
+  r.seconds = busy;
+  r.fps = r.frames / busy;
+  return r;
+}
+
+// The "gpu" path cases: K ∈ {1, 16, 256} with step 1 on the GPU and on the CPU, plus the single
+// character with its shades read back. Skipped, saying why, without an OpenGL 4.5 device.
+void run_gpu_cases(const PoseModel& model, Scenario& sc, double rt, double seconds, int all_threads,
+                   nlohmann::json& j) {
+  std::unique_ptr<gl::HeadlessContext> context;
+  try {
+    context = gl::HeadlessContext::create();
+  } catch (const Error& e) {
+    std::printf("gpu: skipped: %s\n", e.what());
+    j["gpu"] = {{"available", false}, {"reason", e.what()}};
+    return;
+  }
+  const std::string device = context->renderer();
+  j["gpu"] = {{"available", true}, {"renderer", device}, {"version", context->version()},
+              {"platform", context->platform()}};
+  std::printf("gpu: %s, OpenGL %s, EGL platform %s\n", device.c_str(), context->version().c_str(),
+              context->platform().c_str());
+  const double n = double(model.vertex_count());
+  const auto cpu_fps = [&](std::size_t K) {  // the CPU path's all-threads figure of this run, 0 if none
+    for (const auto& c : j["cases"])
+      if (c["path"] == "cpu" && c["characters"] == K && c["threads"] == all_threads && c["name"] != "character_f16")
+        return c["fps"].get<double>();
+    return 0.0;
+  };
+  for (gl::Synthesis synthesis : {gl::Synthesis::gpu, gl::Synthesis::cpu}) {
+    gl::GpuShadeEngine engine(model, {.synthesis = synthesis});
+    const double shade_flops_v = engine.shading_flops_per_vertex(phong_brdf(16), true);
+    struct Variant {
+      std::size_t K;
+      bool readback;
+    };
+    for (const Variant v : {Variant{1, false}, Variant{1, true}, Variant{16, false}, Variant{256, false}}) {
+      const std::size_t K = v.K;
+      const double secs = K == 256 ? std::max(seconds, 2.0) : seconds;
+      const CaseResult r = run_gpu_case(engine, sc, K, secs, true, v.readback);
+      const CaseResult u = run_gpu_case(engine, sc, K, secs / 2, false, v.readback);
+      const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
+      const double rt_frame = double(K) * rt + 1.0 / r.fps;
+      const double cpu = cpu_fps(K);
+      const std::string name = v.readback ? "character_readback" : K == 1 ? "character" : "crowd_" + std::to_string(K);
+      nlohmann::json cj = {{"name", name},
+                           {"characters", K},
+                           {"path", "gpu"},
+                           {"synthesis", gl::synthesis_name(synthesis)},
+                           {"device", device},
+                           {"threads", all_threads},
+                           {"frames", r.frames},
+                           {"fps", r.fps},
+                           {"vertex_shades_per_s", r.fps * n * double(K)},
+                           {"flops_per_frame", flops},
+                           {"achieved_gflops", flops * r.fps / 1e9},
+                           {"speedup_vs_raytrace", rt_frame * r.fps},
+                           {"unshadowed_fps", u.fps},
+                           {"cost_over_unshadowed", u.fps / r.fps}};
+      if (cpu > 0) cj["speedup_vs_cpu"] = r.fps / cpu;
+      std::printf("gpu %-18s K=%3zu synthesis=%s: %9.1f fps, %.3g vertex-shades/s, %.1f GFLOP/s, %.0fx vs ray "
+                  "tracing, %.2fx the unshadowed cost%s\n",
+                  name.c_str(), K, gl::synthesis_name(synthesis), r.fps, r.fps * n * double(K), flops * r.fps / 1e9,
+                  rt_frame * r.fps, u.fps / r.fps,
+                  cpu > 0 ? (", " + std::to_string(r.fps / cpu).substr(0, 5) + "x the CPU path (all threads)").c_str()
+                          : "");
+      j["cases"].push_back(cj);
+    }
+  }
+}
+#endif
 
 // Without MODEL: the default character baked (120 frames x 1024 rays) and fitted (2 lobes,
 // the shipped defaults) into out/bench-cache/, reused when it is already there.
@@ -172,6 +281,15 @@ std::string cached_default_model() {
 }
 
 void run_bench(const BenchArgs& a) {
+  bool want_cpu = false, want_gpu = false;
+  for (std::size_t b = 0; b <= a.paths.size();) {
+    const std::size_t e = std::min(a.paths.find(',', b), a.paths.size());
+    const std::string p = a.paths.substr(b, e - b);
+    if (p == "cpu") want_cpu = true;
+    else if (p == "gpu") want_gpu = true;
+    else fail("", "bench: unknown path '" + p + "' in --paths (expected cpu, gpu or cpu,gpu)");
+    b = e + 1;
+  }
   const std::string model_path = a.model.empty() ? cached_default_model() : a.model;
   const PoseModel model = load_model(model_path);
   const int all = tbb::info::default_concurrency();
@@ -204,7 +322,8 @@ void run_bench(const BenchArgs& a) {
   std::printf("ray-traced visibility (Embree, 256 rays/vertex): %.2f ms per character frame\n", rt * 1e3);
 
   j["cases"] = nlohmann::json::array();
-  for (std::size_t K : {std::size_t(1), std::size_t(16), std::size_t(256)}) {
+  const std::vector<std::size_t> cpu_crowds = want_cpu ? std::vector<std::size_t>{1, 16, 256} : std::vector<std::size_t>{};
+  for (std::size_t K : cpu_crowds) {
     for (int threads : {1, all}) {
       const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
       const CaseResult r = run_case(engine, sc, K, threads, secs, true);
@@ -235,7 +354,7 @@ void run_bench(const BenchArgs& a) {
     }
   }
   // The single character with float16 coefficient storage (half the model bytes per frame).
-  {
+  if (want_cpu) {
     ShadeEngine engine16(model, CoefficientStorage::f16);
     for (int threads : {1, all}) {
       const CaseResult r = run_case(engine16, sc, 1, threads, a.seconds, true);
@@ -252,7 +371,7 @@ void run_bench(const BenchArgs& a) {
     }
   }
   // Step 1 alone for the crowd of 256 (the mat-mat) against the FMA bound.
-  {
+  if (want_cpu) {
     const std::size_t K = 256, F = model.feature_count();
     std::vector<float> feats(K * F), params;
     for (std::size_t k = 0; k < K; ++k) {
@@ -276,6 +395,14 @@ void run_bench(const BenchArgs& a) {
                   best * 1e3, gflops, 100 * gflops / bound);
     }
   }
+  if (want_gpu) {
+#ifdef ZHSKIN_HAVE_GL
+    run_gpu_cases(model, sc, rt, a.seconds, all, j);
+#else
+    std::printf("gpu: skipped: this zhskin was built without OpenGL (ZHSKIN_BUILD_GL=OFF)\n");
+    j["gpu"] = {{"available", false}, {"reason", "built without OpenGL"}};
+#endif
+  }
   if (!a.json.empty()) {
     const std::string text = j.dump(2) + "\n";
     write_file_atomic(a.json, std::vector<std::uint8_t>(text.begin(), text.end()));
@@ -284,12 +411,16 @@ void run_bench(const BenchArgs& a) {
 }
 
 ZHSKIN_COMMAND([](CLI::App& app) {
-  auto* cmd = app.add_subcommand("bench", "Frames per second of the CPU shading for one character and crowds");
+  auto* cmd = app.add_subcommand("bench", "Frames per second of the CPU (and GPU) shading for one character and crowds");
   auto a = std::make_shared<BenchArgs>();
   cmd->add_option("MODEL", a->model, "Model file from zhskin fit (default: the default character, baked and fitted once into out/bench-cache)");
   cmd->add_option("--json", a->json, "Write the figures as JSON (docs/formats.md, Bench JSON)");
   cmd->add_option("--env", a->env, "Environment map for the lighting")->capture_default_str();
   cmd->add_option("--seconds", a->seconds, "Seconds per case (at least)")->capture_default_str();
+  cmd->add_option("--paths", a->paths,
+                  "Shading paths to measure, comma separated: cpu, gpu (the OpenGL 4.5 compute path; skipped "
+                  "with a message when no device offers OpenGL 4.5)")
+      ->capture_default_str();
   cmd->callback([a] { run_bench(*a); });
 });
 

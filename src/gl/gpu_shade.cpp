@@ -79,7 +79,8 @@ struct GpuShadeEngine::State {
   const PoseModel* model = nullptr;
   const Character* character = nullptr;
   GpuShadeOptions options;
-  std::size_t n = 0, K = 0, capacity_K = 0;
+  std::size_t n = 0, n_padded = 0, K = 0, capacity_K = 0;
+  std::size_t coefficient_bytes = 0;  // step 1's GPU buffers (block layout)
   int d = 0;
   GLuint skin_program = 0, shade_program = 0;
   // Per (character, vertex) outputs and inputs.
@@ -152,9 +153,10 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   s.options = options;
   s.n = model.vertex_count();
   s.d = model.params_per_vertex;
+  s.n_padded = (s.n + kSynthesisBlock - 1) / kSynthesisBlock * kSynthesisBlock;
   s.skin_program = compile_program(skinning_shader_source(), "skinning");
   try {
-    s.shade_program = compile_program(shading_shader_source(), "shading");
+    s.shade_program = compile_program(shading_shader_source(s.d, model.lobes, int(model.encoding)), "shading");
   } catch (...) {
     glDeleteProgram(s.skin_program);
     throw;
@@ -185,12 +187,37 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   buffer_data(s.bones, bones.size() * 4, bones.data(), GL_STATIC_DRAW);
   buffer_data(s.weights, weights.size() * 4, weights.data(), GL_STATIC_DRAW);
   buffer_data(s.indices, c.triangles.size() * 4, c.triangles.data(), GL_STATIC_DRAW);
-  // Step 1 data: the model's CSR coefficients (GPU synthesis only).
+  // Step 1 data (GPU synthesis only): the model's coefficients re-laid in lane-contiguous
+  // blocks of kSynthesisBlock vertices (gpu_shade_detail.hpp).
   if (options.synthesis == Synthesis::gpu) {
-    buffer_data(s.coefficients, model.coefficients.size() * 4, model.coefficients.data(), GL_STATIC_DRAW);
-    buffer_data(s.feature_offsets, model.feature_offsets.size() * 4, model.feature_offsets.data(), GL_STATIC_DRAW);
-    const std::vector<std::uint32_t> idx(model.feature_index.begin(), model.feature_index.end());
-    buffer_data(s.feature_index, idx.size() * 4, idx.data(), GL_STATIC_DRAW);
+    const std::size_t W = kSynthesisBlock, d = std::size_t(s.d), blocks = s.n_padded / W;
+    std::vector<std::uint32_t> block_rows(1, 0), block_features;
+    std::vector<float> block_coeffs;
+    std::vector<int> slot(model.feature_count(), -1);
+    for (std::size_t b = 0; b < blocks; ++b) {
+      const std::size_t p0 = b * W, p1 = std::min(s.n, p0 + W);
+      std::vector<std::uint32_t> used;
+      for (std::size_t p = p0; p < p1; ++p)
+        for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r)
+          used.push_back(model.feature_index[r]);
+      std::sort(used.begin(), used.end());
+      used.erase(std::unique(used.begin(), used.end()), used.end());
+      const std::size_t row0 = block_features.size();
+      for (std::size_t k = 0; k < used.size(); ++k) slot[used[k]] = int(k);
+      block_features.insert(block_features.end(), used.begin(), used.end());
+      block_coeffs.resize(block_features.size() * d * W, 0.0f);
+      for (std::size_t p = p0; p < p1; ++p)
+        for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r) {
+          const std::size_t row = row0 + std::size_t(slot[model.feature_index[r]]);
+          for (std::size_t q = 0; q < d; ++q)
+            block_coeffs[(row * d + q) * W + (p - p0)] = model.coefficients[std::size_t(r) * d + q];
+        }
+      block_rows.push_back(std::uint32_t(block_features.size()));
+    }
+    s.coefficient_bytes = block_coeffs.size() * 4 + block_rows.size() * 4 + block_features.size() * 4;
+    buffer_data(s.coefficients, block_coeffs.size() * 4, block_coeffs.data(), GL_STATIC_DRAW);
+    buffer_data(s.feature_offsets, block_rows.size() * 4, block_rows.data(), GL_STATIC_DRAW);
+    buffer_data(s.feature_index, block_features.size() * 4, block_features.data(), GL_STATIC_DRAW);
   } else {
     for (GLuint b : {s.coefficients, s.feature_offsets, s.feature_index}) buffer_data(b, 16, nullptr, GL_STATIC_DRAW);
   }
@@ -274,21 +301,20 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
   glUseProgram(s.skin_program);
   glProgramUniform1ui(s.skin_program, glGetUniformLocation(s.skin_program, "n_vertices"), n);
   glProgramUniform1ui(s.skin_program, glGetUniformLocation(s.skin_program, "n_characters"), KK);
+  glProgramUniform1ui(s.skin_program, glGetUniformLocation(s.skin_program, "n_padded"), GLuint(s.n_padded));
   glProgramUniform1ui(s.skin_program, glGetUniformLocation(s.skin_program, "n_influences"), s.influences);
   glProgramUniform1ui(s.skin_program, glGetUniformLocation(s.skin_program, "n_bones"), GLuint(nb));
-  s.dispatch(K * s.n);
+  s.dispatch(K * s.n_padded);
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
   // Steps 1-5.
   glUseProgram(s.shade_program);
   const GLuint p = s.shade_program;
   glProgramUniform1ui(p, glGetUniformLocation(p, "n_vertices"), n);
   glProgramUniform1ui(p, glGetUniformLocation(p, "n_characters"), KK);
+  glProgramUniform1ui(p, glGetUniformLocation(p, "n_padded"), GLuint(s.n_padded));
   glProgramUniform1ui(p, glGetUniformLocation(p, "n_features"), GLuint(F));
-  glProgramUniform1i(p, glGetUniformLocation(p, "d"), s.d);
-  glProgramUniform1i(p, glGetUniformLocation(p, "lobes"), m.lobes);
-  glProgramUniform1i(p, glGetUniformLocation(p, "encoding"), int(m.encoding));
   glProgramUniform1i(p, glGetUniformLocation(p, "flags"), flags);
-  s.dispatch(K * s.n);
+  s.dispatch(K * s.n_padded);
   glUseProgram(0);
   glMemoryBarrier(GL_VERTEX_ATTRIB_ARRAY_BARRIER_BIT | GL_ELEMENT_ARRAY_BARRIER_BIT | GL_SHADER_STORAGE_BARRIER_BIT |
                   GL_BUFFER_UPDATE_BARRIER_BIT);

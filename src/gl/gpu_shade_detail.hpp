@@ -25,6 +25,13 @@ inline constexpr int kBindPositions = 0, kBindNormals = 1, kBindTangents = 2, kB
                      kBindMatrices = 14;
 
 inline constexpr int kLocalSize = 64;  // invocations per work group (both passes)
+// Step 1 on the GPU reads the coefficients in blocks of kSynthesisBlock consecutive vertices (a
+// warp): block b uses the rows [block_rows[b], block_rows[b+1]) (the union of its vertices'
+// features, feature block_features[row]); row r holds d × kSynthesisBlock floats, lane-contiguous
+// (zero for a lane whose vertex does not use that feature). So a warp walks one row list in
+// lockstep and every load is one contiguous 128-byte line (shade_fast.cpp's layout, 32 lanes).
+// Invocations are laid out per character padded to whole blocks.
+inline constexpr int kSynthesisBlock = 32;
 
 // Shading-pass flags (uniform `flags`).
 inline constexpr int kFlagView = 1, kFlagTranslucent = 2, kFlagHemisphere = 4, kFlagGpuSynthesis = 8;
@@ -34,6 +41,8 @@ inline constexpr int kFlagView = 1, kFlagTranslucent = 2, kFlagHemisphere = 4, k
 int frame_constants(const FastShadeFrame& frame, std::vector<float>& out);
 
 std::string skinning_shader_source();
-std::string shading_shader_source();
+// The model's d, lobe count and encoding are compile-time constants of the shading program
+// (unrolled loops, the lobe parameters in registers).
+std::string shading_shader_source(int d, int lobes, int encoding);
 
 }  // namespace zhskin::gl::detail

@@ -22,6 +22,7 @@ std::string define(const char* name, double value) {
 std::string prelude() {
   std::string s = "#version 450 core\n";
   s += define("LOCAL_SIZE", kLocalSize);
+  s += define("SYNTH_BLOCK", kSynthesisBlock);
   s += define("B_POS", kBindPositions) + define("B_NRM", kBindNormals) + define("B_TAN", kBindTangents) +
        define("B_BIT", kBindBitangents) + define("B_SHADE", kBindShades) + define("B_CONSTS", kBindConsts) +
        define("B_PARAMS", kBindParams) + define("B_COEFF", kBindCoefficients) +
@@ -69,6 +70,7 @@ layout(std430, binding = B_WEIGHTS) readonly buffer Weights { float weights[]; }
 layout(std430, binding = B_MATS) readonly buffer Mats { vec4 mats[]; };          // 3 rows per (character, bone)
 
 uniform uint n_vertices;
+uniform uint n_padded;  // vertices per character rounded up to whole SYNTH_BLOCKs
 uniform uint n_characters;
 uniform uint n_influences;
 uniform uint n_bones;
@@ -83,9 +85,10 @@ void frame_from_z(vec3 n, out vec3 t, out vec3 b) {
 }
 
 void main() {
-  uint id = invocation();
-  if (id >= n_vertices * n_characters) return;
-  uint ch = id / n_vertices, v = id - ch * n_vertices;
+  uint slot = invocation();
+  uint ch = slot / n_padded, v = slot - ch * n_padded;
+  if (ch >= n_characters || v >= n_vertices) return;
+  uint id = ch * n_vertices + v;
   vec4 r0 = vec4(0.0), r1 = vec4(0.0), r2 = vec4(0.0);  // rows of the blended 3x4 M
   for (uint q = 0u; q < n_influences; ++q) {
     uint slot = v * n_influences + q;
@@ -124,8 +127,8 @@ void main() {
 )GLSL";
 }
 
-std::string shading_shader_source() {
-  return prelude() + R"GLSL(
+std::string shading_shader_source(int d, int lobes, int encoding) {
+  return prelude() + define("D", d) + define("LOBES", lobes) + define("ENCODING", encoding) + R"GLSL(
 // Steps 1-5 and §6 per (character, vertex), as shade_fast.cpp's shade_block.
 layout(std430, binding = B_POS) readonly buffer Positions { vec4 positions[]; };
 layout(std430, binding = B_NRM) readonly buffer Normals { vec4 normals[]; };
@@ -134,20 +137,19 @@ layout(std430, binding = B_BIT) readonly buffer Bitangents { vec4 bitangents[]; 
 layout(std430, binding = B_SHADE) writeonly buffer Shades { vec4 shades[]; };
 layout(std430, binding = B_CONSTS) readonly buffer Consts { float C[]; };
 layout(std430, binding = B_PARAMS) readonly buffer Params { float params[]; };   // CPU synthesis
-layout(std430, binding = B_COEFF) readonly buffer Coeffs { float coeffs[]; };    // GPU synthesis: CSR rows × d
-layout(std430, binding = B_FOFF) readonly buffer FOff { uint feature_offsets[]; };
-layout(std430, binding = B_FIDX) readonly buffer FIdx { uint feature_index[]; };
+layout(std430, binding = B_COEFF) readonly buffer Coeffs { float coeffs[]; };    // GPU synthesis: block rows
+layout(std430, binding = B_FOFF) readonly buffer FOff { uint block_rows[]; };
+layout(std430, binding = B_FIDX) readonly buffer FIdx { uint block_features[]; };
 layout(std430, binding = B_FEAT) readonly buffer Feat { float features[]; };     // F per character
 
 uniform uint n_vertices;
 uniform uint n_characters;
+uniform uint n_padded;  // vertices per character rounded up to whole SYNTH_BLOCKs
 uniform uint n_features;
-uniform int d;        // lobe parameters per vertex
-uniform int lobes;    // c
-uniform int encoding; // ZhAxisEncoding
 uniform int flags;
+// D (lobe parameters per vertex), LOBES (c) and ENCODING (ZhAxisEncoding) are #defined.
 
-float P[21];   // lobe parameters of this vertex (d <= 19)
+float P[D];    // lobe parameters of this vertex
 float V[16];   // v*
 float T[16];   // t = M v*
 
@@ -176,25 +178,26 @@ void add_lobe(vec3 a, vec4 g) {  // step 3: v*_i += sqrt(4π/(2l+1)) g_l y_i(a),
 vec3 axis_u(int base, int k) { return vec3(C[base + 3 * k], C[base + 3 * k + 1], C[base + 3 * k + 2]); }
 
 void main() {
-  uint id = invocation();
-  if (id >= n_vertices * n_characters) return;
-  uint ch = id / n_vertices, v = id - ch * n_vertices;
+  uint slot = invocation();
+  uint ch = slot / n_padded, v = slot - ch * n_padded;
+  if (ch >= n_characters || v >= n_vertices) return;
+  uint id = ch * n_vertices + v;
   vec3 p = positions[id].xyz, tt = tangents[id].xyz, bb = bitangents[id].xyz, nn = normals[id].xyz;
   bool hemisphere = (flags & F_HEMISPHERE) != 0;
 
   // Step 1: params_p = Σ_{j ∈ J_p} f_j X_p[j] (on the GPU), or the uploaded CPU result.
   if (!hemisphere) {
     if ((flags & F_GPU_SYNTHESIS) != 0) {
-      for (int q = 0; q < d; ++q) P[q] = 0.0;
-      uint fbase = ch * n_features;
-      for (uint r = feature_offsets[v]; r < feature_offsets[v + 1u]; ++r) {
-        float fj = features[fbase + feature_index[r]];
-        uint x = r * uint(d);
-        for (int q = 0; q < d; ++q) P[q] += fj * coeffs[x + uint(q)];
+      for (int q = 0; q < D; ++q) P[q] = 0.0;
+      uint fbase = ch * n_features, b = v / SYNTH_BLOCK, lane = v - b * SYNTH_BLOCK;
+      for (uint r = block_rows[b]; r < block_rows[b + 1u]; ++r) {
+        float fj = features[fbase + block_features[r]];
+        uint x = r * uint(D * SYNTH_BLOCK) + lane;
+        for (int q = 0; q < D; ++q) P[q] += fj * coeffs[x + uint(q * SYNTH_BLOCK)];
       }
     } else {
-      uint x = id * uint(d);
-      for (int q = 0; q < d; ++q) P[q] = params[x + uint(q)];
+      uint x = id * uint(D);
+      for (int q = 0; q < D; ++q) P[q] = params[x + uint(q)];
     }
   }
 
@@ -220,10 +223,10 @@ void main() {
              vec4(C[C_HEMI], C[C_HEMI + 1], C[C_HEMI + 2], C[C_HEMI + 3]));
   } else {
     int off = 0;
-    for (int x = 0; x < lobes; ++x) {
+    for (int x = 0; x < LOBES; ++x) {
       vec3 a;
       vec4 g;
-      if (encoding == ENC_HEMISPHERE_XY) {  // [a_x a_y (g0) g1 g2 g3]
+#if ENCODING == ENC_HEMISPHERE_XY  // [a_x a_y (g0) g1 g2 g3]
         float ax = P[off], ay = P[off + 1], az = 0.0;
         float r2 = ax * ax + ay * ay;
         if (r2 > 1.0) {
@@ -241,7 +244,7 @@ void main() {
           g = vec4(0.0, P[gb], P[gb + 1], P[gb + 2]);
           off += 5;
         }
-      } else {  // kUnitXYZ [a (g0) g1 g2 g3] normalised, kBand1Vector [w (g0) g2 g3'], a = w/|w|, g1 = |w|
+#else  // kUnitXYZ [a (g0) g1 g2 g3] normalised, kBand1Vector [w (g0) g2 g3'], a = w/|w|, g1 = |w|
         vec3 w = vec3(P[off], P[off + 1], P[off + 2]);
         float nrm = length(w);
         bool ok = nrm > 0.0 && !isinf(nrm);
@@ -250,10 +253,12 @@ void main() {
         int k = off + 3;
         g.x = 0.0;
         if (x == 0) g.x = P[k++];
-        if (encoding == ENC_UNIT_XYZ) g.y = P[k++];
+#if ENCODING == ENC_UNIT_XYZ
+        g.y = P[k++];
+#endif
         g.z = P[k], g.w = P[k + 1];
         off = k + 2;
-      }
+#endif
       add_lobe(vec3(dot(R0, a), dot(R1, a), dot(R2, a)), g);
     }
   }
