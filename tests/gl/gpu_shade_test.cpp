@@ -6,6 +6,7 @@
 // in every lobe encoding, both synthesis placements (CPU upload, GPU). Plus the skinned buffers
 // against the CPU Skinner, crowds against single characters, and bad input.
 // No OpenGL 4.5 is a test FAILURE here, never a silent skip: CI has llvmpipe.
+#include <epoxy/egl.h>
 #include <epoxy/gl.h>
 #include <gtest/gtest.h>
 
@@ -327,4 +328,17 @@ TEST_F(GpuShade, BadInputIsAClearError) {
   gpu.shade(rest, {}, frame, rgb);
   EXPECT_EQ(rgb.size(), model.vertex_count());
   EXPECT_GT(max_abs(rgb), 0.0);
+}
+
+// Without a current OpenGL context the engine refuses with a clear error (it cannot compile).
+TEST_F(GpuShade, NoCurrentContextIsAClearError) {
+  const PoseModel model = make_tube_model(1, ZhAxisEncoding::kHemisphereXY);
+  EGLDisplay display = eglGetCurrentDisplay();
+  ASSERT_NE(display, EGL_NO_DISPLAY);
+  ASSERT_TRUE(eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT));
+  const std::string message = test::expect_error([&] { GpuShadeEngine e(model); });
+  context()->make_current();
+  EXPECT_NE(message.find("no current OpenGL 4.5 context"), std::string::npos) << message;
+  GpuShadeEngine e(model);  // and with the context current again it works
+  EXPECT_EQ(e.vertex_count(), model.vertex_count());
 }
