@@ -190,7 +190,7 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   // Step 1 data (GPU synthesis only): the model's coefficients re-laid in lane-contiguous
   // blocks of kSynthesisBlock vertices (gpu_shade_detail.hpp).
   if (options.synthesis == Synthesis::gpu) {
-    const std::size_t W = kSynthesisBlock, d = std::size_t(s.d), blocks = s.n_padded / W;
+    const std::size_t W = kSynthesisBlock, d = std::size_t(s.d), d4 = (d + 3) / 4 * 4, blocks = s.n_padded / W;
     std::vector<std::uint32_t> block_rows(1, 0), block_features;
     std::vector<float> block_coeffs;
     std::vector<int> slot(model.feature_count(), -1);
@@ -205,12 +205,14 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
       const std::size_t row0 = block_features.size();
       for (std::size_t k = 0; k < used.size(); ++k) slot[used[k]] = int(k);
       block_features.insert(block_features.end(), used.begin(), used.end());
-      block_coeffs.resize(block_features.size() * d * W, 0.0f);
+      block_coeffs.resize(block_features.size() * d4 * W, 0.0f);
       for (std::size_t p = p0; p < p1; ++p)
         for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r) {
           const std::size_t row = row0 + std::size_t(slot[model.feature_index[r]]);
           for (std::size_t q = 0; q < d; ++q)
-            block_coeffs[(row * d + q) * W + (p - p0)] = model.coefficients[std::size_t(r) * d + q];
+            // vec4 (row, q / 4, lane), component q % 4
+            block_coeffs[((row * (d4 / 4) + q / 4) * W + (p - p0)) * 4 + q % 4] =
+                model.coefficients[std::size_t(r) * d + q];
         }
       block_rows.push_back(std::uint32_t(block_features.size()));
     }

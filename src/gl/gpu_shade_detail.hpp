@@ -27,9 +27,10 @@ inline constexpr int kBindPositions = 0, kBindNormals = 1, kBindTangents = 2, kB
 inline constexpr int kLocalSize = 64;  // invocations per work group (both passes)
 // Step 1 on the GPU reads the coefficients in blocks of kSynthesisBlock consecutive vertices (a
 // warp): block b uses the rows [block_rows[b], block_rows[b+1]) (the union of its vertices'
-// features, feature block_features[row]); row r holds d × kSynthesisBlock floats, lane-contiguous
-// (zero for a lane whose vertex does not use that feature). So a warp walks one row list in
-// lockstep and every load is one contiguous 128-byte line (shade_fast.cpp's layout, 32 lanes).
+// features, feature block_features[row]); row r holds ceil(d/4) × kSynthesisBlock vec4s, groups
+// of 4 parameters, lane-contiguous (zero for a lane whose vertex does not use that feature, and for
+// the padding parameters). So a warp walks one row list in lockstep and every load is one
+// contiguous 512-byte span (shade_fast.cpp's layout with 32 lanes of vec4).
 // Invocations are laid out per character padded to whole blocks.
 inline constexpr int kSynthesisBlock = 32;
 

@@ -137,7 +137,7 @@ layout(std430, binding = B_BIT) readonly buffer Bitangents { vec4 bitangents[]; 
 layout(std430, binding = B_SHADE) writeonly buffer Shades { vec4 shades[]; };
 layout(std430, binding = B_CONSTS) readonly buffer Consts { float C[]; };
 layout(std430, binding = B_PARAMS) readonly buffer Params { float params[]; };   // CPU synthesis
-layout(std430, binding = B_COEFF) readonly buffer Coeffs { float coeffs[]; };    // GPU synthesis: block rows
+layout(std430, binding = B_COEFF) readonly buffer Coeffs { vec4 coeffs[]; };     // GPU synthesis: block rows
 layout(std430, binding = B_FOFF) readonly buffer FOff { uint block_rows[]; };
 layout(std430, binding = B_FIDX) readonly buffer FIdx { uint block_features[]; };
 layout(std430, binding = B_FEAT) readonly buffer Feat { float features[]; };     // F per character
@@ -149,7 +149,8 @@ uniform uint n_features;
 uniform int flags;
 // D (lobe parameters per vertex), LOBES (c) and ENCODING (ZhAxisEncoding) are #defined.
 
-float P[D];    // lobe parameters of this vertex
+#define D4 ((D + 3) / 4)
+float P[4 * D4];  // lobe parameters of this vertex (padded to whole vec4s)
 float V[16];   // v*
 float T[16];   // t = M v*
 
@@ -188,13 +189,15 @@ void main() {
   // Step 1: params_p = Σ_{j ∈ J_p} f_j X_p[j] (on the GPU), or the uploaded CPU result.
   if (!hemisphere) {
     if ((flags & F_GPU_SYNTHESIS) != 0) {
-      for (int q = 0; q < D; ++q) P[q] = 0.0;
+      vec4 acc[D4];
+      for (int q = 0; q < D4; ++q) acc[q] = vec4(0.0);
       uint fbase = ch * n_features, b = v / SYNTH_BLOCK, lane = v - b * SYNTH_BLOCK;
       for (uint r = block_rows[b]; r < block_rows[b + 1u]; ++r) {
         float fj = features[fbase + block_features[r]];
-        uint x = r * uint(D * SYNTH_BLOCK) + lane;
-        for (int q = 0; q < D; ++q) P[q] += fj * coeffs[x + uint(q * SYNTH_BLOCK)];
+        uint x = r * uint(D4 * SYNTH_BLOCK) + lane;
+        for (int q = 0; q < D4; ++q) acc[q] += fj * coeffs[x + uint(q * SYNTH_BLOCK)];
       }
+      for (int q = 0; q < D4; ++q) P[4 * q] = acc[q].x, P[4 * q + 1] = acc[q].y, P[4 * q + 2] = acc[q].z, P[4 * q + 3] = acc[q].w;
     } else {
       uint x = id * uint(D);
       for (int q = 0; q < D; ++q) P[q] = params[x + uint(q)];
