@@ -56,7 +56,8 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
 // own limits; model "" = the default character, baked and fitted once into out/bench-cache.
 struct BenchArgs {
   std::string model, json, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
-  double seconds = 1.0;  // per case (at least)
+  double seconds = 1.0;            // per case (at least)
+  std::string paths = "cpu,gpu";   // which shading paths to measure
 };
 void run_bench(const BenchArgs& args);
 
