@@ -43,7 +43,8 @@ namespace zhskin::gl {
 // Where step 1 (lobe synthesis from the pose features) runs.
 enum class Synthesis {
   gpu,  // in the shading pass, from the model's coefficients held in a GPU buffer
-  cpu,  // on the CPU (PoseModel::synthesize_unchecked), uploaded each frame (the paper's split)
+  cpu,  // on the CPU, uploaded each frame (the paper's split): PoseModel::synthesize_unchecked for
+        // one character, ShadeEngine::synthesize_crowd (threaded mat-mat) for a crowd
 };
 const char* synthesis_name(Synthesis s);  // "gpu" / "cpu"
 

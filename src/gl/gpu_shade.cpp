@@ -91,6 +91,7 @@ struct GpuShadeEngine::State {
   std::uint32_t influences = 1;
   // CPU-side workspaces (no allocation per frame once warmed up).
   std::vector<float> mats_f, features_f, params_f, consts_f, readback;
+  std::unique_ptr<ShadeEngine> cpu_crowd;  // Synthesis::cpu with K > 1: its threaded mat-mat step 1
 
   GLuint* all_buffers[17] = {&positions, &normals, &tangents, &bitangents, &shades, &params, &features, &matrices,
                              &consts, &rest, &bones, &weights, &coefficients, &feature_offsets, &feature_index,
@@ -286,7 +287,13 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
     for (std::size_t b = 0; b < nb; ++b)
       for (int r = 0; r < 3; ++r)
         for (int col = 0; col < 4; ++col) s.mats_f[(k * nb + b) * 12 + 4 * r + col] = float(S[b](r, col));
-    if (s.options.synthesis == Synthesis::cpu) m.synthesize_unchecked(fk.data(), s.params_f.data() + k * s.n * d);
+    if (s.options.synthesis == Synthesis::cpu && K == 1) m.synthesize_unchecked(fk.data(), s.params_f.data());
+  }
+  if (s.options.synthesis == Synthesis::cpu && K > 1) {
+    // Step 1 for the crowd on the CPU as one matrix-matrix product (every coefficient row read once
+    // for all K feature vectors, oneTBB threads): ShadeEngine::synthesize_crowd.
+    if (!s.cpu_crowd) s.cpu_crowd = std::make_unique<ShadeEngine>(m);
+    s.cpu_crowd->synthesize_crowd(s.features_f, K, s.params_f);
   }
   s.ensure_characters(K);
   s.K = K;
