@@ -23,8 +23,10 @@
 //   shades_buffer()     (r, g, b, 1)         the shade, NOT clamped (clamp or tone-map to draw)
 //   index_buffer()      the character's triangles, 3 × uint32 per triangle (GL_ELEMENT_ARRAY_BUFFER)
 // Each shade call ends with glMemoryBarrier(vertex attribute | element | storage | buffer update
-// bits), so draws or reads issued after it see the results. The names stay valid (the storage may
-// be reallocated when a crowd grows: read the names after each call, not once).
+// bits), so draws or reads issued after it see the results. The buffer names are fixed for the
+// engine's life (a larger crowd reallocates their storage under the same names, so a VAO built on
+// them stays valid). GL state a shade call changes: the GL_SHADER_STORAGE_BUFFER indexed bindings
+// 0-14 (left bound to the engine's buffers) and the current program (left 0).
 #pragma once
 
 #include <Eigen/Core>

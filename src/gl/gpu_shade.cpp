@@ -295,6 +295,8 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
     if (!s.cpu_crowd) s.cpu_crowd = std::make_unique<ShadeEngine>(m);
     s.cpu_crowd->synthesize_crowd(s.features_f, K, s.params_f);
   }
+  while (glGetError() != GL_NO_ERROR) {
+  }  // an earlier caller's error is not this frame's
   s.ensure_characters(K);
   s.K = K;
   glNamedBufferSubData(s.consts, 0, kConstCount * sizeof(float), s.consts_f.data());
