@@ -217,6 +217,47 @@ TEST_F(GpuShade, EveryEncodingAndLobeCountMatchesCpu) {
   }
 }
 
+// Per-vertex joint subsets (the fit's --joint-subsets): each vertex uses its own sorted subset of
+// the features (the constant always), so the GPU's 32-vertex coefficient blocks hold unions with
+// zero padding; the CPU path's 16-vertex blocks differ. Includes a vertex count that is not a
+// multiple of 32 (partial last block) and a crowd.
+TEST_F(GpuShade, PerVertexFeatureSubsetsMatchCpu) {
+  PoseModel m = make_tube_model(2, ZhAxisEncoding::kBand1Vector, 31, 11);
+  const std::size_t nv = m.vertex_count(), F = m.feature_count(), d = m.params_per_vertex;
+  ASSERT_NE(nv % 32, 0u);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(-1, 1);
+  PoseModel sub = m;
+  sub.feature_offsets.assign(1, 0);
+  sub.feature_index.clear();
+  sub.coefficients.clear();
+  for (std::size_t p = 0; p < nv; ++p) {
+    for (std::size_t j = 0; j < F; ++j) {
+      if (j + 1 != F && (p / 5 + j) % 3 == 0) continue;  // drop some joint features, in runs of vertices
+      sub.feature_index.push_back(std::uint16_t(j));
+      for (std::size_t q = 0; q < d; ++q) sub.coefficients.push_back(m.coefficients[(p * F + j) * d + q]);
+    }
+    sub.feature_offsets.push_back(std::uint32_t(sub.feature_index.size()));
+  }
+  sub.joint_subsets = "test";
+  sub.validate("subset model");
+  ASSERT_LT(sub.feature_index.size(), nv * F);
+  const Character& c = sub.character;
+  ShadeEngine cpu(sub);
+  GpuShadeEngine gpu(sub);
+  const Brdf brdf = phong_brdf(10);
+  const FastShadeFrame frame{.lighting = random_lighting(8), .eye = Vec3(0.4, -2.6, 1.3), .brdf = &brdf};
+  std::vector<Pose> poses;
+  for (int k = 0; k < 3; ++k) poses.push_back(sample_clip(c, c.clip("bend"), 0.2 + 0.3 * k));
+  gpu.shade_crowd(poses, {}, frame);
+  for (std::size_t k = 0; k < poses.size(); ++k) {
+    std::vector<Eigen::Vector3f> want, got;
+    cpu.shade(poses[k], {}, frame, want);
+    gpu.read_shades(got, k);
+    EXPECT_LT(relative_error(got, want), 1e-4) << "pose " << k;
+  }
+}
+
 // Explicit features drive step 1 while the pose drives skinning (as ShadeEngine::shade).
 TEST_F(GpuShade, GivenFeaturesAreUsedAsIs) {
   const PoseModel model = make_tube_model(2, ZhAxisEncoding::kBand1Vector);
