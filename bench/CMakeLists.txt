@@ -1,10 +1,16 @@
 # Google Benchmark micro-benchmarks: every bench/*_bench.cpp goes into zhskin_microbench.
 find_package(benchmark REQUIRED)
 file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+if(NOT TARGET zhskin_gl)
+  list(FILTER srcs EXCLUDE REGEX "gpu_bench\\.cpp$")  # needs the OpenGL library
+endif()
 if(srcs)
   add_executable(zhskin_microbench ${srcs})
   target_link_libraries(zhskin_microbench PRIVATE zhskin_runtime benchmark::benchmark benchmark::benchmark_main)
   if(TARGET zhskin_offline)
     target_link_libraries(zhskin_microbench PRIVATE zhskin_offline)
+  endif()
+  if(TARGET zhskin_gl)
+    target_link_libraries(zhskin_microbench PRIVATE zhskin_gl)
   endif()
 endif()

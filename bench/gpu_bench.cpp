@@ -1,0 +1,106 @@
+// The GPU shading path (gpu_shade.hpp) beside the CPU fast path on the same procedural tube with a
+// dense hand-built model (~2750 vertices, 2 lobes, as shade_bench.cpp): one frame of steps 0-5
+// ending when the GPU has finished, step 1 on the GPU or on the CPU, and the same with the shades
+// read back. Skipped with the reason when there is no OpenGL 4.5 device. Whole-character figures
+// come from `zhskin bench --paths cpu,gpu` (docs/gpu.md).
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <random>
+
+#include "zhskin/error.hpp"
+#include "zhskin/gl_context.hpp"
+#include "zhskin/gpu_shade.hpp"
+
+using namespace zhskin;
+
+namespace {
+
+PoseModel gpu_bench_model() {
+  const Tube tube = make_bending_tube({.segments = 48, .rings = 57});
+  PoseModel m;
+  m.character = tube.character;
+  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
+  m.lobes = 2;
+  m.params_per_vertex = 11;
+  const std::size_t nv = m.vertex_count(), F = m.feature_count();
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> U(-0.5f, 0.5f);
+  for (std::size_t p = 0; p < nv; ++p) {
+    m.feature_offsets.push_back(std::uint32_t(p * F));
+    for (std::size_t j = 0; j < F; ++j) {
+      m.feature_index.push_back(std::uint16_t(j));
+      for (int q = 0; q < 11; ++q) m.coefficients.push_back(q == 2 && j + 1 == F ? 1.6f : U(rng));
+    }
+  }
+  m.feature_offsets.push_back(std::uint32_t(nv * F));
+  return m;
+}
+
+const PoseModel& gpu_model() {
+  static const PoseModel m = gpu_bench_model();
+  return m;
+}
+
+// One context for the process; null (with the reason) when there is no OpenGL 4.5.
+gl::HeadlessContext* gpu_context(std::string& why) {
+  static std::string reason;
+  static std::unique_ptr<gl::HeadlessContext> c = [] {
+    try {
+      return gl::HeadlessContext::create();
+    } catch (const Error& e) {
+      reason = e.what();
+      return std::unique_ptr<gl::HeadlessContext>();
+    }
+  }();
+  why = reason;
+  return c.get();
+}
+
+// range(0): 0 = step 1 on the GPU, 1 = on the CPU; range(1): 1 = read the shades back.
+void BM_GpuShadeFrame(benchmark::State& state) {
+  std::string why;
+  gl::HeadlessContext* context = gpu_context(why);
+  if (!context) {
+    state.SkipWithError(("no OpenGL 4.5: " + why).c_str());
+    return;
+  }
+  context->make_current();
+  const gl::Synthesis synthesis = state.range(0) ? gl::Synthesis::cpu : gl::Synthesis::gpu;
+  gl::GpuShadeEngine engine(gpu_model(), {.synthesis = synthesis});
+  const Character& c = gpu_model().character;
+  const ShLighting L = ShLighting::Random();
+  std::vector<Eigen::Vector3f> rgb;
+  double t = 0;
+  for (auto _ : state) {
+    const Brdf brdf = phong_brdf(2 + 30 * t);
+    const Pose pose = sample_clip(c, c.clips[0], t);
+    engine.shade(pose, {}, {.lighting = L, .eye = Vec3(1, -3, 1 + t), .brdf = &brdf});
+    if (state.range(1)) engine.read_shades(rgb);
+    else engine.finish();
+    t = t > 0.95 ? 0 : t + 0.05;
+  }
+  state.SetLabel(context->renderer());
+  state.SetItemsProcessed(state.iterations() * gpu_model().vertex_count());
+}
+BENCHMARK(BM_GpuShadeFrame)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Unit(benchmark::kMicrosecond)->UseRealTime();
+
+// The CPU fast path on the same model in the same process, for the ratio.
+void BM_GpuBenchCpuReference(benchmark::State& state) {
+  ShadeEngine engine(gpu_model());
+  const Character& c = gpu_model().character;
+  const ShLighting L = ShLighting::Random();
+  std::vector<Eigen::Vector3f> rgb;
+  double t = 0;
+  for (auto _ : state) {
+    const Brdf brdf = phong_brdf(2 + 30 * t);
+    const Pose pose = sample_clip(c, c.clips[0], t);
+    engine.shade(pose, {}, {.lighting = L, .eye = Vec3(1, -3, 1 + t), .brdf = &brdf}, rgb);
+    benchmark::DoNotOptimize(rgb.data());
+    t = t > 0.95 ? 0 : t + 0.05;
+  }
+  state.SetItemsProcessed(state.iterations() * gpu_model().vertex_count());
+}
+BENCHMARK(BM_GpuBenchCpuReference)->Unit(benchmark::kMicrosecond)->UseRealTime();
+
+}  // namespace
