@@ -1,8 +1,8 @@
 // zhskin bench MODEL [--json FILE] [--paths cpu,gpu]: frames per second of the fast CPU shading
 // (runtime_fast.hpp) and, where an OpenGL 4.5 device is present, of the GPU compute path
-// (gpu_shade.hpp, docs/gpu.md) for one character and crowds, beside a STREAM-like triad and an FMA-throughput loop measured
-// in the same run, and against ray tracing each frame's visibility with Embree (docs/runtime.md,
-// docs/formats.md "Bench JSON").
+// (gpu_shade.hpp, docs/gpu.md) for one character and crowds, beside a STREAM-like triad and an
+// FMA-throughput loop measured in the same run, and against ray tracing each frame's visibility
+// with Embree (docs/runtime.md, docs/formats.md "Bench JSON").
 #include <immintrin.h>
 
 #include <chrono>
@@ -250,12 +250,12 @@ void run_gpu_cases(const PoseModel& model, Scenario& sc, double rt, double secon
                            {"unshadowed_fps", u.fps},
                            {"cost_over_unshadowed", u.fps / r.fps}};
       if (cpu > 0) cj["speedup_vs_cpu"] = r.fps / cpu;
+      char vs_cpu[64] = "";
+      if (cpu > 0) std::snprintf(vs_cpu, sizeof vs_cpu, ", %.3gx the CPU path (all threads)", r.fps / cpu);
       std::printf("gpu %-18s K=%3zu synthesis=%s: %9.1f fps, %.3g vertex-shades/s, %.1f GFLOP/s, %.0fx vs ray "
                   "tracing, %.2fx the unshadowed cost%s\n",
                   name.c_str(), K, gl::synthesis_name(synthesis), r.fps, r.fps * n * double(K), flops * r.fps / 1e9,
-                  rt_frame * r.fps, u.fps / r.fps,
-                  cpu > 0 ? (", " + std::to_string(r.fps / cpu).substr(0, 5) + "x the CPU path (all threads)").c_str()
-                          : "");
+                  rt_frame * r.fps, u.fps / r.fps, vs_cpu);
       j["cases"].push_back(cj);
     }
   }
