@@ -50,7 +50,8 @@ struct RenderArgs {
   double time = 0;
   int frames = 0;  // 0: one image at --time
   int width = 512, height = 512;
-  bool compare = false, no_shadows = false, software = false, gpu = false;
+  bool compare = false, no_shadows = false, software = false;
+  std::string path = "cpu";  // where steps 0-5 run: cpu | gpu
   int rays = 1024;
   float exposure = 0;  // 0: automatic
   double fps = 24;
@@ -308,12 +309,12 @@ void run_render(const RenderArgs& a) {
 
   ShadeEngine engine(model);
   PanelDrawer drawer(c, a.software);
-  // --gpu: steps 0-5 by the OpenGL compute path (gpu_shade.hpp) in the drawer's context,
+  // --path gpu: steps 0-5 by the OpenGL compute path (gpu_shade.hpp) in the drawer's context,
   // read back (the error numbers and the software fall-back need the values on the CPU).
 #ifdef ZHSKIN_RENDER_GPU
   std::unique_ptr<gl::GpuShadeEngine> gpu;
-  if (a.gpu) {
-    if (!drawer.has_gl()) fail("", "--gpu needs OpenGL 4.5 (see the message above); drop --gpu for the CPU path");
+  if (a.path == "gpu") {
+    if (!drawer.has_gl()) fail("", "--path gpu needs OpenGL 4.5 (see the message above); use --path cpu");
     gpu = std::make_unique<gl::GpuShadeEngine>(model);
   }
   auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
@@ -321,7 +322,7 @@ void run_render(const RenderArgs& a) {
     else engine.shade(pose, {}, frame, rgb);
   };
 #else
-  if (a.gpu) fail("", "--gpu: this zhskin was built without the GPU compute path");
+  if (a.path == "gpu") fail("", "--path gpu: this zhskin was built without the GPU compute path");
   auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
     engine.shade(pose, {}, frame, rgb);
   };
@@ -329,7 +330,7 @@ void run_render(const RenderArgs& a) {
   const bool sequence = !ends_with(a.output, ".png");
   if (sequence) create_output_directory(a.output);
   std::printf("render %s (%zu vertices, %s, %s): shading on the %s, drawn with %s, %zu frame%s\n", a.model.c_str(),
-              c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), a.gpu ? "GPU" : "CPU", drawer.backend().c_str(),
+              c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), a.path == "gpu" ? "GPU" : "CPU", drawer.backend().c_str(),
               times.size(), times.size() > 1 ? "s" : "");
   float exposure = a.exposure;
   const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
@@ -451,7 +452,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--fps", a->fps, "Frame rate of the .mp4")->capture_default_str()->check(CLI::Range(1.0, 240.0));
   cmd->add_flag("--software", a->software, "Use the software rasteriser instead of OpenGL");
-  cmd->add_flag("--gpu", a->gpu, "Shade with the OpenGL compute path (gpu_shade.hpp) instead of the CPU");
+  cmd->add_option("--path", a->path, "Where steps 0-5 run: cpu (ShadeEngine) or gpu (OpenGL compute, gpu_shade.hpp)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"cpu", "gpu"}));
   cmd->callback([a] { run_render(*a); });
 });
 

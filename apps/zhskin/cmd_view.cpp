@@ -20,6 +20,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--brdf", a->brdf, brdf_syntax())->capture_default_str();
   cmd->add_option("--up", a->up, "World up axis (default: the character's tallest axis)")
       ->check(CLI::IsMember({"x", "y", "z"}));
+  cmd->add_option("--path", a->path, "Start on the cpu or the gpu (OpenGL compute) shading path")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"cpu", "gpu"}));
   cmd->add_flag("--no-shadows", a->no_shadows, "Start with shadows off");
   cmd->add_flag("--split", a->split, "Start in split view (zhskin | unshadowed)");
   cmd->add_flag("--paused", a->paused, "Start with the animation paused");

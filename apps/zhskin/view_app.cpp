@@ -384,6 +384,10 @@ void run_view(const ViewOptions& o) {
   v.shadows = !o.no_shadows;
   v.split = o.split;
   v.lobes = v.model->lobes;
+  v.path = o.path == "gpu" ? 1 : 0;
+#ifndef ZHSKIN_VIEW_GPU
+  if (v.path == 1) fail("", "--path gpu: this zhskin was built without the GPU compute path");
+#endif
 
   glfwSetErrorCallback(glfw_error);
   if (!glfwInit())
@@ -532,7 +536,9 @@ void run_view(const ViewOptions& o) {
       ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
       if (!o.screenshot.empty() && frame + 1 >= o.frames) {
         write_png(o.screenshot, read_back_buffer(fw, fh));
-        std::printf("wrote %s (%dx%d) after %d frames\n", o.screenshot.c_str(), fw, fh, frame + 1);
+        std::printf("wrote %s (%dx%d) after %d frames, shading on the %s\n", o.screenshot.c_str(), fw, fh, frame + 1,
+                    v.path == 1 ? "GPU" : "CPU");
+        if (!v.message.empty()) std::printf("%s\n", v.message.c_str());
         break;
       }
       glfwSwapBuffers(window);

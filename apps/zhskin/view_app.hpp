@@ -7,7 +7,7 @@
 namespace zhskin::cli {
 
 struct ViewOptions {
-  std::string model, env, animation, brdf = "phong:16", up;
+  std::string model, env, animation, brdf = "phong:16", up, path = "cpu";
   double time = 0;
   bool no_shadows = false, split = false, paused = false;
   int width = 1280, height = 760;

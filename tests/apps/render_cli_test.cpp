@@ -195,6 +195,25 @@ TEST(RenderCli, DirectionalLightLitSideDarkSideAndCrookShadow) {
   EXPECT_LT(on, 0.75 * off);
 }
 
+// --path gpu (the OpenGL compute shading, where this build has it) draws the same picture as
+// the CPU path: the two shade the same model to float rounding.
+TEST(RenderCli, GpuPathDrawsTheSamePictureAsTheCpuPath) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir();
+  const auto cpu = render("--time 0.7 --width 100 --height 100 " + kCamera + " -o " + shq(dir + "/cpu.png"));
+  const auto gpu = render("--path gpu --time 0.7 --width 100 --height 100 " + kCamera + " -o " + shq(dir + "/gpu.png"));
+  ASSERT_EQ(cpu.status, 0) << cpu.output;
+  if (gpu.status != 0 && gpu.output.find("built without") != std::string::npos) GTEST_SKIP() << gpu.output;
+  if (gpu.status != 0 && gpu.output.find("OpenGL 4.5") != std::string::npos) GTEST_SKIP() << gpu.output;
+  ASSERT_EQ(gpu.status, 0) << gpu.output;
+  EXPECT_NE(gpu.output.find("shading on the GPU"), std::string::npos) << gpu.output;
+  const ImageRGB8 a = read_png(dir + "/cpu.png"), b = read_png(dir + "/gpu.png");
+  ASSERT_EQ(a.rgb.size(), b.rgb.size());
+  int worst = 0;
+  for (std::size_t i = 0; i < a.rgb.size(); ++i) worst = std::max(worst, std::abs(int(a.rgb[i]) - int(b.rgb[i])));
+  EXPECT_LE(worst, 2) << "8-bit values differ by more than rounding";
+}
+
 TEST(RenderCli, SequenceWritesFramesAndAVideo) {
   ASSERT_FALSE(cli_path().empty());
   const std::string dir = zhskin::test::temp_dir() + "/seq";

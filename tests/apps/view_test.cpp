@@ -55,12 +55,13 @@ ImageRGB8 read_png(const std::string& path) {
 }
 
 // The viewer's screenshot after a few frames at a fixed, paused pose (the bent tube).
-ImageRGB8 screenshot(const std::string& extra, const std::string& name) {
+ImageRGB8 screenshot(const std::string& extra, const std::string& name, std::string* output = nullptr) {
   const std::string out = zhskin::test::temp_dir() + "/" + name;
   const auto r = run_command("xvfb-run -a -s '-screen 0 1024x768x24' " + shq(cli_path()) + " view " +
                              shq(tube_model_path()) + " --paused --time 1 --up z --brdf diffuse --width 800 --height 500 "
                              "--screenshot " + shq(out) + " --frames 4 " + extra);
   EXPECT_EQ(r.status, 0) << r.output;
+  if (output) *output = r.output;
   return read_png(out);
 }
 
@@ -101,6 +102,21 @@ TEST(ViewCli, ScreenshotIsNotBlankAndShowsTheShadows) {
   }
   EXPECT_GT(double(differing) / double(a.size()), 0.01);
   EXPECT_LT(sum_on, sum_off) << "shadows darken";
+}
+
+TEST(ViewCli, GpuPathShowsTheSameCharacterAsTheCpuPath) {
+  ASSERT_FALSE(cli_path().empty());
+  if (!have_xvfb()) GTEST_SKIP() << "xvfb-run is not installed";
+  std::string out;
+  const ImageRGB8 cpu = screenshot("", "cpu.png"), gpu = screenshot("--path gpu", "gpu.png", &out);
+  if (out.find("built without") != std::string::npos) GTEST_SKIP() << out;
+  EXPECT_NE(out.find("shading on the GPU"), std::string::npos) << out;
+  const std::vector<std::uint32_t> a = view_pixels(cpu), b = view_pixels(gpu);
+  ASSERT_EQ(a.size(), b.size());
+  int worst = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(int((a[i] >> (8 * k)) & 255) - int((b[i] >> (8 * k)) & 255)));
+  EXPECT_LE(worst, 2) << "the 3D views differ by more than rounding";
 }
 
 TEST(ViewCli, SplitViewScreenshot) {
