@@ -50,6 +50,7 @@ struct DemoOptions {
   std::string holdout = "blocks:20";
   int eval_rays = 512, eval_frames = 6;
   double bench_seconds = 0.3;
+  int picture_rays = 512, animation_frames = 48, animation_rays = 256;
   bool pictures = true, bench = true;
 };
 
@@ -174,10 +175,70 @@ void run_demo(const DemoOptions& o) {
              });
 
   std::printf("\n== 7/8 pictures: unshadowed | zhskin | ray-traced ground truth\n");
-  if (!o.pictures)
+  if (o.pictures) {
+    // Three of the held-out frames that eval traced (first, middle, last), three Phong
+    // exponents at each, translucency at the middle one; then the whole clip as a sequence.
+    const auto eb = read_file(eval_path);
+    const Json ej = Json::parse(eb.begin(), eb.end(), nullptr, false);
+    std::vector<std::size_t> shown;
+    if (!ej.is_discarded() && ej["shading_frames"].is_array() && !ej["shading_frames"].empty()) {
+      const auto& sf = ej["shading_frames"];
+      for (std::size_t i : {std::size_t(0), sf.size() / 2, sf.size() - 1})
+        if (shown.empty() || shown.back() != sf[i].get<std::size_t>()) shown.push_back(sf[i].get<std::size_t>());
+    }
+    const Bake b = load_bake(bake_path);
+    const std::string dir = o.out + "/compare";
+    fs::create_directories(dir, ec);
+    std::vector<std::pair<std::string, std::string>> jobs;  // brdf, frame label
+    for (std::size_t k = 0; k < shown.size(); ++k) {
+      const BakeFrame& f = b.frames.at(shown[k]);
+      std::vector<std::string> brdfs = {"phong:2", "phong:16", "phong:128"};
+      if (k == shown.size() / 2) brdfs.push_back("translucency:0.5");
+      for (const auto& brdf : brdfs) {
+        char name[160];
+        std::snprintf(name, sizeof name, "%s/%s_frame%03zu.png", dir.c_str(),
+                      brdf.substr(0, brdf.find(':')) == "phong" ? ("phong" + brdf.substr(6)).c_str() : "translucency",
+                      shown[k]);
+        const std::string png = name;
+        const std::string caption = brdf + " at held-out frame " + std::to_string(shown[k]) + " (" +
+                                    b.settings.animations.at(f.animation) + ", t = " + std::to_string(f.time).substr(0, 4) +
+                                    " s): unshadowed | zhskin | ray-traced truth";
+        stages.run("picture " + fs::path(png).filename().string(), png,
+                   "compare " + model_hash + " " + file_hash(o.env) + " " + brdf + " " + std::to_string(f.time), [&] {
+                     RenderArgs ra;
+                     ra.model = model_path;
+                     ra.env = o.env;
+                     ra.brdf = brdf;
+                     ra.animation = b.settings.animations.at(f.animation);
+                     ra.time = f.time;
+                     ra.compare = true;
+                     ra.rays = o.picture_rays;
+                     ra.output = png;
+                     run_render(ra);
+                     return Json::object();
+                   });
+        report.comparisons.push_back({png, caption});
+      }
+    }
+    const std::string anim_dir = o.out + "/animation";
+    stages.run("animation", anim_dir + "/frame_0000.png",
+               "animation " + model_hash + " " + file_hash(o.env) + " frames " + std::to_string(o.animation_frames), [&] {
+                 RenderArgs ra;
+                 ra.model = model_path;
+                 ra.env = o.env;
+                 ra.brdf = "phong:16";
+                 ra.frames = o.animation_frames;
+                 ra.compare = true;
+                 ra.rays = o.animation_rays;
+                 ra.width = ra.height = 320;
+                 ra.output = anim_dir;
+                 run_render(ra);
+                 return Json::object();
+               });
+    if (fs::exists(anim_dir + "/animation.mp4")) report.animation = anim_dir + "/animation.mp4";
+  } else {
     std::printf("skipped (--no-pictures)\n");
-  else
-    std::printf("not available in this build\n");
+  }
 
   std::printf("\n== 8/8 bench\n");
   const std::string bench_path = o.out + "/bench.json";
@@ -222,7 +283,7 @@ void run_demo(const DemoOptions& o) {
 
   std::printf("\n== summary (%.1f s)\n", seconds_since(t0));
   std::printf("  report:          %s\n", report_path.c_str());
-  std::printf("  files:           %s/{%s.zhbake, %s.zhmodel, eval.json, bench.json, plots/, *.png}\n", o.out.c_str(),
+  std::printf("  files:           %s/{%s.zhbake, %s.zhmodel, eval.json, bench.json, compare/, animation/, plots/}\n", o.out.c_str(),
               stem.c_str(), stem.c_str());
   if (!stages.reused().empty()) {
     std::string list;
@@ -271,6 +332,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--eval-rays", o->eval_rays, "Ground-truth rays per vertex and kernel")->capture_default_str();
   cmd->add_option("--eval-frames", o->eval_frames, "Held-out frames with ray-traced ground truth")->capture_default_str();
   cmd->add_option("--bench-seconds", o->bench_seconds, "Seconds per bench case")->capture_default_str();
+  cmd->add_option("--picture-rays", o->picture_rays, "Ground-truth rays per vertex of the comparison images")
+      ->capture_default_str();
+  cmd->add_option("--animation-frames", o->animation_frames, "Frames of the comparison animation")->capture_default_str();
   cmd->add_flag("!--no-pictures", o->pictures, "Skip the comparison images and the animation");
   cmd->add_flag("!--no-bench", o->bench, "Skip the bench");
   cmd->callback([o] { run_demo(*o); });

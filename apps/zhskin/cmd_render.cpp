@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "stages.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/eval.hpp"
@@ -43,20 +44,7 @@ namespace zhskin::cli {
 namespace {
 
 namespace fs = std::filesystem;
-const char* kRenderDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
-struct RenderArgs {
-  std::string model, animation, env = kRenderDefaultEnv, brdf = "phong:16", camera, up, output;
-  double time = 0;
-  int frames = 0;  // 0: one image at --time
-  int width = 512, height = 512;
-  bool compare = false, no_shadows = false, software = false;
-  std::string path = "cpu";  // where steps 0-5 run: cpu | gpu
-  int rays = 1024;
-  float exposure = 0;  // 0: automatic
-  double fps = 24;
-  std::uint64_t seed = 1;
-};
 
 bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -266,6 +254,8 @@ std::string shell_quote(const std::string& s) {
   return q + "'";
 }
 
+}  // namespace
+
 void run_render(const RenderArgs& a) {
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
     fail("", "--width and --height must be in 16..8192");
@@ -423,6 +413,8 @@ void run_render(const RenderArgs& a) {
     }
   }
 }
+
+namespace {
 
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("render", "Pictures of the shaded character (OpenGL, headless): PNG, sequences, "

@@ -61,4 +61,21 @@ struct BenchArgs {
 };
 void run_bench(const BenchArgs& args);
 
+// zhskin render (cmd_render.cpp): OpenGL (or software) pictures of a model's character with
+// its per-vertex shades; --compare puts unshadowed | zhskin | ray-traced truth side by side.
+struct RenderArgs {
+  std::string model, animation, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr",
+                                brdf = "phong:16", camera, up, output;
+  double time = 0;
+  int frames = 0;  // 0: one image at --time
+  int width = 512, height = 512;
+  bool compare = false, no_shadows = false, software = false;
+  std::string path = "cpu";  // where steps 0-5 run: cpu | gpu
+  int rays = 1024;
+  float exposure = 0;  // 0: automatic
+  double fps = 24;
+  std::uint64_t seed = 1;
+};
+void run_render(const RenderArgs& args);
+
 }  // namespace zhskin::cli

@@ -11,6 +11,9 @@
 #include <regex>
 #include <sstream>
 
+#define STB_IMAGE_IMPLEMENTATION
+#include <stb/stb_image.h>
+
 #include "test_support.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/character.hpp"
@@ -46,7 +49,7 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
   save_character(dir + "/tube.zhchar", make_bending_tube(p).character);
   const std::string out = dir + "/demo";
   const std::string cmd = cli + " demo --character " + dir + "/tube.zhchar --frames 12 --rays 256 --holdout every:3 " +
-                          "--eval-rays 128 --eval-frames 2 --bench-seconds 0.05 --out " + out;
+                          "--eval-rays 128 --eval-frames 2 --bench-seconds 0.05 --picture-rays 64 --animation-frames 3 --out " + out;
   auto r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
   for (const char* f : {"lighting_sh.png", "bake_ambient.png", "tube.zhbake", "tube.zhmodel", "eval.json", "bench.json",
@@ -56,6 +59,24 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
   EXPECT_NE(r.output.find("held-out error"), std::string::npos);
   EXPECT_NE(r.output.find("paper: > 170 Hz"), std::string::npos) << "the bench line is missing";
   EXPECT_EQ(load_bake(out + "/tube.zhbake").frame_count(), 12u);
+
+  // Comparison pictures: two shown frames (eval traced 2) x three Phong exponents, plus
+  // translucency; each is three panels wide and not one flat colour.
+  std::vector<std::string> pictures;
+  for (const auto& e : fs::directory_iterator(out + "/compare"))
+    if (e.path().extension() == ".png") pictures.push_back(e.path().string());
+  EXPECT_EQ(pictures.size(), 7u);
+  for (const auto& png : pictures) {
+    int w = 0, h = 0, n = 0;
+    unsigned char* px = stbi_load(png.c_str(), &w, &h, &n, 3);
+    ASSERT_NE(px, nullptr) << png;
+    EXPECT_GT(w, 2 * h) << png;
+    int lo = 255, hi = 0;
+    for (int i = 0; i < w * h * 3; ++i) lo = std::min<int>(lo, px[i]), hi = std::max<int>(hi, px[i]);
+    stbi_image_free(px);
+    EXPECT_GT(hi - lo, 100) << png << " is nearly one colour";
+  }
+  EXPECT_TRUE(fs::exists(out + "/animation/frame_0002.png"));
 
   // Errors finite, and the model beats the unshadowed baseline against ray-traced truth.
   const nlohmann::json e = read_json(out + "/eval.json");
@@ -83,7 +104,7 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
     std::smatch images, broken;
     ASSERT_TRUE(std::regex_search(dom, images, std::regex("data-images=\"([0-9]+)\""))) << "the page did not load";
     ASSERT_TRUE(std::regex_search(dom, broken, std::regex("data-broken-images=\"([0-9]+)\"")));
-    EXPECT_GE(std::stoi(images[1]), 3);
+    EXPECT_GE(std::stoi(images[1]), 10);
     EXPECT_EQ(std::stoi(broken[1]), 0);
   } else {
     ADD_FAILURE() << "chromium is not installed (scripts/install-deps brings it)";
