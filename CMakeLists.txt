@@ -97,6 +97,22 @@ if(ZHSKIN_BUILD_OFFLINE)
     target_compile_definitions(zhskin PRIVATE ZHSKIN_HAVE_GL=1)
   endif()
   install(TARGETS zhskin RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+  # ---- distributed bakes over MPI (optional): zhskin bake --mpi -------------
+  # A static library linked into the tool only; without MPI, `bake --mpi` says so.
+  find_package(MPI COMPONENTS CXX)
+  option(ZHSKIN_WITH_MPI "Build zhskin bake --mpi (distributed bakes over MPI)" ${MPI_CXX_FOUND})
+  if(ZHSKIN_WITH_MPI)
+    if(NOT MPI_CXX_FOUND)
+      message(FATAL_ERROR "ZHSKIN_WITH_MPI is ON but CMake found no MPI (Debian: libopenmpi-dev openmpi-bin)")
+    endif()
+    file(GLOB ZHSKIN_MPI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/mpi/*.cpp)
+    add_library(zhskin_mpi STATIC ${ZHSKIN_MPI_SOURCES})
+    target_include_directories(zhskin_mpi PRIVATE ${PROJECT_SOURCE_DIR}/src/offline)
+    target_link_libraries(zhskin_mpi PUBLIC zhskin_offline MPI::MPI_CXX PRIVATE TBB::tbb)
+    target_link_libraries(zhskin PRIVATE zhskin_mpi)
+    target_compile_definitions(zhskin PRIVATE ZHSKIN_HAVE_MPI=1)
+  endif()
 endif()
 
 # ---- install / package -----------------------------------------------------

@@ -7,6 +7,7 @@
 #include <memory>
 #include <thread>
 
+#include "bake_distributed.hpp"
 #include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/bake.hpp"
@@ -61,9 +62,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     bool resume = false;
   };
   auto a = std::make_shared<Args>();
-  cmd->add_option("FILE", a->input, "Character: any assimp-readable skinned mesh, or a zhskin character file")
-      ->required();
-  cmd->add_option("-o,--output", a->output, "Bake file to write")->required();
+  // FILE and -o are required unless --batch (checked by run_distributed_bake).
+  cmd->add_option("FILE", a->input, "Character: any assimp-readable skinned mesh, or a zhskin character file");
+  cmd->add_option("-o,--output", a->output, "Bake file to write");
   cmd->add_option("--animation", a->settings.animations, "Clip to bake (exact name as `zhskin info` prints; repeatable; default: all)");
   cmd->add_option("--frames", a->settings.frames, "Frames per animation, t_k = k*duration/N")->capture_default_str();
   cmd->add_option("--rays", a->settings.rays, "Directions over the whole sphere per vertex (half are traced)")
@@ -73,7 +74,12 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--offset", a->settings.offset_fraction, "Ray origin offset along n, x bounding-box diagonal")
       ->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue a stopped bake from OUTPUT.partial (same settings only)");
-  cmd->callback([a] { zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false); });
+  auto distributed = zhskin::cli::add_distributed_bake_options(cmd);
+  cmd->callback([a, distributed] {
+    if (zhskin::cli::run_distributed_bake(*distributed, {a->input, a->output, a->settings, a->threads, a->resume}))
+      return;
+    zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false);
+  });
 });
 
 }  // namespace

@@ -86,6 +86,13 @@ struct BakeRun {
   // Called after each finished frame with (frames done, total); for tests that stop
   // a bake part-way (return false to stop; the checkpoint keeps what was done).
   std::function<bool(std::size_t, std::size_t)> on_frame;
+  // Bake only the frames f for which frame_filter(f) holds (unset: every frame); the others
+  // stay zero. Distributed bakes (zhskin/bake_mpi.hpp) split the frame list this way, so
+  // each process bakes its share of exactly the frames a single-process bake has.
+  std::function<bool(std::size_t)> frame_filter;
+  // Called with the bake in progress and the frame index after each baked frame (after
+  // its checkpoint record), e.g. to send that frame's rows to another process.
+  std::function<void(const Bake&, std::size_t)> frame_baked;
 };
 
 // Bakes every frame (all cores; limit them with a tbb::global_control). Throws Error on

@@ -191,6 +191,7 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
   std::size_t finished = result.resumed_frames;
   for (std::size_t f = 0; f < nf; ++f) {
     if (done[f]) continue;
+    if (run.frame_filter && !run.frame_filter(f)) continue;
     sample_clip(bake.character, bake.character.clip(bake.animation_of(f)), bake.frames[f].time, pose);
     pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
     skinner.skin_pose(pose, mesh);
@@ -198,6 +199,7 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
     bake_pose(mesh, scene, s.rays, offset, s.seed, &bake.visibility[f * nv * kShCoeffs],
               &bake.visibility_cos[f * nv * kShCoeffs]);
     if (checkpoint) checkpoint->append(bake, f);
+    if (run.frame_baked) run.frame_baked(bake, f);
     done[f] = true;
     ++finished;
     progress.advance();

@@ -1,0 +1,174 @@
+// `zhskin bake --batch FILE`: the batch job file (docs/formats.md "Batch job file") and the
+// loop over its jobs, skipping those already baked from the same inputs.
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "bake_distributed.hpp"
+#include "stages.hpp"
+#include "zhskin/bake_batch.hpp"
+#include "zhskin/character_import.hpp"
+#include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
+#ifdef ZHSKIN_HAVE_MPI
+#include "zhskin/bake_mpi.hpp"
+#endif
+
+namespace zhskin::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// Applies the settings keys of one JSON object ("settings" or a job) to s; `where` names
+// the object in errors. Returns false for a key that is not a setting.
+bool apply_setting(const std::string& file, const std::string& where, const std::string& key, const json& v,
+                   BakeSettings& s) {
+  auto bad = [&](const char* want) { fail(file, where + ": \"" + key + "\" must be " + want); };
+  if (key == "frames" || key == "rays") {
+    if (!v.is_number_integer()) bad("an integer");
+    const auto n = v.get<long long>();
+    if (n < 0 || n > (1 << 30)) bad("a non-negative integer");
+    (key == "frames" ? s.frames : s.rays) = static_cast<int>(n);
+  } else if (key == "seed") {
+    if (!v.is_number_unsigned()) bad("a non-negative integer");
+    s.seed = v.get<std::uint64_t>();
+  } else if (key == "offset") {
+    if (!v.is_number()) bad("a number");
+    s.offset_fraction = v.get<double>();
+  } else if (key == "animations") {
+    if (!v.is_array()) bad("an array of clip names");
+    s.animations.clear();
+    for (const json& a : v) {
+      if (!a.is_string()) bad("an array of clip names");
+      s.animations.push_back(a.get<std::string>());
+    }
+  } else {
+    return false;
+  }
+  return true;
+}
+
+std::string resolve_path(const std::string& batch_file, const std::string& p) {
+  const fs::path path(p);
+  if (path.is_absolute()) return p;
+  return (fs::path(batch_file).parent_path() / path).lexically_normal().string();
+}
+
+int session_rank(const mpi::Session* session) {
+#ifdef ZHSKIN_HAVE_MPI
+  return session ? session->rank() : 0;
+#else
+  (void)session;
+  return 0;
+#endif
+}
+
+}  // namespace
+
+std::vector<BatchJob> load_batch(const std::string& path, const BakeSettings& defaults) {
+  const std::vector<std::uint8_t> bytes = read_file(path);
+  json j;
+  try {
+    j = json::parse(bytes.begin(), bytes.end());
+  } catch (const json::exception& e) {
+    fail(path, std::string("not a valid JSON batch job file: ") + e.what());
+  }
+  if (!j.is_object() || !j.contains("jobs")) fail(path, "a batch job file is a JSON object with a \"jobs\" array");
+  BakeSettings base = defaults;
+  for (const auto& [key, v] : j.items()) {
+    if (key == "jobs" || key == "comment") continue;
+    if (key != "settings") fail(path, "unknown top-level key \"" + key + "\" (expected settings, jobs, comment)");
+    if (!v.is_object()) fail(path, "\"settings\" must be an object");
+    for (const auto& [k, x] : v.items())
+      if (!apply_setting(path, "settings", k, x, base))
+        fail(path, "settings: unknown key \"" + k + "\" (expected animations, frames, rays, seed, offset)");
+  }
+  const json& list = j["jobs"];
+  if (!list.is_array() || list.empty()) fail(path, "\"jobs\" must be a non-empty array");
+  if (list.size() > 1000000) fail(path, "absurd number of jobs");
+  std::vector<BatchJob> jobs;
+  std::set<std::string> outputs;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string where = "job " + std::to_string(i + 1);
+    const json& o = list[i];
+    if (!o.is_object()) fail(path, where + ": must be an object with \"character\" and \"output\"");
+    BatchJob job;
+    job.settings = base;
+    for (const auto& [k, x] : o.items()) {
+      if (k == "character" || k == "output") {
+        if (!x.is_string() || x.get<std::string>().empty()) fail(path, where + ": \"" + k + "\" must be a non-empty path");
+        (k == "character" ? job.character : job.output) = resolve_path(path, x.get<std::string>());
+      } else if (k != "comment" && !apply_setting(path, where, k, x, job.settings)) {
+        fail(path, where + ": unknown key \"" + k +
+                       "\" (expected character, output, animations, frames, rays, seed, offset, comment)");
+      }
+    }
+    if (job.character.empty() || job.output.empty()) fail(path, where + ": needs \"character\" and \"output\"");
+    if (!outputs.insert(fs::absolute(job.output).lexically_normal().string()).second)
+      fail(path, where + ": output " + job.output + " is already written by an earlier job");
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+BatchSummary run_batch(const std::string& batch_path, const BakeArgs& args, const mpi::Session* session) {
+  const bool leader = session == nullptr || session_rank(session) == 0;
+  // Every step that can fail runs on every rank together (collective_step), so that all
+  // ranks agree on what failed and stay in step; without MPI it simply runs.
+  auto step = [&](const std::function<void()>& f) {
+#ifdef ZHSKIN_HAVE_MPI
+    if (session) return mpi::collective_step(f);
+#endif
+    f();
+  };
+  std::vector<BatchJob> jobs;
+  step([&] { jobs = load_batch(batch_path, args.settings); });
+
+  BatchSummary sum;
+  for (std::size_t k = 0; k < jobs.size(); ++k) {
+    const BatchJob& job = jobs[k];
+    const std::string tag = "[" + std::to_string(k + 1) + "/" + std::to_string(jobs.size()) + "]";
+    try {
+      Character character;
+      step([&] { character = load_any_character(job.character); });
+      // Rank 0 alone reads the existing output; every rank follows its verdict.
+      bool current = false;
+      std::string why;
+      step([&] {
+        if (!leader) return;
+        current = bake_up_to_date(job.output, character, job.settings, &why);
+        if (!current && fs::path(job.output).has_parent_path()) fs::create_directories(fs::path(job.output).parent_path());
+      });
+#ifdef ZHSKIN_HAVE_MPI
+      if (session) current = mpi::broadcast_flag(current);
+#endif
+      if (current) {
+        if (leader) std::printf("batch %s: skipped %s (already baked from the same inputs)\n", tag.c_str(), job.output.c_str());
+        ++sum.skipped;
+        continue;
+      }
+      if (leader) std::printf("batch %s: baking %s (%s)\n", tag.c_str(), job.output.c_str(), why.c_str());
+      std::fflush(stdout);
+#ifdef ZHSKIN_HAVE_MPI
+      if (session) {
+        run_bake_mpi(*session, job.character, job.settings, args.resume, job.output, false);
+        ++sum.baked;
+        continue;
+      }
+#endif
+      run_bake(job.character, job.settings, args.threads, args.resume, job.output, false);
+      ++sum.baked;
+    } catch (const Error& e) {
+      ++sum.failed;
+      if (leader) std::fprintf(stderr, "zhskin: error: batch %s: %s\n", tag.c_str(), e.what());
+    }
+  }
+  if (leader)
+    std::printf("batch %s: %zu baked, %zu skipped, %zu failed\n", batch_path.c_str(), sum.baked, sum.skipped,
+                sum.failed);
+  return sum;
+}
+
+}  // namespace zhskin::cli
