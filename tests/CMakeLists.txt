@@ -30,6 +30,13 @@ if(ZHSKIN_BUILD_OFFLINE)
       add_dependencies(${t} zhskin)
     endif()
   endforeach()
+  # bake --mpi / --batch through the CLI; the MPI cases run under CMake's mpiexec.
+  if(TARGET bake_mpi_test)
+    add_dependencies(bake_mpi_test zhskin)
+    if(ZHSKIN_WITH_MPI)
+      target_compile_definitions(bake_mpi_test PRIVATE ZHSKIN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+    endif()
+  endif()
 endif()
 
 # find_package(zhskin) from a tiny consumer project, against a real `cmake --install`.
