@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <list>
+#include <thread>
 
 #include "bake_checkpoint.hpp"  // src/offline: bake_fingerprint, BakeCheckpoint
 #include "zhskin/error.hpp"
@@ -59,6 +60,18 @@ struct FrameRecord {
   }
 };
 
+// A barrier that waits by polling with short sleeps: Open MPI's blocking calls spin, which
+// would take a core from ranks still baking on the same node.
+void gentle_barrier() {
+  MPI_Request request;
+  MPI_Ibarrier(MPI_COMM_WORLD, &request);
+  for (int done = 0;;) {
+    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+    if (done) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
+
 [[noreturn]] void abort_job(int rank, const std::string& message) {
   std::fprintf(stderr, "zhskin: error: rank %d: %s\n", rank, message.c_str());
   std::fflush(stderr);
@@ -79,9 +92,14 @@ class Gatherer {
     while (received_ < expected_) {
       int flag = 0;
       MPI_Status st;
-      if (blocking) MPI_Probe(MPI_ANY_SOURCE, kFrameTag, MPI_COMM_WORLD, &st), flag = 1;
-      else MPI_Iprobe(MPI_ANY_SOURCE, kFrameTag, MPI_COMM_WORLD, &flag, &st);
-      if (!flag) return;
+      MPI_Iprobe(MPI_ANY_SOURCE, kFrameTag, MPI_COMM_WORLD, &flag, &st);
+      if (!flag && !blocking) return;
+      if (!flag) {
+        // Waiting: poll gently rather than spin in MPI_Probe, which would take a core from
+        // ranks still baking on this node.
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        continue;
+      }
       int count = 0;
       MPI_Get_count(&st, MPI_BYTE, &count);
       if (std::size_t(count) != rec_.bytes()) abort_job(0, "frame record of the wrong size from rank " + std::to_string(st.MPI_SOURCE));
@@ -120,9 +138,13 @@ class Sender {
       it = done ? pending_.erase(it) : std::next(it);
     }
   }
-  void finish() {
-    for (auto& p : pending_) MPI_Wait(&p.request, MPI_STATUS_IGNORE);
-    pending_.clear();
+  void finish() {  // polls gently, as Gatherer::receive does
+    while (!pending_.empty()) {
+      int done = 0;
+      MPI_Test(&pending_.front().request, &done, MPI_STATUS_IGNORE);
+      if (done) pending_.pop_front();
+      else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
   }
   std::uint64_t bytes() const { return bytes_; }
 
@@ -238,6 +260,7 @@ DistributedBakeResult bake_distributed(const Character& c, const BakeSettings& s
 
   // 5. Rank 0: the rest of the frames, then the bake file; the part files go.
   if (rank == 0) gatherer->receive(true);
+  gentle_barrier();
   result.ranks.resize(std::size_t(size));
   MPI_Gather(&mine, sizeof(RankStats), MPI_BYTE, result.ranks.data(), sizeof(RankStats), MPI_BYTE, 0, MPI_COMM_WORLD);
   collective_step([&] {

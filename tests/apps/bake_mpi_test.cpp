@@ -147,8 +147,9 @@ TEST(BakeMpi, RanksGiveTheSingleProcessBytes) {
     // (The FBX test mesh imports facing inwards, normals and winding alike, so all its rays
     // are occluded and its visibility is zero; its frames still differ in their features.
     // The tube's visibility is not.)
-    if (c.name == "tube")
+    if (c.name == "tube") {
       EXPECT_TRUE(std::any_of(b.visibility.begin(), b.visibility.end(), [](float v) { return v != 0; }));
+    }
     for (int ranks : {2, 3}) {
       const std::string out = dir + "/" + c.name + "_np" + std::to_string(ranks) + ".zhbake";
       r = run_mpi(ranks, "bake " + c.character + c.settings + "--mpi -o " + out);
