@@ -56,6 +56,15 @@ std::string resolve_path(const std::string& batch_file, const std::string& p) {
   return (fs::path(batch_file).parent_path() / path).lexically_normal().string();
 }
 
+int session_size(const mpi::Session* session) {
+#ifdef ZHSKIN_HAVE_MPI
+  return session ? session->size() : 1;
+#else
+  (void)session;
+  return 1;
+#endif
+}
+
 int session_rank(const mpi::Session* session) {
 #ifdef ZHSKIN_HAVE_MPI
   return session ? session->rank() : 0;
@@ -113,46 +122,57 @@ std::vector<BatchJob> load_batch(const std::string& path, const BakeSettings& de
   return jobs;
 }
 
-BatchSummary run_batch(const std::string& batch_path, const BakeArgs& args, const mpi::Session* session) {
-  const bool leader = session == nullptr || session_rank(session) == 0;
-  // Every step that can fail runs on every rank together (collective_step), so that all
-  // ranks agree on what failed and stay in step; without MPI it simply runs.
+BatchSummary run_batch(const std::string& batch_path, const BakeArgs& args, const mpi::Session* session,
+                       bool whole_jobs) {
+  const int rank = session_rank(session), ranks = session_size(session);
+  // shared: every job is baked by all ranks together (bake_distributed); otherwise each
+  // process bakes whole jobs alone, job k on rank k mod ranks.
+  const bool shared = session != nullptr && !whole_jobs;
+  const bool speaker = !shared || rank == 0;  // prints the lines of the jobs it runs
+  // With shared jobs every step that can fail runs on all ranks together
+  // (collective_step), so that they agree on what failed and stay in step.
   auto step = [&](const std::function<void()>& f) {
 #ifdef ZHSKIN_HAVE_MPI
-    if (session) return mpi::collective_step(f);
+    if (shared) return mpi::collective_step(f);
 #endif
     f();
   };
   std::vector<BatchJob> jobs;
-  step([&] { jobs = load_batch(batch_path, args.settings); });
+#ifdef ZHSKIN_HAVE_MPI
+  if (session) mpi::collective_step([&] { jobs = load_batch(batch_path, args.settings); });
+  else
+#endif
+    jobs = load_batch(batch_path, args.settings);
 
   BatchSummary sum;
   for (std::size_t k = 0; k < jobs.size(); ++k) {
+    if (!shared && std::size_t(rank) != k % std::size_t(ranks)) continue;
     const BatchJob& job = jobs[k];
-    const std::string tag = "[" + std::to_string(k + 1) + "/" + std::to_string(jobs.size()) + "]";
+    std::string tag = "[" + std::to_string(k + 1) + "/" + std::to_string(jobs.size()) + "]";
+    if (session && !shared) tag += " rank " + std::to_string(rank);
     try {
       Character character;
       step([&] { character = load_any_character(job.character); });
-      // Rank 0 alone reads the existing output; every rank follows its verdict.
+      // One process reads the existing output; with shared jobs every rank follows rank 0.
       bool current = false;
       std::string why;
       step([&] {
-        if (!leader) return;
+        if (!speaker) return;
         current = bake_up_to_date(job.output, character, job.settings, &why);
         if (!current && fs::path(job.output).has_parent_path()) fs::create_directories(fs::path(job.output).parent_path());
       });
 #ifdef ZHSKIN_HAVE_MPI
-      if (session) current = mpi::broadcast_flag(current);
+      if (shared) current = mpi::broadcast_flag(current);
 #endif
       if (current) {
-        if (leader) std::printf("batch %s: skipped %s (already baked from the same inputs)\n", tag.c_str(), job.output.c_str());
+        if (speaker) std::printf("batch %s: skipped %s (already baked from the same inputs)\n", tag.c_str(), job.output.c_str());
         ++sum.skipped;
         continue;
       }
-      if (leader) std::printf("batch %s: baking %s (%s)\n", tag.c_str(), job.output.c_str(), why.c_str());
+      if (speaker) std::printf("batch %s: baking %s (%s)\n", tag.c_str(), job.output.c_str(), why.c_str());
       std::fflush(stdout);
 #ifdef ZHSKIN_HAVE_MPI
-      if (session) {
+      if (shared) {
         run_bake_mpi(*session, job.character, job.settings, args.resume, job.output, false);
         ++sum.baked;
         continue;
@@ -162,10 +182,17 @@ BatchSummary run_batch(const std::string& batch_path, const BakeArgs& args, cons
       ++sum.baked;
     } catch (const Error& e) {
       ++sum.failed;
-      if (leader) std::fprintf(stderr, "zhskin: error: batch %s: %s\n", tag.c_str(), e.what());
+      if (speaker) std::fprintf(stderr, "zhskin: error: batch %s: %s\n", tag.c_str(), e.what());
     }
   }
-  if (leader)
+#ifdef ZHSKIN_HAVE_MPI
+  if (session && !shared) {
+    std::vector<std::uint64_t> counts = {sum.baked, sum.skipped, sum.failed};
+    mpi::sum_over_ranks(counts);
+    sum = {counts[0], counts[1], counts[2]};
+  }
+#endif
+  if (rank == 0)
     std::printf("batch %s: %zu baked, %zu skipped, %zu failed\n", batch_path.c_str(), sum.baked, sum.skipped,
                 sum.failed);
   return sum;

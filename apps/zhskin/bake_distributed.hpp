@@ -18,6 +18,9 @@ namespace zhskin::cli {
 struct DistributedBakeOptions {
   bool mpi = false;   // --mpi: one bake spread over the ranks of mpirun
   std::string batch;  // --batch FILE: the jobs of a batch job file
+  // --mpi-unit with --batch --mpi: "frame" (every job over all ranks), "job" (whole jobs
+  // per rank), "auto" (job when the batch has at least as many jobs as ranks).
+  std::string unit = "auto";
 };
 std::shared_ptr<DistributedBakeOptions> add_distributed_bake_options(CLI::App* bake);
 
@@ -53,7 +56,10 @@ void run_bake_mpi(const mpi::Session& session, const std::string& input, const B
                   const std::string& output, bool quiet);
 
 // The batch loop, with or without MPI (session null: this process alone). Every job is
-// attempted; a job that fails is reported on its own line.
-BatchSummary run_batch(const std::string& batch_path, const BakeArgs& args, const mpi::Session* session);
+// attempted; a job that fails is reported on its own line. Under MPI, whole_jobs gives
+// each rank whole jobs (job k to rank k mod N, each baked by one process); otherwise every
+// job is spread over all ranks. The summary counts every rank's jobs.
+BatchSummary run_batch(const std::string& batch_path, const BakeArgs& args, const mpi::Session* session,
+                       bool whole_jobs = false);
 
 }  // namespace zhskin::cli

@@ -54,6 +54,11 @@ std::shared_ptr<DistributedBakeOptions> add_distributed_bake_options(CLI::App* b
   bake->add_option("--batch", o->batch,
                    "Bake every job of a batch job file (JSON, docs/formats.md), skipping those already baked; "
                    "no FILE or -o then");
+  bake->add_option("--mpi-unit", o->unit,
+                   "With --batch --mpi: frame (each job over all ranks), job (whole jobs per rank), auto (job when "
+                   "there are at least as many jobs as ranks)")
+      ->check(CLI::IsMember({"auto", "frame", "job"}))
+      ->capture_default_str();
   return o;
 }
 
@@ -118,8 +123,20 @@ bool run_distributed_bake(const DistributedBakeOptions& o, const BakeArgs& a) {
     // Each rank's threads: --threads, else this node's cores shared by its ranks.
     const int threads = a.threads > 0 ? a.threads : std::max(1, hardware_threads() / session.local_size());
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
-    if (o.batch.empty()) run_bake_mpi(session, a.input, a.settings, a.resume, a.output, false);
-    else check(run_batch(o.batch, a, &session));
+    if (o.batch.empty()) {
+      run_bake_mpi(session, a.input, a.settings, a.resume, a.output, false);
+      return;
+    }
+    BakeArgs per_rank = a;
+    per_rank.threads = threads;
+    bool whole_jobs = o.unit == "job";
+    if (o.unit == "auto") {
+      // Whole jobs cost no gathering and balance well once there are enough of them.
+      std::size_t count = 0;
+      mpi::collective_step([&] { count = load_batch(o.batch, a.settings).size(); });
+      whole_jobs = count >= std::size_t(session.size());
+    }
+    check(run_batch(o.batch, per_rank, &session, whole_jobs));
   });
 #endif
   return true;

@@ -48,6 +48,9 @@ void collective_step(const std::function<void()>& step);
 // Rank 0 broadcasts value to every rank. Collective.
 bool broadcast_flag(bool value);
 
+// Element-wise sum over all ranks, the result on every rank. Collective.
+void sum_over_ranks(std::vector<std::uint64_t>& values);
+
 struct DistributedBakeRun {
   std::string output;   // the bake file rank 0 writes; part files beside it
   bool resume = false;  // reuse the part files of an earlier run (same settings only)

@@ -1,6 +1,7 @@
 // MPI start-up and the collective error handling of distributed bakes (zhskin/bake_mpi.hpp).
 #include <mpi.h>
 
+#include <algorithm>
 #include <string>
 
 #include "zhskin/bake_mpi.hpp"
@@ -53,6 +54,12 @@ bool broadcast_flag(bool value) {
   int v = value ? 1 : 0;
   MPI_Bcast(&v, 1, MPI_INT, 0, MPI_COMM_WORLD);
   return v != 0;
+}
+
+void sum_over_ranks(std::vector<std::uint64_t>& values) {
+  std::vector<unsigned long long> in(values.begin(), values.end()), out(values.size());
+  MPI_Allreduce(in.data(), out.data(), static_cast<int>(in.size()), MPI_UNSIGNED_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+  std::copy(out.begin(), out.end(), values.begin());
 }
 
 }  // namespace zhskin::mpi

@@ -5,7 +5,8 @@
 //  - a rank killed with SIGKILL mid-bake, then a --resume (with another rank count), gives
 //    the same bytes and reuses the frames the part files hold;
 //  - a batch bakes every job to the same bytes as single bakes, then skips what is done
-//    (with and without MPI) and re-bakes a job whose settings changed;
+//    (with and without MPI, jobs over all ranks or whole jobs per rank) and re-bakes a job
+//    whose settings changed or whose output is damaged;
 //  - bad batch files give one-line errors naming the file.
 // Without MPI (ZHSKIN_MPIEXEC unset) the MPI cases are skipped and `--mpi` must say so.
 #include <gtest/gtest.h>
@@ -276,16 +277,24 @@ TEST(BakeBatch, BakesThenSkipsWhatIsDone) {
   EXPECT_EQ(file_bytes(fbx_out), file_bytes(dir + "/fbx_ref.zhbake"));
 
   if (!std::string(kMpiexec).empty()) {
-    // Under MPI: skips the same jobs; a fresh output is baked across the ranks, same bytes.
+    // Under MPI, each job over all ranks (--mpi-unit frame): skips the same job, bakes the
+    // missing one across the ranks, same bytes.
+    r = run("bake " + tube() + " --frames 5 --rays 512 --seed 3 --threads 1 -o " + dir + "/tube_ref.zhbake");
+    ASSERT_EQ(r.status, 0) << r.output;
     fs::remove(tube_out);
-    r = run_mpi(2, "bake --batch " + jobs + " --mpi --threads 1");
+    r = run_mpi(2, "bake --batch " + jobs + " --mpi --mpi-unit frame --threads 1");
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("1 baked, 1 skipped"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("over 2 ranks"), std::string::npos) << r.output;
-    r = run("bake " + tube() + " --frames 5 --rays 512 --seed 3 --threads 1 -o " + dir + "/tube_ref.zhbake");
-    ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_EQ(file_bytes(tube_out), file_bytes(dir + "/tube_ref.zhbake"));
-    r = run_mpi(2, "bake --batch " + jobs + " --mpi");
+    // Whole jobs per rank (auto: 2 jobs, 2 ranks): job 2 on rank 1, same bytes; then all skipped.
+    fs::remove(tube_out);
+    r = run_mpi(2, "bake --batch " + jobs + " --mpi --threads 1");
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("[2/2] rank 1: baking"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("1 baked, 1 skipped"), std::string::npos) << r.output;
+    EXPECT_EQ(file_bytes(tube_out), file_bytes(dir + "/tube_ref.zhbake"));
+    r = run_mpi(3, "bake --batch " + jobs + " --mpi --mpi-unit job");
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("0 baked, 2 skipped"), std::string::npos) << r.output;
   }
