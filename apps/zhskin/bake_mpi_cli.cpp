@@ -24,9 +24,9 @@ int launcher_world_size() {
   return 1;
 }
 
+#ifdef ZHSKIN_HAVE_MPI
 int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
 
-#ifdef ZHSKIN_HAVE_MPI
 // Runs body in an MPI session. Rank 0 throws what body throws (main prints it once); the
 // other ranks, which throw the same message (collective_step), exit 1 silently.
 void with_session(const std::function<void(const mpi::Session&)>& body) {
