@@ -170,12 +170,13 @@ std::vector<std::string> part_files(const std::string& output) {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
+    const std::string path = out.has_parent_path() ? (dir / name).string() : name;  // as `output` spells it
     if (name == stem) {
-      found.push_back((dir / name).string());
+      found.push_back(path);
     } else if (name.size() > stem.size() + 2 && name.compare(0, stem.size() + 2, stem + ".r") == 0) {
       const std::string digits = name.substr(stem.size() + 2);
       if (std::all_of(digits.begin(), digits.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
-        found.push_back(out.has_parent_path() ? (dir / name).string() : name);
+        found.push_back(path);
     }
   }
   std::sort(found.begin(), found.end());
