@@ -3,6 +3,7 @@
 #include "zhskin/bake_mpi.hpp"
 
 #include <mpi.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -205,6 +206,12 @@ DistributedBakeResult bake_distributed(const Character& c, const BakeSettings& s
   // 2. What is done already (rank 0 reads every part file), told to every rank.
   std::vector<char> done(nf, 0);
   collective_step([&] {
+    // Every rank must be able to write its part file beside the output (else fail here,
+    // together, rather than abort the job once baking has started).
+    const std::filesystem::path dir = std::filesystem::path(run.output).parent_path();
+    const std::string d = dir.empty() ? "." : dir.string();
+    if (!std::filesystem::is_directory(d) || ::access(d.c_str(), W_OK) != 0)
+      fail(run.output, "cannot write there: " + d + " is not a writable directory");
     if (rank != 0) return;
     const std::vector<std::string> parts = part_files(run.output);
     if (!run.resume) {
