@@ -262,6 +262,11 @@ DistributedBakeResult bake_distributed(const Character& c, const BakeSettings& s
   } catch (const std::exception& e) {
     abort_job(rank, e.what());
   }
+  // Guards the contract with bake_visibility (frame_filter honoured, frame_baked called once
+  // per baked frame): a rank that baked other than its share must not yield a file.
+  const auto share = static_cast<std::uint64_t>(std::count(owner.begin(), owner.end(), rank));
+  if (mine.frames != share)
+    abort_job(rank, "internal error: baked " + std::to_string(mine.frames) + " frames, dealt " + std::to_string(share));
   mine.bake_seconds = seconds_since(tb);
   sender.finish();
   mine.bytes_sent = sender.bytes();
