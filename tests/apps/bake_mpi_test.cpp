@@ -145,12 +145,9 @@ TEST(BakeMpi, RanksGiveTheSingleProcessBytes) {
     ASSERT_EQ(r.status, 0) << r.output;
     const Bake b = load_bake(single);
     ASSERT_GT(b.frame_count(), 2u);
-    // (The FBX file's mesh, a cube, faces inwards in the file itself: normals and winding
-    // alike, as assimp reads them. All its rays are occluded and its visibility is zero; its
-    // frames still differ in their features. The tube's visibility is not zero.)
-    if (c.name == "tube") {
-      EXPECT_TRUE(std::any_of(b.visibility.begin(), b.visibility.end(), [](float v) { return v != 0; }));
-    }
+    // (The FBX file's mesh faces inwards in the file itself; the importer turns it outward,
+    // so both characters have non-zero visibility.)
+    EXPECT_TRUE(std::any_of(b.visibility.begin(), b.visibility.end(), [](float v) { return v != 0; })) << c.name;
     for (int ranks : {2, 3}) {
       const std::string out = dir + "/" + c.name + "_np" + std::to_string(ranks) + ".zhbake";
       r = run_mpi(ranks, "bake " + c.character + c.settings + "--mpi -o " + out);
