@@ -21,7 +21,9 @@ build: configure
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
-demo: build
+# The demo needs only the command-line tool: build that target alone (tests come with `make test`).
+demo: configure
+	@cmake --build $(BUILD) -j $(JOBS) --target zhskin
 	$(ZHSKIN) demo --out out/demo
 
 bench: build

@@ -162,7 +162,7 @@ void write_demo_report(const std::string& path, const DemoReport& r) {
        "shaded for poses the fit never saw, against ray-traced ground truth (Nowrouzezahrai et al., EG 2008).</p>\n";
   h << "<h2>Unshadowed | zhskin | ray-traced ground truth</h2>\n";
   if (r.comparisons.empty()) h << "<p>No comparison images (zhskin was built without OpenGL).</p>\n";
-  images(h, r.comparisons, "full");
+  images(h, r.comparisons, "half");
   if (!r.animation.empty() && std::filesystem::exists(r.animation))
     h << "<h2>Animation</h2>\n<video controls loop muted autoplay src=\"" << data_uri(r.animation, "video/mp4")
       << "\"></video>\n";
