@@ -38,10 +38,10 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int
   const double traced = double(sum.frames - sum.resumed_frames) * sum.vertices * (result.bake.settings.rays / 2);
   sum.rays_per_second = sum.seconds > 0 ? traced / sum.seconds : 0;
   if (!quiet) {
-    std::printf("baked %s: %zu frames (%zu resumed) x %zu vertices, %d rays (%d traced) per vertex, "
+    std::printf("baked %s: %zu frames (%zu resumed; augment %s) x %zu vertices, %d rays (%d traced) per vertex, "
                 "%zu moving joints\n",
-                input.c_str(), sum.frames, sum.resumed_frames, sum.vertices, result.bake.settings.rays,
-                result.bake.settings.rays / 2, result.bake.feature_spec.joints.size());
+                input.c_str(), sum.frames, sum.resumed_frames, result.bake.settings.augment.spec().c_str(), sum.vertices,
+                result.bake.settings.rays, result.bake.settings.rays / 2, result.bake.feature_spec.joints.size());
     std::printf("  %.2f s, %.1f M rays/s on %d threads -> %s\n", sum.seconds, sum.rays_per_second / 1e6,
                 threads > 0 ? threads : hw, output.c_str());
   }
@@ -57,6 +57,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   struct Args {
     std::string input, output;
     zhskin::BakeSettings settings;
+    std::string augment = zhskin::kDefaultBakeAugment;
     int threads = 0;
     bool resume = false;
   };
@@ -72,8 +73,14 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--seed", a->settings.seed, "Seed of the per-vertex direction twist")->capture_default_str();
   cmd->add_option("--offset", a->settings.offset_fraction, "Ray origin offset along n, x bounding-box diagonal")
       ->capture_default_str();
+  cmd->add_option("--augment", a->augment,
+                  "Extra training poses: none, or a comma list of blend:N, mix:N[:E], perturb:N[:S] (docs/bake.md)")
+      ->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue a stopped bake from OUTPUT.partial (same settings only)");
-  cmd->callback([a] { zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false); });
+  cmd->callback([a] {
+    a->settings.augment = zhskin::parse_bake_augment(a->augment);
+    zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false);
+  });
 });
 
 }  // namespace

@@ -24,9 +24,9 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
                    bool quiet) {
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
-  const Bake bake = load_bake(bake_path);
   FitSettings s = settings;
   s.progress = !quiet && interactive_terminal();
+  const Bake bake = with_holdout_poses(load_bake(bake_path), s.holdout, s.progress);  // perturb:S poses
   FitReport rep;
   const PoseModel model = fit_model(bake, s, &rep);
   save_model(output, model);
@@ -69,7 +69,8 @@ namespace {
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("fit", "Fit ZH lobes over a bake and the linear pose -> lobes model");
   struct Args {
-    std::string bake, output, encoding = "band1", joints = "global";
+    std::string bake, output, encoding = "band1", joints = zhskin::joint_subsets_name(zhskin::FitSettings{}.subsets);
+    std::string ridge = zhskin::FitSettings{}.ridge_per_vertex ? "vertex" : "group";
     zhskin::FitSettings settings;
     int threads = 0;
   };
@@ -77,9 +78,24 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("BAKE", a->bake, "Bake file from `zhskin bake`")->required();
   cmd->add_option("-o,--output", a->output, "Model file to write")->required();
   cmd->add_option("--lobes", a->settings.lobes, "ZH lobes per vertex (1..3)")->capture_default_str()->check(CLI::Range(1, 3));
-  cmd->add_option("--holdout", a->settings.holdout, "blocks:N | half | animation:NAME | every:K | none")
+  cmd->add_option("--holdout", a->settings.holdout, "blocks:N | half | animation:NAME | every:K | perturb:S | none")
       ->capture_default_str();
-  cmd->add_option("--joints", a->joints, "Per-vertex feature sets: global (the paper) or chain")->capture_default_str();
+  cmd->add_option("--joints", a->joints,
+                  "Per-vertex feature sets: global (the paper), chain (kinematic neighbourhood) or select "
+                  "(forward selection by CV)")
+      ->capture_default_str();
+  cmd->add_option("--max-joints", a->settings.max_joints, "select: at most this many joints per vertex")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 64));
+  cmd->add_option("--min-gain", a->settings.min_gain, "select: add a joint only if it lowers the CV error by this share")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--clamp", a->settings.clamp_features,
+                  "Clamp features into the training poses' range at runtime (true/false)")
+      ->capture_default_str();
+  cmd->add_option("--ridge", a->ridge, "Ridge weight by CV per vertex or per group of vertices sharing a feature set")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"vertex", "group"}));
   cmd->add_option("--encoding", a->encoding, "Lobe axis encoding: xy (a_z >= 0), xyz, band1")->capture_default_str();
   cmd->add_option("--lobe-ridge", a->settings.lobe_ridge, "Ridge on the g of each per-frame lobe fit")
       ->capture_default_str();
@@ -88,6 +104,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->callback([a] {
     a->settings.encoding = zhskin::cli::parse_lobe_encoding(a->encoding);
     a->settings.subsets = zhskin::parse_joint_subsets(a->joints);
+    a->settings.ridge_per_vertex = a->ridge == "vertex";
     zhskin::cli::run_fit(a->bake, a->settings, a->threads, a->output, false);
   });
 });

@@ -26,6 +26,30 @@ namespace zhskin {
 
 class RayScene;
 
+// Training-pose augmentation (bake_augment.cpp, docs/bake.md): poses added after the clip
+// frames, each made from one or two clip frames of the bake (its sources), so a hold-out
+// can keep every augmented pose whose sources are all training frames and drop the rest.
+//   blend:N      N poses, each the whole-pose interpolation (slerp of rotations, lerp of
+//                translations and scales) at t ~ U[0, 1] between two clip frames (of
+//                different clips when the bake has more than one)
+//   mix:N[:E]    N poses between two clip frames A, B: translations and non-moving joints
+//                at one t ~ U[0, 1], every moving joint's rotation at its own
+//                t_j ~ U[-E, 1+E] (default E = 0.25): each joint within, and somewhat
+//                beyond, the range between the two frames, the joints decorrelated
+//   perturb:N[:S] N poses, each a clip frame with every moving joint's rotation composed
+//                with a random rotation (uniform axis, angle ~ U[0, S]; default 0.2 rad)
+// A spec is "none" or a comma-separated list of these; "none" (the library default)
+// bakes the clip frames alone.
+struct BakeAugment {
+  int blend = 0, mix = 0, perturb = 0;
+  double mix_extend = 0.25, perturb_radians = 0.2;
+  bool empty() const { return blend + mix + perturb == 0; }
+  std::string spec() const;  // canonical form, "none" when empty
+};
+BakeAugment parse_bake_augment(const std::string& spec);  // throws Error
+// What `zhskin bake` uses unless told otherwise (docs/generalisation.md measures it).
+inline constexpr const char* kDefaultBakeAugment = "mix:240";
+
 struct BakeSettings {
   std::vector<std::string> animations;  // exact clip names; empty: every clip
   int frames = 120;                     // per animation: t_k = k·duration/frames, k < frames
@@ -33,19 +57,32 @@ struct BakeSettings {
   double offset_fraction = 1e-4;        // ray origin offset along n, × bounding-box diagonal
   std::uint64_t seed = 1;               // per-vertex twist of the direction set
   FeatureEncoding encoding = FeatureEncoding::axis_angle;
+  BakeAugment augment;                  // extra training poses (none by default)
 };
 
-// One baked frame: which clip, which sample, at what time (seconds).
+// Where a baked pose comes from. heldout_perturb poses are made in memory for the
+// perturb:S hold-out (never written by zhskin bake).
+enum class BakePoseKind : std::uint32_t { clip = 0, blend = 1, mix = 2, perturb = 3, heldout_perturb = 4 };
+const char* bake_pose_kind_name(BakePoseKind k);
+
+// One baked frame: which clip, which sample, at what time (seconds). Augmented poses keep
+// the animation of their first source, index = their number among the augmented poses,
+// time 0, and name their source clip frames (a clip frame: itself, twice).
 struct BakeFrame {
   std::uint32_t animation = 0;  // index into Bake::animations
   std::uint32_t index = 0;      // k in t_k = k·duration/frames
   double time = 0;
+  BakePoseKind kind = BakePoseKind::clip;
+  std::uint32_t source[2] = {UINT32_MAX, UINT32_MAX};  // bake frame indices; UINT32_MAX: itself
+  bool is_clip() const { return kind == BakePoseKind::clip; }
 };
 
 struct Bake {
   Character character;
   BakeSettings settings;            // settings.animations resolved to the clips baked
   std::vector<BakeFrame> frames;
+  std::vector<Pose> poses;          // one per frame (the local transforms baked); may be
+                                    // empty in hand-made bakes: then clip frames are sampled
   PoseFeatureSpec feature_spec;     // the moving joints of the baked clips
   std::vector<double> features;     // frames × feature_spec.size(), row-major
   std::vector<float> visibility;    // frames × vertices × 16, unweighted SH visibility
@@ -61,13 +98,29 @@ struct Bake {
   }
   const double* frame_features(std::size_t frame) const { return &features[frame * feature_spec.size()]; }
   const std::string& animation_of(std::size_t frame) const { return settings.animations[frames[frame].animation]; }
-  // The pose of a baked frame (sampled again from the character's clip).
+  // The pose of a baked frame (stored; sampled from its clip when poses is empty).
   Pose pose(std::size_t frame) const;
 };
 
 // Sample times of one clip: t_k = k·duration/frames, k = 0..frames-1; one frame (t = 0)
 // for a zero-duration clip.
 std::vector<double> bake_frame_times(const Clip& clip, int frames);
+
+// The clip frames of the settings' animations, then the augmented poses
+// (append_augmented_poses): fills bake.frames and bake.poses.
+void plan_bake_poses(Bake& bake);
+// Appends settings.augment's poses to bake.frames / bake.poses (bake_augment.cpp);
+// deterministic in settings.seed. The clip frames must be in place.
+void append_augmented_poses(Bake& bake);
+// The moving joints' rotations of a pose composed with random rotations of angle <= S
+// (uniform axis, angle ~ U[0, S]); rng state advanced. Used by perturb augmentation and
+// the perturb:S hold-out.
+Pose perturb_pose(const Bake& bake, const Pose& pose, double max_radians, std::uint64_t& rng);
+
+// For the perturb:S hold-out (fit.hpp): a copy of the bake with one heldout_perturb pose
+// per held-out clip frame of blocks:20 (that frame perturbed by up to S radians, seeded by
+// the bake's seed), ray-traced with the bake's own settings. Other specs: the bake as is.
+Bake with_holdout_poses(const Bake& bake, const std::string& holdout_spec, bool progress = false);
 
 // Validates settings against the character (clip names exist, rays >= 32 and even,
 // frames >= 1, offset finite and positive) and resolves an empty animation list to all
@@ -100,7 +153,9 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& settings, con
 
 // The bake file (docs/formats.md): written atomically; read with full validation.
 inline constexpr char kBakeMagic[9] = "ZHSKBAKE";
-inline constexpr std::uint32_t kBakeVersion = 1;
+// Version 2 stores every baked pose, its kind and sources, and the augmentation spec;
+// version 1 files (clip frames only) are still read, their poses sampled from the clips.
+inline constexpr std::uint32_t kBakeVersion = 2;
 void save_bake(const std::string& path, const Bake& bake);
 Bake load_bake(const std::string& path);
 

@@ -20,7 +20,13 @@ namespace zhskin {
 //   half            the second half (k >= frames/2) is held out
 //   animation:NAME  every frame of NAME is held out; the other animations train
 //   every:K         frames with k % K == K-1 are held out
+//   perturb:S       blocks:20's held-out clip frames, each perturbed by up to S radians per
+//                   moving joint and ray-traced (with_holdout_poses, bake.hpp): those
+//                   heldout_perturb poses are held out, the clip frames they come from
+//                   are dropped, blocks:20's training frames train
 //   none            nothing is held out
+// Augmented poses (bake.hpp BakeAugment) train when none of their source frames is held
+// out, and are dropped otherwise; heldout_perturb poses count only for perturb:S.
 struct Holdout {
   std::string spec;
   std::vector<std::uint32_t> training, heldout;  // bake frame indices, ascending
@@ -28,12 +34,16 @@ struct Holdout {
 // Throws Error for an unknown spec, an unknown animation, or a split that leaves no
 // training frames (or, for a spec other than none, no held-out frames).
 Holdout make_holdout(const Bake& bake, const std::string& spec);
+// S of a perturb:S spec, 0 for any other spec; throws Error for a malformed perturb spec.
+double perturb_holdout_radians(const std::string& spec);
 
 // How each vertex's feature set J_p is chosen (zhskin/model.hpp).
 enum class JointSubsets {
   global,  // every feature (the paper)
   chain,   // joints that move the vertex (its weighted bones and their ancestors below the
            // skeleton root), their children, and the constant
+  select,  // chosen per vertex from every moving joint by greedy forward selection under
+           // K-fold cross-validation inside the training frames (fit_select.cpp)
 };
 JointSubsets parse_joint_subsets(const std::string& name);
 const char* joint_subsets_name(JointSubsets s);
@@ -49,6 +59,17 @@ struct FitSettings {
   // nearly parallel lobes can cancel with huge opposite coefficients, which no linear
   // model can follow (docs/fit.md has the measurements).
   double lobe_ridge = 1e-2;
+  // select: at most this many joints per vertex, each added only while it lowers the CV
+  // error by at least min_gain (relative).
+  int max_joints = 4;
+  double min_gain = 0.02;
+  // The ridge weight by CV per vertex (true) or shared (false): for global and chain one
+  // weight per group of vertices sharing a feature set (global: one for the character),
+  // for select one weight for all vertices, minimising the CV error pooled over them.
+  bool ridge_per_vertex = true;
+  // Store the training poses' feature range in the model, so the runtime clamps features
+  // into it (PoseModel::feature_lo/hi) instead of extrapolating.
+  bool clamp_features = true;
   bool progress = false;
 };
 
@@ -77,6 +98,55 @@ struct RidgeSolution {
 RidgeSolution ridge_cv(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, int folds);
 // The same with a fixed absolute λ.
 Eigen::MatrixXd ridge_solve(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, double lambda);
+
+// ---- per-vertex selection (fit_select.cpp) -------------------------------------------
+
+// K-fold cross-validation of ridge regressions on one feature matrix A (rows: training
+// frames; columns: features, the last the constant, never penalised), shared by every
+// target block B: folds are contiguous row blocks; per fold the feature Gram matrices
+// centred on the fold's training rows are computed once, and a target adds only its
+// cross products. Ridge weights are relative to trace(AᵀA)/m of the centred A (m the
+// non-constant columns), scaled to each fold's row count. Needs rows >= 2·folds for CV.
+class RidgeCv {
+ public:
+  RidgeCv(const Eigen::MatrixXd& A, int folds);
+  struct Target {  // per fold (the last entry: all rows)
+    std::vector<Eigen::RowVectorXd> mean_b;
+    std::vector<Eigen::MatrixXd> R, Rv;  // centred Aᵀ B on training / validation rows
+    std::vector<double> bv;              // Σ ||b - mean_b||² on validation rows
+  };
+  Target target(const Eigen::MatrixXd& B) const;
+  // Σ over folds of the validation squared error of the ridge on feature columns `cols`
+  // (non-constant columns; the intercept is always fitted), per relative weight of grid().
+  // An empty set predicts the training mean.
+  std::vector<double> cv_errors(const Target& t, const std::vector<int>& cols) const;
+  // The ridge on all rows: (cols.size() + 1) × B.cols(), the last row the intercept.
+  Eigen::MatrixXd solve(const Target& t, const std::vector<int>& cols, double lambda_relative) const;
+  const std::vector<double>& grid() const;
+  bool can_cross_validate() const { return folds_ > 0; }
+
+ private:
+  int m_ = 0, folds_ = 0;  // folds_ = 0: too few rows, no CV
+  double scale_ = 1;
+  std::vector<std::vector<int>> train_rows_, val_rows_;  // per fold, then all rows (train only)
+  std::vector<Eigen::RowVectorXd> mean_a_;
+  std::vector<Eigen::MatrixXd> G_, Gv_;  // centred on the fold's training mean
+  std::vector<double> row_share_;        // training rows of the fold / all rows
+  const Eigen::MatrixXd* A_ = nullptr;
+};
+
+// Greedy forward selection of feature groups (a group: the columns of one joint): starting
+// from the intercept alone, repeatedly add the group whose addition gives the lowest CV
+// error (each candidate at its own best ridge weight), while that error is at least
+// min_gain (relative) below the current one and fewer than max_groups are chosen.
+struct GroupSelection {
+  std::vector<int> groups;       // chosen group indices, in the order added
+  std::vector<int> columns;      // their columns, ascending
+  double lambda_relative = 0;    // the CV-best weight of the final set
+  double cv_error = 0, cv_error_mean = 0;  // final set / intercept only
+};
+GroupSelection forward_select(const RidgeCv& cv, const RidgeCv::Target& t,
+                              const std::vector<std::vector<int>>& groups, int max_groups, double min_gain);
 
 struct FitReport {
   Holdout holdout;

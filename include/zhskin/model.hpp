@@ -32,6 +32,11 @@ struct PoseModel {
   std::vector<std::uint16_t> feature_index;
   std::vector<float> coefficients;
 
+  // The range of each feature over the training poses (feature_count() each, or both empty:
+  // no clamp). Features are clamped into it before synthesis: a linear model extrapolated
+  // far outside its training poses predicts nonsense (docs/generalisation.md measures it).
+  std::vector<float> feature_lo, feature_hi;
+
   // Provenance (informational; written to the file).
   std::string holdout;                     // the hold-out spec used in the fit
   std::vector<std::uint32_t> heldout_frames;  // bake frame indices never used in the fit
@@ -48,14 +53,17 @@ struct PoseModel {
   // Step 1 of METHOD.md §5: params (vertex_count × d floats) for one feature vector.
   // Throws Error for a wrong length or a non-finite feature.
   void synthesize(const std::vector<double>& features, std::vector<float>& params) const;
-  // Unchecked fast path: features has feature_count() values.
+  // Unchecked fast path: features has feature_count() values (already clamped).
   void synthesize_unchecked(const float* features, float* params) const;
+  // Clamps feature_count() values into [feature_lo, feature_hi] (no-op without a range).
+  void clamp_features(float* features) const;
   // Lobes of every vertex (vertex_count × lobes, unit axes) for one feature vector.
   void synthesize_lobes(const std::vector<double>& features, std::vector<ZhLobeF>& lobes) const;
 };
 
 inline constexpr char kModelMagic[9] = "ZHSKMODL";
-inline constexpr std::uint32_t kModelVersion = 1;
+// Version 2 adds the feature range; version 1 files are read without one (no clamp).
+inline constexpr std::uint32_t kModelVersion = 2;
 void save_model(const std::string& path, const PoseModel& model);  // atomic
 PoseModel load_model(const std::string& path);                     // fully validated
 std::uint64_t model_file_bytes(const std::string& path);

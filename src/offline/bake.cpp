@@ -142,8 +142,25 @@ void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float o
 }
 
 Pose Bake::pose(std::size_t frame) const {
+  if (frame < poses.size()) return poses[frame];
+  if (!frames.at(frame).is_clip()) throw Error("bake: augmented frame " + std::to_string(frame) + " has no stored pose");
   const Clip& clip = character.clip(animation_of(frame));
   return sample_clip(character, clip, frames[frame].time);
+}
+
+void plan_bake_poses(Bake& bake) {
+  const BakeSettings& s = bake.settings;
+  bake.frames.clear();
+  bake.poses.clear();
+  for (std::uint32_t a = 0; a < s.animations.size(); ++a) {
+    const Clip& clip = bake.character.clip(s.animations[a]);
+    const auto times = bake_frame_times(clip, s.frames);
+    for (std::uint32_t k = 0; k < times.size(); ++k) {
+      bake.frames.push_back({a, k, times[k]});
+      bake.poses.push_back(sample_clip(bake.character, clip, times[k]));
+    }
+  }
+  append_augmented_poses(bake);
 }
 
 BakeResult bake_visibility(const Character& c, const BakeSettings& requested, const BakeRun& run) {
@@ -161,12 +178,9 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
   bake.settings = resolve_bake_settings(bake.character, requested);
   const BakeSettings& s = bake.settings;
 
-  for (std::uint32_t a = 0; a < s.animations.size(); ++a) {
-    const auto times = bake_frame_times(bake.character.clip(s.animations[a]), s.frames);
-    for (std::uint32_t k = 0; k < times.size(); ++k) bake.frames.push_back({a, k, times[k]});
-  }
   bake.feature_spec.joints = moving_joints(bake.character, s.animations);
   bake.feature_spec.encoding = s.encoding;
+  plan_bake_poses(bake);  // the clip frames, then the augmented poses
   const std::size_t nf = bake.frames.size(), nv = c.vertex_count(), fw = bake.feature_spec.size();
   bake.features.assign(nf * fw, 0.0);
   bake.visibility.assign(nf * nv * kShCoeffs, 0.0f);
@@ -187,11 +201,10 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
   Skinner skinner(bake.character);
   SkinnedMesh mesh;
   RayScene scene;
-  Pose pose;
   std::size_t finished = result.resumed_frames;
   for (std::size_t f = 0; f < nf; ++f) {
     if (done[f]) continue;
-    sample_clip(bake.character, bake.character.clip(bake.animation_of(f)), bake.frames[f].time, pose);
+    const Pose& pose = bake.poses[f];
     pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
     skinner.skin_pose(pose, mesh);
     scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);

@@ -18,6 +18,7 @@ void write_bake_settings(BinaryWriter& w, const BakeSettings& s) {
   w.put<std::int32_t>(static_cast<std::int32_t>(s.encoding));
   w.put<std::uint64_t>(s.animations.size());
   for (const auto& a : s.animations) w.put_string(a);
+  w.put_string(s.augment.spec());  // version 2
 }
 
 void save_bake(const std::string& path, const Bake& b) {
@@ -33,7 +34,23 @@ void save_bake(const std::string& path, const Bake& b) {
     w.put(f.animation);
     w.put(f.index);
     w.put(f.time);
+    w.put(static_cast<std::uint32_t>(f.kind));
+    w.put(f.source[0]);
+    w.put(f.source[1]);
   }
+  // Every baked pose: per frame, per joint translation (3), rotation (w x y z), scale (3).
+  if (b.poses.size() != b.frames.size()) fail("save_bake", "the bake has no stored pose for every frame");
+  std::vector<double> poses;
+  poses.reserve(b.frames.size() * b.character.joints.size() * 10);
+  for (const Pose& p : b.poses) {
+    if (p.size() != b.character.joints.size()) fail("save_bake", "a stored pose has the wrong joint count");
+    for (const Transform& t : p) {
+      const double v[10] = {t.translation.x(), t.translation.y(), t.translation.z(), t.rotation.w(), t.rotation.x(),
+                            t.rotation.y(), t.rotation.z(), t.scale.x(), t.scale.y(), t.scale.z()};
+      poses.insert(poses.end(), v, v + 10);
+    }
+  }
+  w.put_vector(poses);
   w.put_vector(b.features);
   w.put_vector(b.visibility);
   w.put_vector(b.visibility_cos);
@@ -42,8 +59,10 @@ void save_bake(const std::string& path, const Bake& b) {
 
 Bake load_bake(const std::string& path) {
   const std::vector<std::uint8_t> bytes =
-      read_checksummed_file(path, kBakeMagic, "zhskin bake file", kBakeVersion, kBakeVersion);
+      read_checksummed_file(path, kBakeMagic, "zhskin bake file", 1, kBakeVersion);
   BinaryReader body = open_checksummed_body(bytes, path);
+  std::uint32_t version = 0;
+  std::memcpy(&version, bytes.data() + 8, 4);
 
   Bake b;
   BakeSettings& s = b.settings;
@@ -57,6 +76,13 @@ Bake load_bake(const std::string& path) {
   const auto n_anim = body.get<std::uint64_t>();
   if (n_anim > 100000) body.corrupt("absurd animation count");
   for (std::uint64_t a = 0; a < n_anim; ++a) s.animations.push_back(body.get_string(4096));
+  if (version >= 2) {
+    try {
+      s.augment = parse_bake_augment(body.get_string(4096));
+    } catch (const Error& e) {
+      body.corrupt(std::string("bad augmentation spec: ") + e.what());
+    }
+  }
   b.character = read_character(body);
   for (const auto& a : s.animations)
     if (std::none_of(b.character.clips.begin(), b.character.clips.end(),
@@ -73,11 +99,41 @@ Bake load_bake(const std::string& path) {
   const auto nf = body.get<std::uint64_t>();
   if (nf > body.remaining() / 16) body.truncated();
   b.frames.resize(nf);
-  for (auto& f : b.frames) {
+  for (std::uint64_t i = 0; i < nf; ++i) {
+    BakeFrame& f = b.frames[i];
     f.animation = body.get<std::uint32_t>();
     f.index = body.get<std::uint32_t>();
     f.time = body.get<double>();
     if (f.animation >= n_anim || !std::isfinite(f.time)) body.corrupt("bad frame entry");
+    if (version >= 2) {
+      const auto kind = body.get<std::uint32_t>();
+      if (kind > static_cast<std::uint32_t>(BakePoseKind::perturb)) body.corrupt("bad frame kind " + std::to_string(kind));
+      f.kind = static_cast<BakePoseKind>(kind);
+      f.source[0] = body.get<std::uint32_t>();
+      f.source[1] = body.get<std::uint32_t>();
+      for (std::uint32_t src : f.source)
+        if (!f.is_clip() && (src >= i || !b.frames[src].is_clip())) body.corrupt("augmented frame with a bad source");
+    }
+  }
+  const std::size_t nj = b.character.joints.size();
+  if (version >= 2) {
+    const auto poses = body.get_vector<double>(nf * nj * 10);
+    if (poses.size() != nf * nj * 10) body.corrupt("pose array size disagrees with frames x joints");
+    for (double v : poses)
+      if (!std::isfinite(v)) body.corrupt("non-finite stored pose");
+    b.poses.resize(nf, Pose(nj));
+    for (std::size_t f = 0; f < nf; ++f)
+      for (std::size_t j = 0; j < nj; ++j) {
+        const double* v = &poses[(f * nj + j) * 10];
+        Transform& t = b.poses[f][j];
+        t.translation = {v[0], v[1], v[2]};
+        t.rotation = Quat(v[3], v[4], v[5], v[6]);
+        t.scale = {v[7], v[8], v[9]};
+        if (std::abs(t.rotation.norm() - 1.0) > 1e-6) body.corrupt("stored pose rotation is not a unit quaternion");
+      }
+  } else {  // version 1: clip frames only, sampled again
+    for (std::size_t f = 0; f < nf; ++f)
+      b.poses.push_back(sample_clip(b.character, b.character.clip(b.animation_of(f)), b.frames[f].time));
   }
   const std::size_t nv = b.character.vertex_count(), fw = b.feature_spec.size();
   b.features = body.get_vector<double>(nf * fw);

@@ -9,7 +9,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
+#include <numeric>
 #include <set>
 
 #include "zhskin/error.hpp"
@@ -24,12 +26,24 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
+double perturb_holdout_radians(const std::string& spec) {
+  if (spec.rfind("perturb:", 0) != 0) return 0;
+  const std::string arg = spec.substr(8);
+  char* end = nullptr;
+  const double v = std::strtod(arg.c_str(), &end);
+  if (arg.empty() || *end != '\0' || !(v > 0 && v <= 3.14159265358979323846))
+    throw Error("hold-out '" + spec + "': perturb:S needs an angle S in (0, pi] radians");
+  return v;
+}
+
 Holdout make_holdout(const Bake& bake, const std::string& spec) {
   Holdout h;
   h.spec = spec;
-  const auto colon = spec.find(':');
-  const std::string kind = spec.substr(0, colon);
-  const std::string arg = colon == std::string::npos ? "" : spec.substr(colon + 1);
+  const double perturb = perturb_holdout_radians(spec);
+  const std::string rule = perturb > 0 ? "blocks:20" : spec;  // perturb:S perturbs blocks:20's held-out frames
+  const auto colon = rule.find(':');
+  const std::string kind = rule.substr(0, colon);
+  const std::string arg = colon == std::string::npos ? "" : rule.substr(colon + 1);
   auto positive_int = [&](const std::string& s) {
     char* end = nullptr;
     const long v = std::strtol(s.c_str(), &end, 10);
@@ -37,7 +51,8 @@ Holdout make_holdout(const Bake& bake, const std::string& spec) {
     return static_cast<std::uint32_t>(v);
   };
   std::map<std::uint32_t, std::uint32_t> frames_per_animation;
-  for (const BakeFrame& f : bake.frames) frames_per_animation[f.animation]++;
+  for (const BakeFrame& f : bake.frames)
+    if (f.is_clip()) frames_per_animation[f.animation]++;
   std::function<bool(const BakeFrame&)> held;
   if (kind == "blocks" && colon != std::string::npos) {
     const std::uint32_t n = positive_int(arg);
@@ -61,24 +76,50 @@ Holdout make_holdout(const Bake& bake, const std::string& spec) {
   } else if (spec == "none") {
     held = [](const BakeFrame&) { return false; };
   } else {
-    throw Error("unknown hold-out '" + spec + "' (expected blocks:N, half, animation:NAME, every:K or none)");
+    throw Error("unknown hold-out '" + spec + "' (expected blocks:N, half, animation:NAME, every:K, perturb:S or none)");
   }
-  for (std::uint32_t f = 0; f < bake.frames.size(); ++f) (held(bake.frames[f]) ? h.heldout : h.training).push_back(f);
+  // Clip frames by the rule; an augmented pose trains only when all its sources do (else
+  // it is dropped: it would carry held-out poses into the fit); heldout_perturb poses are
+  // the held-out set of perturb:S and dropped by every other spec.
+  std::vector<bool> clip_held(bake.frames.size(), false);
+  for (std::uint32_t f = 0; f < bake.frames.size(); ++f)
+    if (bake.frames[f].is_clip()) clip_held[f] = held(bake.frames[f]);
+  auto source_held = [&](std::uint32_t s) { return s < bake.frames.size() && bake.frames[s].is_clip() && clip_held[s]; };
+  for (std::uint32_t f = 0; f < bake.frames.size(); ++f) {
+    const BakeFrame& fr = bake.frames[f];
+    if (fr.kind == BakePoseKind::heldout_perturb) {
+      if (perturb > 0) h.heldout.push_back(f);
+    } else if (fr.is_clip()) {
+      if (!clip_held[f]) h.training.push_back(f);
+      else if (perturb == 0) h.heldout.push_back(f);
+    } else if (!source_held(fr.source[0]) && !source_held(fr.source[1])) {
+      h.training.push_back(f);
+    }
+  }
   if (h.training.size() < 2)
     throw Error("hold-out '" + spec + "' leaves " + std::to_string(h.training.size()) +
                 " training frames of " + std::to_string(bake.frames.size()) + " (need at least 2)");
   if (spec != "none" && h.heldout.empty())
-    throw Error("hold-out '" + spec + "' holds out no frame of the " + std::to_string(bake.frames.size()) + " baked");
+    throw Error("hold-out '" + spec + "' holds out no frame of the " + std::to_string(bake.frames.size()) + " baked" +
+                (perturb > 0 ? " (perturb:S poses are made by with_holdout_poses: zhskin fit and eval do that)" : ""));
   return h;
 }
 
 JointSubsets parse_joint_subsets(const std::string& name) {
   if (name == "global") return JointSubsets::global;
   if (name == "chain") return JointSubsets::chain;
-  throw Error("unknown joint subset rule '" + name + "' (expected global or chain)");
+  if (name == "select") return JointSubsets::select;
+  throw Error("unknown joint subset rule '" + name + "' (expected global, chain or select)");
 }
 
-const char* joint_subsets_name(JointSubsets s) { return s == JointSubsets::global ? "global" : "chain"; }
+const char* joint_subsets_name(JointSubsets s) {
+  switch (s) {
+    case JointSubsets::global: return "global";
+    case JointSubsets::chain: return "chain";
+    case JointSubsets::select: return "select";
+  }
+  return "?";
+}
 
 LobeFits fit_lobes(const Bake& bake, int lobes, ZhAxisEncoding encoding, double lobe_ridge, bool progress) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -98,11 +139,23 @@ LobeFits fit_lobes(const Bake& bake, int lobes, ZhAxisEncoding encoding, double 
     for (std::size_t p = r.begin(); p != r.end(); ++p) {
       ZhLobes prev;
       std::uint32_t prev_animation = UINT32_MAX;
-      for (std::size_t f = 0; f < nf; ++f) {  // frames are grouped by animation, in index order
+      for (std::size_t f = 0; f < nf; ++f) {  // clip frames grouped by animation, in index order
         const float* vf = bake.vis(f, p);
         ShVector v;
         for (int i = 0; i < kShCoeffs; ++i) v(i) = vf[i];
-        const bool cold = bake.frames[f].animation != prev_animation;
+        const BakeFrame& fr = bake.frames[f];
+        if (!fr.is_clip()) {  // an augmented or hold-out pose: warm from its first source's fit
+          const std::uint32_t src = fr.source[0] < f ? fr.source[0] : 0;
+          for (int k = 0; k < out.d; ++k) enc[k] = out.params[(std::size_t(src) * nv + p) * out.d + k];
+          const ZhLobes start = zh_decode(std::span<const double>(enc.data(), out.d), lobes, encoding);
+          const ZhFit fit = zh_fit_warm(v, start.span(), options);
+          zh_encode(fit.lobes.span(), enc, encoding);
+          for (int k = 0; k < out.d; ++k) out.params[(f * nv + p) * out.d + k] = float(enc[k]);
+          out.residual[f * nv + p] = float(fit.residual);
+          prev_animation = UINT32_MAX;
+          continue;
+        }
+        const bool cold = fr.animation != prev_animation;
         const ZhFit fit = cold ? zh_fit(v, lobes, options) : zh_fit_warm(v, prev.span(), options);
         prev = fit.lobes;
         prev_animation = bake.frames[f].animation;
@@ -228,6 +281,103 @@ std::set<int> chain_joints(const Character& c, std::size_t p) {
   return with_children;
 }
 
+
+// Feature columns J_p of vertex p under a fixed rule (global or chain), the constant last.
+std::vector<std::uint16_t> fixed_columns(const Bake& bake, JointSubsets rule, std::size_t p) {
+  if (rule == JointSubsets::chain) return feature_columns(bake.feature_spec, chain_joints(bake.character, p));
+  std::vector<std::uint16_t> cols(bake.feature_spec.size());
+  std::iota(cols.begin(), cols.end(), std::uint16_t(0));
+  return cols;
+}
+
+// Training targets of vertex p: its lobe parameters at the training frames (rows × d).
+Eigen::MatrixXd vertex_targets(const LobeFits& lobes, std::size_t nv, std::size_t p,
+                               const std::vector<std::uint32_t>& train) {
+  Eigen::MatrixXd B(train.size(), lobes.d);
+  for (std::size_t r = 0; r < train.size(); ++r)
+    for (int k = 0; k < lobes.d; ++k) B(r, k) = lobes.params[(std::size_t(train[r]) * nv + p) * lobes.d + k];
+  return B;
+}
+
+// One ridge weight per group of vertices sharing a feature set (the global model: one).
+void fit_per_group(const Bake& bake, const FitSettings& s, const LobeFits& lobes, const std::vector<std::uint32_t>& train,
+                   std::vector<std::vector<std::uint16_t>>& columns_of, std::vector<Eigen::MatrixXd>& X_of,
+                   std::vector<double>& lambdas) {
+  const std::size_t nv = bake.vertex_count();
+  const int d = lobes.d;
+  std::map<std::vector<std::uint16_t>, std::vector<std::uint32_t>> groups;
+  for (std::size_t p = 0; p < nv; ++p) {
+    columns_of[p] = fixed_columns(bake, s.subsets, p);
+    groups[columns_of[p]].push_back(static_cast<std::uint32_t>(p));
+  }
+  std::vector<std::pair<const std::vector<std::uint16_t>*, const std::vector<std::uint32_t>*>> group_list;
+  for (const auto& [cols, verts] : groups) group_list.push_back({&cols, &verts});
+  lambdas.assign(group_list.size(), 0.0);
+  tbb::parallel_for(std::size_t(0), group_list.size(), [&](std::size_t g) {
+    const auto& cols = *group_list[g].first;
+    const auto& verts = *group_list[g].second;
+    Eigen::MatrixXd A(train.size(), cols.size()), B(train.size(), verts.size() * d);
+    for (std::size_t r = 0; r < train.size(); ++r) {
+      const double* f = bake.frame_features(train[r]);
+      for (std::size_t c = 0; c < cols.size(); ++c) A(r, c) = f[cols[c]];
+      for (std::size_t q = 0; q < verts.size(); ++q)
+        for (int k = 0; k < d; ++k) B(r, q * d + k) = lobes.params[(std::size_t(train[r]) * nv + verts[q]) * d + k];
+    }
+    const RidgeSolution sol = ridge_cv(A, B, s.cv_folds);
+    lambdas[g] = sol.lambda_relative;
+    for (std::size_t q = 0; q < verts.size(); ++q) X_of[verts[q]] = sol.X.middleCols(q * d, d);
+  });
+}
+
+// Per vertex: the ridge weight by CV on that vertex's targets, and for select the feature
+// set by forward selection over joint groups (fit_select.cpp).
+void fit_per_vertex(const Bake& bake, const FitSettings& s, const LobeFits& lobes, const std::vector<std::uint32_t>& train,
+                    std::vector<std::vector<std::uint16_t>>& columns_of, std::vector<Eigen::MatrixXd>& X_of,
+                    std::vector<double>& lambdas) {
+  const std::size_t nv = bake.vertex_count(), nfeat = bake.feature_spec.size();
+  Eigen::MatrixXd A(train.size(), nfeat);
+  for (std::size_t r = 0; r < train.size(); ++r)
+    for (std::size_t c = 0; c < nfeat; ++c) A(r, c) = bake.frame_features(train[r])[c];
+  const RidgeCv cv(A, s.cv_folds);
+  const int w = feature_width(bake.feature_spec.encoding);
+  std::vector<std::vector<int>> groups(bake.feature_spec.joints.size());
+  for (std::size_t j = 0; j < groups.size(); ++j)
+    for (int c = 0; c < w; ++c) groups[j].push_back(int(j) * w + c);
+  lambdas.assign(nv, 0.0);
+  std::vector<std::vector<int>> cols_of(nv);
+  std::vector<std::vector<double>> cv_of(nv);  // CV error of the final set per grid weight
+  Progress bar("fit model", nv, s.progress);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 8), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t p = r.begin(); p != r.end(); ++p) {
+      const RidgeCv::Target t = cv.target(vertex_targets(lobes, nv, p, train));
+      std::vector<int> cols;
+      if (s.subsets == JointSubsets::select) {
+        cols = forward_select(cv, t, groups, s.max_joints, s.min_gain).columns;
+      } else {
+        const std::vector<std::uint16_t> fixed = fixed_columns(bake, s.subsets, p);
+        cols.assign(fixed.begin(), fixed.end() - 1);  // without the constant
+      }
+      cv_of[p] = cv.cv_errors(t, cols);
+      cols_of[p] = std::move(cols);
+    }
+    bar.advance(r.size());
+  });
+  bar.finish();
+  // The weight: each vertex's own CV best, or one weight for all, by the pooled CV error.
+  std::vector<double> pooled(cv.grid().size(), 0.0);
+  for (const auto& e : cv_of)
+    for (std::size_t g = 0; g < e.size(); ++g) pooled[g] += e[g];
+  const double shared = cv.grid()[std::min_element(pooled.begin(), pooled.end()) - pooled.begin()];
+  tbb::parallel_for(std::size_t(0), nv, [&](std::size_t p) {
+    const auto& e = cv_of[p];
+    const double lambda = s.ridge_per_vertex ? cv.grid()[std::min_element(e.begin(), e.end()) - e.begin()] : shared;
+    X_of[p] = cv.solve(cv.target(vertex_targets(lobes, nv, p, train)), cols_of[p], lambda);
+    lambdas[p] = lambda;
+    columns_of[p].assign(cols_of[p].begin(), cols_of[p].end());
+    columns_of[p].push_back(static_cast<std::uint16_t>(nfeat - 1));
+  });
+}
+
 }  // namespace
 
 PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
@@ -254,47 +404,35 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   model.training_frames = train;
   model.joint_subsets = joint_subsets_name(s.subsets);
 
-  // Group vertices by feature set (one group for the global model).
-  std::map<std::vector<std::uint16_t>, std::vector<std::uint32_t>> groups;
-  std::vector<std::vector<std::uint16_t>> columns_of(nv);
-  for (std::size_t p = 0; p < nv; ++p) {
-    std::vector<std::uint16_t> cols;
-    if (s.subsets == JointSubsets::global) {
-      for (std::size_t j = 0; j < nfeat; ++j) cols.push_back(static_cast<std::uint16_t>(j));
-    } else {
-      cols = feature_columns(bake.feature_spec, chain_joints(bake.character, p));
-    }
-    groups[cols].push_back(static_cast<std::uint32_t>(p));
-    columns_of[p] = std::move(cols);
+  std::vector<std::vector<std::uint16_t>> columns_of(nv);  // J_p, the constant last
+  std::vector<Eigen::MatrixXd> X_of(nv);                    // |J_p| × d
+  std::vector<double> lambdas;
+  if (s.subsets == JointSubsets::select || s.ridge_per_vertex) {  // (select: always per vertex sets)
+    fit_per_vertex(bake, s, rep.lobes, train, columns_of, X_of, lambdas);
+  } else {
+    fit_per_group(bake, s, rep.lobes, train, columns_of, X_of, lambdas);
   }
   model.feature_offsets.assign(nv + 1, 0);
   for (std::size_t p = 0; p < nv; ++p) model.feature_offsets[p + 1] = model.feature_offsets[p] + columns_of[p].size();
   model.feature_index.resize(model.feature_offsets[nv]);
   model.coefficients.resize(std::size_t(model.feature_offsets[nv]) * d);
-
-  std::vector<std::pair<const std::vector<std::uint16_t>*, const std::vector<std::uint32_t>*>> group_list;
-  for (const auto& [cols, verts] : groups) group_list.push_back({&cols, &verts});
-  std::vector<double> lambdas(group_list.size());
-  tbb::parallel_for(std::size_t(0), group_list.size(), [&](std::size_t g) {
-    const auto& cols = *group_list[g].first;
-    const auto& verts = *group_list[g].second;
-    Eigen::MatrixXd A(train.size(), cols.size()), B(train.size(), verts.size() * d);
-    for (std::size_t r = 0; r < train.size(); ++r) {
-      const double* f = bake.frame_features(train[r]);
-      for (std::size_t c = 0; c < cols.size(); ++c) A(r, c) = f[cols[c]];
-      for (std::size_t q = 0; q < verts.size(); ++q)
-        for (int k = 0; k < d; ++k) B(r, q * d + k) = rep.lobes.params[(std::size_t(train[r]) * nv + verts[q]) * d + k];
+  for (std::size_t p = 0; p < nv; ++p) {
+    const std::uint32_t base = model.feature_offsets[p];
+    for (std::size_t c = 0; c < columns_of[p].size(); ++c) {
+      model.feature_index[base + c] = columns_of[p][c];
+      for (int k = 0; k < d; ++k) model.coefficients[(std::size_t(base) + c) * d + k] = float(X_of[p](c, k));
     }
-    const RidgeSolution sol = ridge_cv(A, B, s.cv_folds);
-    lambdas[g] = sol.lambda_relative;
-    for (std::size_t q = 0; q < verts.size(); ++q) {
-      const std::uint32_t p = verts[q], base = model.feature_offsets[p];
-      for (std::size_t c = 0; c < cols.size(); ++c) {
-        model.feature_index[base + c] = cols[c];
-        for (int k = 0; k < d; ++k) model.coefficients[(std::size_t(base) + c) * d + k] = float(sol.X(c, q * d + k));
+  }
+  if (s.clamp_features) {  // the training poses' feature range (the constant: [1, 1])
+    model.feature_lo.assign(bake.feature_spec.size(), std::numeric_limits<float>::max());
+    model.feature_hi.assign(bake.feature_spec.size(), std::numeric_limits<float>::lowest());
+    for (std::uint32_t f : train)
+      for (std::size_t j = 0; j < bake.feature_spec.size(); ++j) {
+        const float v = float(bake.frame_features(f)[j]);
+        model.feature_lo[j] = std::min(model.feature_lo[j], v);
+        model.feature_hi[j] = std::max(model.feature_hi[j], v);
       }
-    }
-  });
+  }
   std::vector<double> sorted = lambdas;
   std::sort(sorted.begin(), sorted.end());
   rep.ridge_relative = sorted[sorted.size() / 2];

@@ -28,6 +28,15 @@ void PoseModel::validate(const std::string& what) const {
     fail(what, "coefficient count disagrees with offsets");
   for (float c : coefficients)
     if (!std::isfinite(c)) fail(what, "non-finite coefficient");
+  if (feature_lo.size() != feature_hi.size() || (!feature_lo.empty() && feature_lo.size() != nf))
+    fail(what, "feature range has the wrong size");
+  for (std::size_t j = 0; j < feature_lo.size(); ++j)
+    if (!(feature_lo[j] <= feature_hi[j]) || !std::isfinite(feature_lo[j]) || !std::isfinite(feature_hi[j]))
+      fail(what, "feature range " + std::to_string(j) + " is empty or not finite");
+}
+
+void PoseModel::clamp_features(float* f) const {
+  for (std::size_t j = 0; j < feature_lo.size(); ++j) f[j] = std::clamp(f[j], feature_lo[j], feature_hi[j]);
 }
 
 void PoseModel::synthesize_unchecked(const float* f, float* params) const {
@@ -54,6 +63,7 @@ void PoseModel::synthesize(const std::vector<double>& features, std::vector<floa
     if (!std::isfinite(features[j])) throw Error("model: feature " + std::to_string(j) + " is not finite");
     f[j] = float(features[j]);
   }
+  clamp_features(f.data());
   params.resize(vertex_count() * params_per_vertex);
   synthesize_unchecked(f.data(), params.data());
 }
@@ -86,12 +96,16 @@ void save_model(const std::string& path, const PoseModel& m) {
   w.put(m.ridge);
   w.put_string(m.joint_subsets);
   w.put(m.fit_seconds);
+  w.put_vector(m.feature_lo);  // version 2
+  w.put_vector(m.feature_hi);
   write_checksummed_file_atomic(path, w);
 }
 
 PoseModel load_model(const std::string& path) {
   const std::vector<std::uint8_t> bytes =
-      read_checksummed_file(path, kModelMagic, "zhskin model file", kModelVersion, kModelVersion);
+      read_checksummed_file(path, kModelMagic, "zhskin model file", 1, kModelVersion);
+  std::uint32_t version = 0;
+  std::memcpy(&version, bytes.data() + 8, 4);
   BinaryReader b = open_checksummed_body(bytes, path);
   PoseModel m;
   m.character = read_character(b);
@@ -114,6 +128,10 @@ PoseModel load_model(const std::string& path) {
   m.ridge = b.get<double>();
   m.joint_subsets = b.get_string(4096);
   m.fit_seconds = b.get<double>();
+  if (version >= 2) {
+    m.feature_lo = b.get_vector<float>(m.feature_spec.size());
+    m.feature_hi = b.get_vector<float>(m.feature_spec.size());
+  }
   if (b.remaining() != 0) b.corrupt("trailing bytes");
   try {
     m.validate("model");

@@ -482,6 +482,7 @@ std::vector<float> checked_features(const PoseModel& model, std::span<const doub
     if (!std::isfinite(features[j])) fail("", "shade: feature " + std::to_string(j) + " is not finite");
     f[j] = float(features[j]);
   }
+  model.clamp_features(f.data());
   return f;
 }
 
@@ -541,7 +542,9 @@ void ShadeEngine::shade_skinned(const SkinnedMesh& mesh, std::span<const float> 
   const FrameConsts c = make_consts(*model_, frame);
   rgb.resize(n_);
   const std::size_t blocks = (n_ + W - 1) / W;
-  const float* f = features.data();
+  std::vector<float> clamped(features.begin(), features.end());  // into the training range
+  model_->clamp_features(clamped.data());
+  const float* f = clamped.data();
   for_blocks(blocks, threading, [&](std::size_t b) {
     const std::size_t base = b * W;
     const int count = int(std::min<std::size_t>(W, n_ - base));

@@ -50,8 +50,12 @@ void ShadeEngine::synthesize_crowd(std::span<const float> features_km, std::size
   // Features transposed and padded: FT[j][k], K padded to a multiple of the tile.
   const std::size_t Kp = (K + kTileK - 1) / kTileK * kTileK;
   std::vector<float> FT(F * Kp, 0.0f);
-  for (std::size_t k = 0; k < K; ++k)
-    for (std::size_t j = 0; j < F; ++j) FT[j * Kp + k] = features_km[k * F + j];
+  std::vector<float> fk(F);
+  for (std::size_t k = 0; k < K; ++k) {
+    std::copy_n(&features_km[k * F], F, fk.data());
+    model_->clamp_features(fk.data());  // into the training range
+    for (std::size_t j = 0; j < F; ++j) FT[j * Kp + k] = fk[j];
+  }
   params_kp.resize(K * n_ * d);
   const float* X = model_->coefficients.data();
   const std::uint16_t* idx = model_->feature_index.data();

@@ -1,0 +1,267 @@
+// Training-pose augmentation and the perturb:S hold-out (bake_augment.cpp): poses stay in
+// their documented ranges, hold-outs drop augmented poses of held-out frames, the bake
+// file keeps every pose, and the perturb:S poses' visibility matches brute-force ray
+// casting at those poses (reference skinning, every triangle tested, random directions).
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <random>
+
+#include "test_support.hpp"
+#include "zhskin/bake.hpp"
+#include "zhskin/error.hpp"
+#include "zhskin/fit.hpp"
+#include "zhskin/io.hpp"
+
+using namespace zhskin;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Tube small_tube() {
+  TubeParams p;
+  p.segments = 12;
+  p.rings = 9;
+  p.clip_keys = 5;
+  return make_bending_tube(p);
+}
+
+BakeSettings settings(int frames, int rays, const std::string& augment) {
+  BakeSettings s;
+  s.frames = frames;
+  s.rays = rays;
+  s.augment = parse_bake_augment(augment);
+  return s;
+}
+
+// Signed bend angle of the tube's joint 1 about +x relative to its bind rotation, and how
+// far its rotation axis is from ±x (0 for a pure x rotation).
+struct XAngle {
+  double angle, off_axis;
+};
+XAngle x_angle(const Character& c, const Pose& p) {
+  const Quat rel = c.joints[1].bind_local.rotation.conjugate() * p[1].rotation;
+  const Eigen::AngleAxisd aa(rel);
+  const double a = aa.angle() * (aa.axis().x() >= 0 ? 1 : -1);
+  return {std::remainder(a, 2 * kPi), aa.angle() < 1e-9 ? 0.0 : 1 - std::abs(aa.axis().x())};
+}
+
+// Möller-Trumbore against every triangle: is the ray o + t s (t > 0) blocked?
+bool blocked(const SkinnedMeshD& m, const std::vector<std::uint32_t>& tri, const Eigen::Vector3d& o,
+             const Eigen::Vector3d& s) {
+  for (std::size_t i = 0; i < tri.size(); i += 3) {
+    const Eigen::Vector3d &a = m.positions[tri[i]], &b = m.positions[tri[i + 1]], &c = m.positions[tri[i + 2]];
+    const Eigen::Vector3d e1 = b - a, e2 = c - a, h = s.cross(e2);
+    const double det = e1.dot(h);
+    if (std::abs(det) < 1e-14) continue;
+    const Eigen::Vector3d q = o - a;
+    const double u = q.dot(h) / det;
+    if (u < 0 || u > 1) continue;
+    const Eigen::Vector3d r = q.cross(e1);
+    const double v = s.dot(r) / det;
+    if (v < 0 || u + v > 1) continue;
+    if (e2.dot(r) / det > 0) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST(Augment, SpecsParseAndRejectNonsense) {
+  EXPECT_EQ(parse_bake_augment("none").spec(), "none");
+  const BakeAugment a = parse_bake_augment("blend:10,mix:20:0.5,perturb:30:0.1");
+  EXPECT_EQ(a.blend, 10);
+  EXPECT_EQ(a.mix, 20);
+  EXPECT_EQ(a.perturb, 30);
+  EXPECT_DOUBLE_EQ(a.mix_extend, 0.5);
+  EXPECT_DOUBLE_EQ(a.perturb_radians, 0.1);
+  EXPECT_EQ(parse_bake_augment(a.spec()).spec(), a.spec());
+  for (const char* bad : {"mix", "mix:x", "blend:3:0.1", "perturb:5:9", "jitter:4", "mix:4,,", "mix:-1"})
+    EXPECT_NE(test::expect_error([&] { parse_bake_augment(bad); }), "") << bad;
+}
+
+TEST(Augment, PosesStayWithinTheDocumentedRanges) {
+  const Tube tube = small_tube();
+  Bake b;
+  b.character = tube.character;
+  b.settings = resolve_bake_settings(b.character, settings(12, 64, "blend:40,mix:60:0.25,perturb:60:0.3"));
+  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
+  ASSERT_EQ(b.feature_spec.joints, std::vector<int>{1});
+  plan_bake_poses(b);
+  ASSERT_EQ(b.frames.size(), 12u + 40 + 60 + 60);
+  ASSERT_EQ(b.poses.size(), b.frames.size());
+  int counts[4] = {};
+  for (std::size_t f = 12; f < b.frames.size(); ++f) {
+    const BakeFrame& fr = b.frames[f];
+    ASSERT_FALSE(fr.is_clip());
+    ASSERT_LT(fr.source[0], 12u);
+    ASSERT_LT(fr.source[1], 12u);
+    counts[int(fr.kind)]++;
+    const XAngle a = x_angle(b.character, b.poses[fr.source[0]]), c = x_angle(b.character, b.poses[fr.source[1]]);
+    const XAngle p = x_angle(b.character, b.poses[f]);
+    const double lo = std::min(a.angle, c.angle), hi = std::max(a.angle, c.angle);
+    if (fr.kind == BakePoseKind::blend) {
+      EXPECT_NE(fr.source[0], fr.source[1]);
+      EXPECT_LT(p.off_axis, 1e-9);
+      EXPECT_GE(p.angle, lo - 1e-9);
+      EXPECT_LE(p.angle, hi + 1e-9);
+    } else if (fr.kind == BakePoseKind::mix) {
+      EXPECT_NE(fr.source[0], fr.source[1]);
+      EXPECT_LT(p.off_axis, 1e-9);
+      EXPECT_GE(p.angle, lo - 0.25 * (hi - lo) - 1e-9);
+      EXPECT_LE(p.angle, hi + 0.25 * (hi - lo) + 1e-9);
+    } else {
+      ASSERT_EQ(fr.kind, BakePoseKind::perturb);
+      EXPECT_EQ(fr.source[0], fr.source[1]);
+      const Quat delta = b.poses[fr.source[0]][1].rotation.conjugate() * b.poses[f][1].rotation;
+      EXPECT_LE(Eigen::AngleAxisd(delta).angle(), 0.3 + 1e-9);
+      EXPECT_TRUE(b.poses[f][0].rotation.isApprox(b.poses[fr.source[0]][0].rotation));  // joint 0 does not move
+    }
+  }
+  EXPECT_EQ(counts[int(BakePoseKind::blend)], 40);
+  EXPECT_EQ(counts[int(BakePoseKind::mix)], 60);
+  EXPECT_EQ(counts[int(BakePoseKind::perturb)], 60);
+  // Mixes reach beyond the clip's own range somewhere (E = 0.25), blends never do.
+  double clip_max = 0, mix_max = 0;
+  for (std::size_t f = 0; f < b.frames.size(); ++f) {
+    const double a = x_angle(b.character, b.poses[f]).angle;
+    if (b.frames[f].is_clip()) clip_max = std::max(clip_max, std::abs(a));
+    if (b.frames[f].kind == BakePoseKind::mix) mix_max = std::max(mix_max, std::abs(a));
+  }
+  EXPECT_GT(mix_max, clip_max);
+}
+
+TEST(Augment, HoldoutsDropAugmentedPosesOfHeldOutFrames) {
+  const Tube tube = small_tube();
+  Bake b;
+  b.character = tube.character;
+  b.settings = resolve_bake_settings(b.character, settings(40, 64, "mix:100"));
+  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
+  plan_bake_poses(b);
+  for (const char* spec : {"blocks:10", "half", "every:4", "none"}) {
+    const Holdout h = make_holdout(b, spec);
+    std::vector<bool> held(b.frames.size(), false), train(b.frames.size(), false);
+    for (auto f : h.heldout) {
+      held[f] = true;
+      EXPECT_TRUE(b.frames[f].is_clip()) << spec;
+    }
+    for (auto f : h.training) train[f] = true;
+    std::size_t augmented_training = 0;
+    for (std::size_t f = 40; f < b.frames.size(); ++f) {
+      const bool ok = !held[b.frames[f].source[0]] && !held[b.frames[f].source[1]];
+      EXPECT_EQ(train[f], ok) << spec << " frame " << f;
+      augmented_training += train[f];
+    }
+    if (std::string(spec) == "none") EXPECT_EQ(augmented_training, 100u);
+    else EXPECT_GT(augmented_training, 5u) << spec;
+  }
+}
+
+TEST(Augment, BakeFileKeepsPosesAndReadsVersion1) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 2);
+  const Tube tube = small_tube();
+  const Bake b = bake_visibility(tube.character, settings(4, 64, "mix:3,perturb:2")).bake;
+  ASSERT_EQ(b.frame_count(), 9u);
+  const std::string path = test::temp_dir() + "/aug.bake";
+  save_bake(path, b);
+  const Bake r = load_bake(path);
+  ASSERT_EQ(r.frame_count(), b.frame_count());
+  EXPECT_EQ(r.settings.augment.spec(), b.settings.augment.spec());
+  for (std::size_t f = 0; f < b.frame_count(); ++f) {
+    EXPECT_EQ(r.frames[f].kind, b.frames[f].kind);
+    EXPECT_EQ(r.frames[f].source[0], b.frames[f].source[0]);
+    for (std::size_t j = 0; j < b.poses[f].size(); ++j)
+      EXPECT_TRUE(r.pose(f)[j].rotation.isApprox(b.poses[f][j].rotation, 1e-15));
+  }
+  EXPECT_EQ(r.visibility, b.visibility);
+  // The features of every stored pose are the features of that pose.
+  for (std::size_t f = 0; f < b.frame_count(); ++f) {
+    const std::vector<double> x = pose_features(b.character, b.feature_spec, r.pose(f));
+    for (std::size_t k = 0; k < x.size(); ++k) EXPECT_NEAR(x[k], r.frame_features(f)[k], 1e-12);
+  }
+
+  // A version-1 file (clip frames, no poses) written field by field as docs/formats.md had it.
+  const Bake plain = bake_visibility(tube.character, settings(3, 64, "none")).bake;
+  BinaryWriter w;
+  w.put_header(kBakeMagic, 1);
+  const BakeSettings& s = plain.settings;
+  w.put<std::int32_t>(s.frames);
+  w.put<std::int32_t>(s.rays);
+  w.put(s.offset_fraction);
+  w.put(s.seed);
+  w.put<std::int32_t>(0);
+  w.put<std::uint64_t>(s.animations.size());
+  for (const auto& a : s.animations) w.put_string(a);
+  write_character(w, plain.character);
+  std::vector<std::int32_t> joints(plain.feature_spec.joints.begin(), plain.feature_spec.joints.end());
+  w.put_vector(joints);
+  w.put<std::int32_t>(0);
+  w.put<std::uint64_t>(plain.frames.size());
+  for (const BakeFrame& f : plain.frames) w.put(f.animation), w.put(f.index), w.put(f.time);
+  w.put_vector(plain.features);
+  w.put_vector(plain.visibility);
+  w.put_vector(plain.visibility_cos);
+  const std::string v1 = test::temp_dir() + "/v1.bake";
+  write_checksummed_file_atomic(v1, w);
+  const Bake old = load_bake(v1);
+  ASSERT_EQ(old.frame_count(), 3u);
+  EXPECT_EQ(old.visibility, plain.visibility);
+  for (std::size_t f = 0; f < 3; ++f)
+    EXPECT_TRUE(old.pose(f)[1].rotation.isApprox(plain.poses[f][1].rotation, 1e-12));
+}
+
+TEST(PerturbHoldout, MatchesBruteForceRayCastingAtThePerturbedPoses) {
+  tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+  const Tube tube = small_tube();
+  const Character& c = tube.character;
+  const Bake plain = bake_visibility(c, settings(40, 1024, "none")).bake;
+  const double S = 0.4;
+  const Bake b = with_holdout_poses(plain, "perturb:0.4");
+  const Holdout h = make_holdout(b, "perturb:0.4");
+  const Holdout blocks = make_holdout(plain, "blocks:20");
+  EXPECT_EQ(h.training, blocks.training);
+  ASSERT_EQ(h.heldout.size(), blocks.heldout.size());
+  const float offset = float(1e-4 * bounding_box(c.rest_positions).diagonal());
+  std::mt19937 rng(99);
+  std::normal_distribution<double> g;
+  double err2 = 0, ref2 = 0, src_err2 = 0;
+  for (std::size_t i = 0; i < h.heldout.size(); i += 5) {
+    const std::uint32_t f = h.heldout[i];
+    ASSERT_EQ(b.frames[f].kind, BakePoseKind::heldout_perturb);
+    const std::uint32_t src = b.frames[f].source[0];
+    EXPECT_EQ(src, blocks.heldout[i]);
+    const Quat delta = b.poses[src][1].rotation.conjugate() * b.poses[f][1].rotation;
+    EXPECT_LE(Eigen::AngleAxisd(delta).angle(), S + 1e-9);
+    // Brute force: double-precision reference skinning, every triangle, 32768 random rays.
+    const SkinnedMeshD m = skin_reference(c, pose_skinning_matrices(c, b.poses[f]));
+    for (int v : {tube.crook_inner(), tube.side_vertex(3, 6), tube.side_vertex(5, 0), tube.outer_lower()}) {
+      Eigen::Matrix3d F;
+      F << m.tangents[v], m.bitangents[v], m.normals[v];
+      const Eigen::Vector3d o = m.positions[v] + double(offset) * m.normals[v];
+      ShVector acc = ShVector::Zero();
+      const int n = 32768;
+      for (int k = 0; k < n; ++k) {
+        Eigen::Vector3d s(g(rng), g(rng), g(rng));
+        s.normalize();
+        if (s.dot(m.normals[v]) <= 0 || blocked(m, c.triangles, o, s)) continue;
+        acc += sh_eval(F.transpose() * s);
+      }
+      acc *= 4 * kPi / n;
+      for (int k = 0; k < kShCoeffs; ++k) {
+        err2 += std::pow(b.vis(f, v)[k] - acc(k), 2);
+        src_err2 += std::pow(b.vis(src, v)[k] - acc(k), 2);
+        ref2 += acc(k) * acc(k);
+      }
+    }
+  }
+  // 32768 uniform random rays: a relative RMS noise of about 3 %.
+  std::printf("perturbed poses vs brute force: relative RMS %.4f (their unperturbed frames: %.4f)\n",
+              std::sqrt(err2 / ref2), std::sqrt(src_err2 / ref2));
+  EXPECT_LT(std::sqrt(err2 / ref2), 0.045);
+  EXPECT_GT(src_err2, 1.5 * err2);  // the perturbation is seen: the source frame's bake is further off
+  EXPECT_NE(test::expect_error([&] { make_holdout(plain, "perturb:0.4"); }), "");
+  EXPECT_NE(test::expect_error([&] { make_holdout(plain, "perturb:x"); }), "");
+}
