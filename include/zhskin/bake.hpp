@@ -48,7 +48,7 @@ struct BakeAugment {
 };
 BakeAugment parse_bake_augment(const std::string& spec);  // throws Error
 // What `zhskin bake` uses unless told otherwise (docs/generalisation.md measures it).
-inline constexpr const char* kDefaultBakeAugment = "mix:240";
+inline constexpr const char* kDefaultBakeAugment = "none";
 
 struct BakeSettings {
   std::vector<std::string> animations;  // exact clip names; empty: every clip

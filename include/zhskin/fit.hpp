@@ -53,7 +53,7 @@ struct FitSettings {
   // band1 (w = g_1 a) measured best on held-out frames: no sign seam at the equator.
   ZhAxisEncoding encoding = ZhAxisEncoding::kBand1Vector;
   std::string holdout = "blocks:20";
-  JointSubsets subsets = JointSubsets::global;
+  JointSubsets subsets = JointSubsets::global;  // docs/generalisation.md: select is smaller, global generalises better
   int cv_folds = 5;               // contiguous blocks of the training frames
   // Ridge on the lobes' g in each per-frame fit (ZhFitOptions::ridge): without it two
   // nearly parallel lobes can cancel with huge opposite coefficients, which no linear
@@ -66,7 +66,7 @@ struct FitSettings {
   // The ridge weight by CV per vertex (true) or shared (false): for global and chain one
   // weight per group of vertices sharing a feature set (global: one for the character),
   // for select one weight for all vertices, minimising the CV error pooled over them.
-  bool ridge_per_vertex = true;
+  bool ridge_per_vertex = false;
   // Store the training poses' feature range in the model, so the runtime clamps features
   // into it (PoseModel::feature_lo/hi) instead of extrapolating.
   bool clamp_features = true;

@@ -110,6 +110,7 @@ TEST(Fit, RecoversPlantedLinearModel) {
   s.encoding = ZhAxisEncoding::kBand1Vector;
   s.holdout = "every:4";
   s.lobe_ridge = 1e-10;
+  s.clamp_features = false;  // recovery of the linear model itself, extrapolation included
   FitReport rep;
   const PoseModel m = fit_model(b, s, &rep);
   const auto pred = model_sh(m, b, rep.holdout.heldout);
