@@ -1,5 +1,6 @@
 // zhskin bake --augment and the perturb:S hold-out through the CLI: the augmented poses land
-// in the bake file, fit and eval accept perturb:S, bad specs give one-line errors.
+// in the bake file, fit accepts perturb:S (it ray-traces those poses), bad specs give
+// one-line errors.
 #include <gtest/gtest.h>
 
 #include <algorithm>
