@@ -20,6 +20,7 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/io.hpp"
+#include "zhskin/model.hpp"
 
 namespace {
 
@@ -62,8 +63,11 @@ class Stages {
 
   // Runs `work` (which returns the figures to remember) unless `output` is up to date.
   // Returns the figures, fresh or remembered.
-  Json run(const std::string& name, const std::string& output, const std::string& key,
+  Json run(const std::string& name, const std::string& output, const std::string& stage_key,
            const std::function<Json()>& work) {
+    // The file-format versions join every key: a newer zhskin redoes what an older one made.
+    const std::string key = "v" + std::to_string(zhskin::kBakeVersion) + "." + std::to_string(zhskin::kModelVersion) +
+                            " " + stage_key;
     std::ifstream in(output + ".key");
     std::string k, figures;
     if (fs::exists(output) && std::getline(in, k) && k == key) {
@@ -287,7 +291,15 @@ void run_demo(const DemoOptions& o) {
               stem.c_str(), stem.c_str());
   if (!stages.reused().empty()) {
     std::string list;
-    for (const auto& s : stages.reused()) list += (list.empty() ? "" : ", ") + s;
+    std::size_t pictures = 0;
+    for (const auto& s : stages.reused()) {
+      if (s.rfind("picture ", 0) == 0) {
+        ++pictures;
+        continue;
+      }
+      list += (list.empty() ? "" : ", ") + s;
+    }
+    if (pictures) list += ", " + std::to_string(pictures) + " comparison pictures";
     std::printf("  reused stages:   %s (delete their outputs to redo them)\n", list.c_str());
   }
   std::printf("  bake:            %d frames x %d rays in %.1f s (%.1f M rays/s)        paper: 1-10 hours\n",

@@ -112,7 +112,9 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
 
   r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, eval"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, eval, animation, bench, 7 comparison pictures"),
+            std::string::npos)
+      << r.output;
 }
 
 TEST(Demo, RefusesAMissingCharacterWithOneLine) {
