@@ -32,6 +32,18 @@ endif()
 
 add_compile_options(${ZHSKIN_ARCH_FLAGS} -fopenmp-simd -Wall -Wextra -Wno-unused-parameter)
 
+# Sanitizers for every target (make test-asan: address,undefined; docs/robustness.md); any
+# report aborts. ZHSKIN_BUILD_FUZZ adds the libFuzzer targets of fuzz/ (clang only).
+set(ZHSKIN_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined")
+option(ZHSKIN_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(ZHSKIN_SANITIZE)
+  add_compile_options(-fsanitize=${ZHSKIN_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${ZHSKIN_SANITIZE})
+endif()
+if(ZHSKIN_BUILD_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 find_package(tinyexr REQUIRED)   # writing EXR (tests)
@@ -120,4 +132,7 @@ if(ZHSKIN_BUILD_TESTS)
 endif()
 if(ZHSKIN_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(ZHSKIN_BUILD_FUZZ)
+  add_subdirectory(fuzz)
 endif()

@@ -1,11 +1,18 @@
 # zhskin: the two commands.
 #   make demo   install what is missing, build (Release), run the main job on the default character
 #   make test   install what is missing, build, run every test through ctest
+# Robustness (docs/robustness.md):
+#   make test-asan  the whole suite built with ASan + UBSan (-O1 -g) in build-asan
+#   make fuzz       the libFuzzer targets of fuzz/ (clang, build-fuzz), FUZZ_SECONDS each
 BUILD ?= build
 JOBS ?= $(shell nproc)
 ZHSKIN = $(BUILD)/zhskin
 
-.PHONY: all deps configure build test demo bench clean
+ASAN_BUILD = build-asan
+FUZZ_BUILD = build-fuzz
+FUZZ_SECONDS ?= 60
+
+.PHONY: all deps configure build test demo bench clean test-asan fuzz
 
 all: build
 
@@ -27,5 +34,18 @@ demo: build
 bench: build
 	$(BUILD)/bench/zhskin_microbench --benchmark_min_time=0.2
 
+# consumer_find_package is left out: a consumer would need the sanitizer runtime too.
+test-asan: deps
+	@cmake --preset asan > $(ASAN_BUILD).configure.log 2>&1 || (cat $(ASAN_BUILD).configure.log; exit 1)
+	@cmake --build $(ASAN_BUILD) -j $(JOBS)
+	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:suppressions=$(CURDIR)/fuzz/asan.supp \
+	  LSAN_OPTIONS=suppressions=$(CURDIR)/fuzz/lsan.supp UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --output-on-failure -j $(JOBS) -E consumer_find_package
+
+fuzz: build
+	@cmake --preset fuzz > $(FUZZ_BUILD).configure.log 2>&1 || (cat $(FUZZ_BUILD).configure.log; exit 1)
+	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target fuzz_targets
+	fuzz/run_fuzzers.sh $(ZHSKIN) $(FUZZ_BUILD) $(FUZZ_SECONDS)
+
 clean:
-	rm -rf $(BUILD) $(BUILD).configure.log
+	rm -rf $(BUILD) $(BUILD).configure.log $(ASAN_BUILD) $(ASAN_BUILD).configure.log $(FUZZ_BUILD) $(FUZZ_BUILD).configure.log

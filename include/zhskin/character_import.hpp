@@ -56,6 +56,13 @@ struct ImportedCharacter {
 // Throws Error("<path>: <problem>").
 ImportedCharacter import_character(const std::string& path, const ImportOptions& options = {});
 
+// The same from a file's bytes (assimp's ReadFileFromMemory): name's extension is the
+// format hint (none: assimp sniffs the content) and name is what errors are prefixed with.
+// Formats that refer to other files (.obj's .mtl, .gltf's buffers) find none. Used by the
+// import fuzzer (fuzz/).
+ImportedCharacter import_character_from_memory(const void* data, std::size_t size, const std::string& name,
+                                               const ImportOptions& options = {});
+
 // A runtime character file (by its magic) or anything assimp imports.
 Character load_any_character(const std::string& path, const ImportOptions& options = {});
 

@@ -8,6 +8,7 @@
 
 #include "zhskin/error.hpp"
 #include "zhskin/eval.hpp"
+#include "zhskin/io.hpp"
 
 namespace zhskin {
 namespace {
@@ -101,22 +102,26 @@ std::vector<std::string> write_eval_plots(const EvalReport& r, const std::string
   const std::string name = r.character.empty() ? "character" : r.character;
   const std::string d3 = dir + "/fig3_" + name + ".dat", d5 = dir + "/fig5_" + name + ".dat";
   const std::string p3 = dir + "/fig3_" + name + ".png", p5 = dir + "/fig5_" + name + ".png";
+  // Plot data through write_file_atomic: a full disk is reported, not a short .dat.
+  auto write_text = [](const std::string& path, const std::string& text) {
+    write_file_atomic(path, std::vector<std::uint8_t>(text.begin(), text.end()));
+  };
   {
-    std::ofstream f(d3);
-    if (!f) fail(d3, "cannot write plot data");
+    std::ostringstream f;
     f << "# frame plain cosine convolved heldout\n";
     for (std::size_t i = 0; i < r.fig3_plain.size(); ++i)
       f << i << " " << r.fig3_plain[i] << " " << r.fig3_cos[i] << " " << r.fig3_convolved[i] << " "
         << (r.frame_heldout[i] ? r.fig3_plain[i] : NAN) << "\n";
+    write_text(d3, f.str());
   }
   int bars = 0;
   {
-    std::ofstream f(d5);
-    if (!f) fail(d5, "cannot write plot data");
+    std::ostringstream f;
     f << "# method mean std\n";
     for (const MethodEval& m : r.methods)
       if (m.name == "zh1" || m.name == "zh2" || m.name == "zhC" || m.name == "sh_linear")
         f << m.name << " " << m.visibility.mean << " " << m.visibility.std << "\n", ++bars;
+    write_text(d5, f.str());
   }
   std::ostringstream g;
   g << "set terminal pngcairo size 900,500 noenhanced\n"

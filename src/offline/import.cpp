@@ -10,8 +10,12 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <pthread.h>
+
 #include <Eigen/LU>
 #include <algorithm>
+#include <exception>
+#include <functional>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -28,6 +32,50 @@ namespace zhskin {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+// Node hierarchies deeper than this are refused (real skeletons are < 100 deep). assimp's
+// parsers and its scene validation recurse once per level, so the import runs on a thread
+// with a large stack (kImportStackBytes, reserved lazily) that survives far deeper files
+// than the limit instead of overflowing (docs/robustness.md).
+constexpr int kMaxNodeDepth = 1000;
+constexpr std::size_t kImportStackBytes = std::size_t(1) << 30;
+
+// assimp's messages can quote the rest of the file; keep the one line short.
+std::string short_message(std::string why) {
+  std::replace(why.begin(), why.end(), '\n', ' ');
+  std::replace(why.begin(), why.end(), '\r', ' ');
+  if (why.size() > 240) why = why.substr(0, 240) + "...";
+  return why;
+}
+
+// Runs f on a thread with a kImportStackBytes stack; rethrows what it throws.
+void run_with_large_stack(const std::function<void()>& f) {
+  struct Job {
+    const std::function<void()>* f;
+    std::exception_ptr error;
+  } job{&f, nullptr};
+  pthread_attr_t attr;
+  pthread_attr_init(&attr);
+  pthread_attr_setstacksize(&attr, kImportStackBytes);
+  pthread_t thread;
+  auto body = [](void* p) -> void* {
+    auto* j = static_cast<Job*>(p);
+    try {
+      (*j->f)();
+    } catch (...) {
+      j->error = std::current_exception();
+    }
+    return nullptr;
+  };
+  const int rc = pthread_create(&thread, &attr, body, &job);
+  pthread_attr_destroy(&attr);
+  if (rc != 0) {
+    f();  // no thread (resource limits): import on this one
+    return;
+  }
+  pthread_join(thread, nullptr);
+  if (job.error) std::rethrow_exception(job.error);
+}
 
 Mat4 to_mat4(const aiMatrix4x4& a) {
   Mat4 m;
@@ -123,11 +171,16 @@ struct Importer {
   void read_nodes() {
     // Iterative DFS so that hostile depths cannot blow the stack.
     std::vector<std::pair<const aiNode*, int>> stack{{scene->mRootNode, -1}};
+    std::vector<int> depth;  // per node, the root at 0
     while (!stack.empty()) {
       auto [nd, parent] = stack.back();
       stack.pop_back();
       if (node_index.count(nd)) error("corrupt scene: node graph is not a tree");
       const int idx = static_cast<int>(nodes.size());
+      depth.push_back(parent < 0 ? 0 : depth[parent] + 1);
+      if (depth.back() > kMaxNodeDepth)
+        error("node hierarchy is deeper than " + std::to_string(kMaxNodeDepth) + " levels (at node '" +
+              std::string(nd->mName.C_Str()) + "')");
       nodes.push_back(nd);
       node_parent.push_back(parent);
       const Mat4 local = to_mat4(nd->mTransformation);
@@ -510,21 +563,29 @@ struct Importer {
     }
   }
 
-  void run() {
-    std::error_code ec;
-    const auto st = std::filesystem::status(path, ec);
-    if (ec || !std::filesystem::exists(st)) fail(path, "cannot open: no such file");
-    if (!std::filesystem::is_regular_file(st)) fail(path, "cannot open: not a regular file");
-    {
+  // memory: the file's bytes (import_character_from_memory) instead of reading path.
+  void run(const void* memory = nullptr, std::size_t memory_size = 0) {
+    if (!memory) {
+      std::error_code ec;
+      const auto st = std::filesystem::status(path, ec);
+      if (ec || !std::filesystem::exists(st)) fail(path, "cannot open: no such file");
+      if (!std::filesystem::is_regular_file(st)) fail(path, "cannot open: not a regular file");
       std::ifstream probe(path, std::ios::binary);
       if (!probe) fail(path, "cannot open: not readable");
     }
     Assimp::Importer imp;
     imp.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    scene = imp.ReadFile(path, aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure);
+    const unsigned flags = aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
+    if (memory) {
+      if (memory_size == 0) fail(path, "cannot import: empty file");
+      std::string hint = std::filesystem::path(path).extension().string();
+      if (!hint.empty()) hint.erase(0, 1);
+      scene = imp.ReadFileFromMemory(memory, memory_size, flags, hint.c_str());
+    } else {
+      scene = imp.ReadFile(path, flags);
+    }
     if (!scene) {
-      std::string why = imp.GetErrorString();
-      std::replace(why.begin(), why.end(), '\n', ' ');
+      const std::string why = short_message(imp.GetErrorString());
       fail(path, "cannot import: " + (why.empty() ? std::string("unknown format or corrupt file") : why));
     }
     if (!scene->mRootNode) fail(path, "cannot import: the scene has no nodes");
@@ -577,7 +638,16 @@ ImportedCharacter import_character(const std::string& path, const ImportOptions&
   Importer im;
   im.path = path;
   im.opt = options;
-  im.run();
+  run_with_large_stack([&] { im.run(); });
+  return {std::move(im.ch), std::move(im.rep)};
+}
+
+ImportedCharacter import_character_from_memory(const void* data, std::size_t size, const std::string& name,
+                                               const ImportOptions& options) {
+  Importer im;
+  im.path = name;
+  im.opt = options;
+  run_with_large_stack([&] { im.run(data, size); });
   return {std::move(im.ch), std::move(im.rep)};
 }
 

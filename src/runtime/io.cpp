@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 namespace zhskin {
@@ -38,6 +39,13 @@ void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>&
     const int e = errno;
     ::unlink(tmp.c_str());
     fail(path, std::string("cannot rename temporary file into place: ") + std::strerror(e));
+  }
+  // The rename itself survives a power cut only once the directory is synced.
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);  // best effort: some file systems refuse fsync on directories
+    ::close(dfd);
   }
 }
 

@@ -4,6 +4,10 @@
 #include <stb/stb_image.h>
 #include <ImfRgbaFile.h>
 #include <ImfArray.h>
+#include <ImfHeader.h>
+#include <ImfStdIO.h>
+#include <ImfVersion.h>
+#include <ImfXdr.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -51,6 +55,20 @@ EnvironmentMap load_exr(const std::string& path) {
   // OpenEXR (not tinyexr) reads EXR: Blender's maps are DWAB-compressed, which tinyexr
   // cannot decode. The header's data window is checked before any pixel is allocated.
   try {
+    {
+      // The header alone first: RgbaInputFile reads the chunk offset table, sized by the
+      // data window, before we could refuse an absurd size.
+      Imf::StdIFStream is(path.c_str());
+      int magic = 0, version = 0;
+      Imf::Xdr::read<Imf::StreamIO>(is, magic);
+      Imf::Xdr::read<Imf::StreamIO>(is, version);
+      if (magic != Imf::MAGIC) fail(path, "not an OpenEXR image (wrong magic)");
+      Imf::Header header;
+      header.readFrom(is, version);
+      const Imath::Box2i hw = header.dataWindow();
+      check_dimensions(path, static_cast<long long>(hw.max.x) - hw.min.x + 1,
+                       static_cast<long long>(hw.max.y) - hw.min.y + 1);
+    }
     Imf::RgbaInputFile file(path.c_str());
     const Imath::Box2i dw = file.dataWindow();
     const long long w = static_cast<long long>(dw.max.x) - dw.min.x + 1;
