@@ -4,6 +4,7 @@
 # Robustness (docs/robustness.md):
 #   make test-asan  the whole suite built with ASan + UBSan (-O1 -g) in build-asan
 #   make fuzz       the libFuzzer targets of fuzz/ (clang, build-fuzz), FUZZ_SECONDS each
+#   make fuzz-replay  the same targets replay their seeds and every kept finding once (CI)
 BUILD ?= build
 JOBS ?= $(shell nproc)
 ZHSKIN = $(BUILD)/zhskin
@@ -12,7 +13,7 @@ ASAN_BUILD = build-asan
 FUZZ_BUILD = build-fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all deps configure build test demo bench clean test-asan fuzz
+.PHONY: all deps configure build test demo bench clean test-asan fuzz fuzz-replay
 
 all: build
 
@@ -46,6 +47,11 @@ fuzz: build
 	@cmake --preset fuzz > $(FUZZ_BUILD).configure.log 2>&1 || (cat $(FUZZ_BUILD).configure.log; exit 1)
 	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target fuzz_targets
 	fuzz/run_fuzzers.sh $(ZHSKIN) $(FUZZ_BUILD) $(FUZZ_SECONDS)
+
+fuzz-replay: build
+	@cmake --preset fuzz > $(FUZZ_BUILD).configure.log 2>&1 || (cat $(FUZZ_BUILD).configure.log; exit 1)
+	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target fuzz_targets
+	fuzz/run_fuzzers.sh $(ZHSKIN) $(FUZZ_BUILD) 0
 
 clean:
 	rm -rf $(BUILD) $(BUILD).configure.log $(ASAN_BUILD) $(ASAN_BUILD).configure.log $(FUZZ_BUILD) $(FUZZ_BUILD).configure.log

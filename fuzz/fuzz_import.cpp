@@ -6,7 +6,9 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   zhskin::fuzz::expect_only_zhskin_errors([&] {
-    const auto imported = zhskin::import_character_from_memory(data, size, "fuzz-mesh");
+    zhskin::ImportOptions options;
+    options.isolate = false;  // crashes inside assimp must reach libFuzzer (and its coverage the fuzzer)
+    const auto imported = zhskin::import_character_from_memory(data, size, "fuzz-mesh", options);
     zhskin::BinaryWriter w;
     zhskin::write_character(w, imported.character);
     zhskin::BinaryReader r(w.bytes(), "fuzz-mesh.zhchar");

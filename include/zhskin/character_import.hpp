@@ -34,6 +34,10 @@ struct ImportOptions {
   double weld_normal_degrees = 1.0;       // normals closer than this weld
   double weld_weight_tolerance = 1e-4;    // per bone weight
   double default_ticks_per_second = 25.0; // used when the file says 0
+  // Run assimp and the conversion in a child process (fork): a crash inside assimp on a
+  // hostile file becomes an Error ("the importer crashed") instead of taking the caller
+  // down (docs/robustness.md). The fuzzer turns it off to see the crashes.
+  bool isolate = true;
 };
 
 struct ImportReport {

@@ -79,7 +79,8 @@ class BinaryReader {
   template <class T>
   void get_array(T* out, std::size_t n) {
     static_assert(std::is_trivially_copyable_v<T>);
-    if (n != 0 && sizeof(T) > 0 && n > (size_ - pos_) / sizeof(T)) truncated();
+    if (n == 0) return;  // an empty vector's data() may be null: memcpy(nullptr, ..., 0) is UB
+    if (n > (size_ - pos_) / sizeof(T)) truncated();
     std::memcpy(out, data_ + pos_, sizeof(T) * n);
     pos_ += sizeof(T) * n;
   }

@@ -11,9 +11,15 @@
 #include <assimp/scene.h>
 
 #include <pthread.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <fcntl.h>
+#include <cstdio>
+#include <cstring>
+#include <cerrno>
 #include <exception>
 #include <functional>
 #include <cmath>
@@ -26,6 +32,7 @@
 
 #include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
 
 namespace zhskin {
 
@@ -634,21 +641,118 @@ struct Importer {
 
 }  // namespace
 
+namespace {
+
+// The import's result as bytes, for the trip from the isolated child to the caller.
+void put_import(BinaryWriter& w, const ImportedCharacter& r) {
+  write_character(w, r.character);
+  const ImportReport& p = r.report;
+  for (std::size_t v : {p.meshes, p.raw_vertices, p.welded_vertices, p.raw_triangles, p.triangles, p.skin_bones,
+                        p.bone_joints})
+    w.put<std::uint64_t>(v);
+  w.put_vector(p.split_to_welded);
+  w.put<std::uint64_t>(p.warnings.size());
+  for (const auto& s : p.warnings) w.put_string(s);
+}
+
+ImportedCharacter get_import(BinaryReader& r) {
+  ImportedCharacter out;
+  out.character = read_character(r);
+  ImportReport& p = out.report;
+  for (std::size_t* v : {&p.meshes, &p.raw_vertices, &p.welded_vertices, &p.raw_triangles, &p.triangles,
+                         &p.skin_bones, &p.bone_joints})
+    *v = r.get<std::uint64_t>();
+  p.split_to_welded = r.get_vector<std::uint32_t>();
+  const auto n = r.get<std::uint64_t>();
+  if (n > r.remaining() / 8) r.truncated();
+  for (std::uint64_t i = 0; i < n; ++i) p.warnings.push_back(r.get_string());
+  return out;
+}
+
+// Runs work in a forked child and returns its result; the child's Error comes back as the
+// same Error, a child killed by a signal (a crash inside assimp) as "the importer crashed".
+ImportedCharacter run_isolated(const std::string& path, const std::function<ImportedCharacter()>& work) {
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) return work();
+  std::fflush(stdout);
+  std::fflush(stderr);
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    return work();
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    BinaryWriter w;
+    try {
+      const ImportedCharacter r = work();
+      w.put<std::uint8_t>(1);
+      put_import(w, r);
+    } catch (const Error& e) {
+      w.put<std::uint8_t>(0);
+      w.put_string(e.what());
+    } catch (const std::exception& e) {
+      w.put<std::uint8_t>(0);
+      w.put_string(path + ": cannot import: " + short_message(e.what()));
+    }
+    const std::uint8_t* p = w.bytes().data();
+    std::size_t left = w.bytes().size();
+    while (left > 0) {
+      const ssize_t k = ::write(fds[1], p, left);
+      if (k < 0 && errno == EINTR) continue;
+      if (k <= 0) ::_exit(3);
+      p += k;
+      left -= static_cast<std::size_t>(k);
+    }
+    ::_exit(0);  // no atexit handlers or static destructors of the parent's state
+  }
+  ::close(fds[1]);
+  std::vector<std::uint8_t> bytes;
+  std::uint8_t buf[65536];
+  for (;;) {
+    const ssize_t k = ::read(fds[0], buf, sizeof buf);
+    if (k < 0 && errno == EINTR) continue;
+    if (k <= 0) break;
+    bytes.insert(bytes.end(), buf, buf + k);
+  }
+  ::close(fds[0]);
+  int st = 0;
+  while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(st))
+    fail(path, std::string("cannot import: the importer (assimp) crashed on this file (") + ::strsignal(WTERMSIG(st)) + ")");
+  if (!WIFEXITED(st) || WEXITSTATUS(st) != 0 || bytes.empty())
+    fail(path, "cannot import: the importer (assimp) failed on this file (exit status " +
+                   std::to_string(WIFEXITED(st) ? WEXITSTATUS(st) : -1) + ")");
+  BinaryReader r(bytes, path);
+  if (r.get<std::uint8_t>() == 0) throw Error(r.get_string());
+  return get_import(r);
+}
+
+}  // namespace
+
 ImportedCharacter import_character(const std::string& path, const ImportOptions& options) {
-  Importer im;
-  im.path = path;
-  im.opt = options;
-  run_with_large_stack([&] { im.run(); });
-  return {std::move(im.ch), std::move(im.rep)};
+  auto work = [&] {
+    Importer im;
+    im.path = path;
+    im.opt = options;
+    run_with_large_stack([&] { im.run(); });
+    return ImportedCharacter{std::move(im.ch), std::move(im.rep)};
+  };
+  return options.isolate ? run_isolated(path, work) : work();
 }
 
 ImportedCharacter import_character_from_memory(const void* data, std::size_t size, const std::string& name,
                                                const ImportOptions& options) {
-  Importer im;
-  im.path = name;
-  im.opt = options;
-  run_with_large_stack([&] { im.run(data, size); });
-  return {std::move(im.ch), std::move(im.rep)};
+  auto work = [&] {
+    Importer im;
+    im.path = name;
+    im.opt = options;
+    run_with_large_stack([&] { im.run(data, size); });
+    return ImportedCharacter{std::move(im.ch), std::move(im.rep)};
+  };
+  return options.isolate ? run_isolated(name, work) : work();
 }
 
 Character load_any_character(const std::string& path, const ImportOptions& options) {

@@ -14,8 +14,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
 
 namespace zhskin {
 namespace {
@@ -51,6 +53,69 @@ EnvironmentMap from_rgba_or_rgb(const std::string& path, const float* data, int 
   return env;
 }
 
+// Walks the EXR header attributes (name, type, i32 size, value; an empty name ends a
+// header, an empty header ends a multi-part file's list) as OpenEXR will read them, and
+// refuses the header unless every attribute's stated size is what its type occupies and
+// fits in the file: OpenEXR allocates (and clears) whatever an unknown type's size or a
+// preview's width x height states, and reads typed values whatever the size says, so a
+// size that disagrees with the type puts its reading out of step with ours.
+void check_exr_attribute_sizes(const std::string& path) {
+  const std::vector<std::uint8_t> b = read_file(path);
+  std::size_t at = 8;
+  if (b.size() < at) fail(path, "not an OpenEXR image (file too short)");
+  const bool multipart = (b[5] & 0x10) != 0;  // version flag bit 12
+  auto bad = [&](const std::string& why) { fail(path, "corrupt OpenEXR header (" + why + ")"); };
+  auto cstring = [&](const char* what) {
+    const std::size_t start = at;
+    while (at < b.size() && b[at] != 0) ++at;
+    if (at >= b.size() || at - start > 255) bad(what);
+    ++at;
+    return std::string(reinterpret_cast<const char*>(&b[start]), at - start - 1);
+  };
+  auto i32 = [&](std::size_t where) {
+    std::int32_t v;
+    std::memcpy(&v, &b[where], 4);
+    return v;
+  };
+  static const std::map<std::string, std::int64_t> kFixed = {
+      {"box2i", 16}, {"box2f", 16}, {"compression", 1}, {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1},
+      {"float", 4}, {"double", 8}, {"int", 4}, {"v2i", 8}, {"v2f", 8}, {"v2d", 16}, {"v3i", 12}, {"v3f", 12},
+      {"v3d", 24}, {"m33f", 36}, {"m33d", 72}, {"m44f", 64}, {"m44d", 128}, {"chromaticities", 32},
+      {"keycode", 28}, {"timecode", 8}, {"rational", 8}, {"tiledesc", 9}};
+  for (;;) {
+    std::size_t attributes = 0;
+    for (std::string name = cstring("attribute name"); !name.empty(); name = cstring("attribute name")) {
+      const std::string type = cstring("attribute type");
+      if (b.size() - at < 4) bad("truncated attribute '" + name + "'");
+      const std::int64_t size = i32(at);
+      at += 4;
+      if (size < 0 || static_cast<std::uint64_t>(size) > b.size() - at)
+        bad("attribute '" + name + "' of " + std::to_string(size) + " bytes in a file of " + std::to_string(b.size()));
+      const std::size_t end = at + static_cast<std::size_t>(size);
+      if (const auto f = kFixed.find(type); f != kFixed.end() && f->second != size)
+        bad("attribute '" + name + "' of type " + type + " has size " + std::to_string(size));
+      if (type == "chlist") {  // entries (name, 16 bytes) up to an empty name
+        std::size_t c = at;
+        for (;;) {
+          const std::size_t n0 = c;
+          while (c < end && b[c] != 0) ++c;
+          if (c >= end) bad("channel list overruns its size");
+          if (c++ == n0) break;
+          c += 16;
+        }
+        if (c != end) bad("channel list disagrees with its size");
+      } else if (type == "preview") {  // u32 width, height, then 4 bytes per pixel
+        if (size < 8) bad("preview too short");
+        const std::uint64_t w = static_cast<std::uint32_t>(i32(at)), h = static_cast<std::uint32_t>(i32(at + 4));
+        if (w * h * 4 + 8 != static_cast<std::uint64_t>(size)) bad("preview size disagrees with its width x height");
+      }
+      at = end;
+      ++attributes;
+    }
+    if (!multipart || attributes == 0) return;
+  }
+}
+
 EnvironmentMap load_exr(const std::string& path) {
   // OpenEXR (not tinyexr) reads EXR: Blender's maps are DWAB-compressed, which tinyexr
   // cannot decode. The header's data window is checked before any pixel is allocated.
@@ -58,6 +123,7 @@ EnvironmentMap load_exr(const std::string& path) {
     {
       // The header alone first: RgbaInputFile reads the chunk offset table, sized by the
       // data window, before we could refuse an absurd size.
+      check_exr_attribute_sizes(path);
       Imf::StdIFStream is(path.c_str());
       int magic = 0, version = 0;
       Imf::Xdr::read<Imf::StreamIO>(is, magic);

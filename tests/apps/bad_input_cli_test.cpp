@@ -190,6 +190,13 @@ TEST(BadMesh, ZeroTicksPerSecondUsesTheDefault) {
   EXPECT_NE(o.output.find("has ticks per second 0; using 25"), std::string::npos) << o.output;
 }
 
+TEST(BadMesh, CrashInsideAssimpIsContained) {
+  // Found by fuzz_import: assimp 5.2.5's MD5 loader dereferences null on this file. The
+  // import runs in a child process, so the CLI reports it instead of dying.
+  const std::string f = bad("fuzz/assimp_crash/md5_null_read.md5mesh");
+  expect_refused(cli("info " + f), "md5_null_read.md5mesh", "the importer (assimp) crashed on this file");
+}
+
 // ---- environment maps (zhskin light) -------------------------------------------
 
 TEST(BadEnvironment, Empty) { expect_refused(cli("light " + bad("empty.exr")), "empty.exr", "cannot read OpenEXR image"); }
@@ -204,6 +211,15 @@ TEST(BadEnvironment, AbsurdSizeRefusedFromTheHeader) {
   const std::string limits = kAddressSanitizer ? "" : "ulimit -v 4000000";
   expect_refused(cli("light " + bad("absurd_size.exr"), limits), "absurd_size.exr", "absurdly large (100000x100000");
   expect_refused(cli("light " + bad("absurd_height.exr"), limits), "absurd_height.exr", "absurdly large");
+}
+
+TEST(BadEnvironment, AttributeLargerThanTheFile) {
+  // Found by fuzz_environment: an EXR header attribute claiming ~1 GB in a 157-byte file made
+  // OpenEXR allocate and clear it (a 10 s timeout under ASan). Now refused from the header walk.
+  const std::string f = tmp("huge_attribute.exr");
+  const Bytes b = read_bytes(bad("fuzz/fuzz_environment/huge_attribute_timeout"));
+  write_bytes(f, Bytes(b.begin() + 1, b.end()));  // the harness's first byte picks .exr
+  expect_refused(cli("light " + f), "huge_attribute.exr", "corrupt OpenEXR header");
 }
 
 TEST(BadEnvironment, Missing) {

@@ -1,9 +1,11 @@
 // No lost work (docs/robustness.md): one `zhskin bake` killed with SIGKILL at 5 random
 // moments in a row, each run resuming the checkpoint the previous one left, ends with a bake
 // file bit-identical to an uninterrupted bake, and no killed run ever leaves a final file
-// that differs from it. The moments are uniform over the uninterrupted bake's measured wall
-// time, so they land anywhere: before the first frame, mid-frame, between the checkpoint
-// append and its fsync, during the final write. ZHSKIN_KILL_SEED=N replays a sequence.
+// that differs from it. Each moment is uniform over the time the run should need (the
+// uninterrupted bake's wall time times the share of frames not yet in the checkpoint), so
+// kills land anywhere: before the first frame, mid-frame, mid-record, during the final
+// write. Every resumed run must take exactly the complete records of the checkpoint it
+// found. ZHSKIN_KILL_SEED=N replays a sequence.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -18,6 +20,7 @@
 #include <thread>
 
 #include "test_support.hpp"
+#include "zhskin/bake.hpp"
 #include "zhskin/character.hpp"
 
 using namespace zhskin;
@@ -86,38 +89,59 @@ TEST(KillResume, FiveRandomKillsInARowEndBitIdentical) {
   const std::string reference = file_bytes(dir + "/full.zhbake");
   ASSERT_FALSE(reference.empty());
 
+  // Record size of the checkpoint (docs/formats.md): frame index, features, two SH blocks, checksum.
+  const Bake full = load_bake(dir + "/full.zhbake");
+  const std::uintmax_t header = 44, record = 4 + 8 * full.feature_spec.size() + 2 * 4 * kShCoeffs * full.vertex_count() + 8;
+  const std::size_t frames = full.frame_count();
+  auto records_in = [&](const std::string& partial) -> std::size_t {
+    std::error_code ec;
+    const auto n = fs::file_size(partial, ec);
+    return ec || n < header ? 0 : static_cast<std::size_t>((n - header) / record);
+  };
+
   std::uint64_t seed = std::random_device{}();
   if (const char* s = std::getenv("ZHSKIN_KILL_SEED")) seed = std::strtoull(s, nullptr, 10);
   std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> moment(0.0, full_s);
   SCOPED_TRACE("ZHSKIN_KILL_SEED=" + std::to_string(seed) + ", uninterrupted bake " + std::to_string(full_s) + " s");
 
-  const std::string out = dir + "/killed.zhbake";
+  const std::string out = dir + "/killed.zhbake", partial = out + ".partial";
   int killed = 0;
-  for (int trial = 0; trial < 5; ++trial) {
+  auto resumed_frames = [](const std::string& log) -> long {
+    const std::string text = file_bytes(log);
+    const auto at = text.find(" resumed)");
+    if (at == std::string::npos) return -1;
+    const auto open = text.rfind('(', at);
+    return std::strtol(text.c_str() + open + 1, nullptr, 10);
+  };
+  for (int trial = 0; trial <= 5; ++trial) {
+    const bool last = trial == 5;  // the sixth run is not killed
+    const std::size_t before = records_in(partial);
     args = bake;
     if (trial > 0) args.push_back("--resume");
     args.insert(args.end(), {"-o", out});
-    const double at = moment(rng);
+    const double left = full_s * double(frames - std::min(before, frames)) / double(frames);
+    const double at = std::uniform_real_distribution<double>(0.0, std::max(left, 0.05))(rng);
     const std::string log = dir + "/trial" + std::to_string(trial) + ".log";
     const auto start = Clock::now();
     const pid_t pid = spawn(args, log);
-    const bool was_killed = kill_at(pid, start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(at)));
-    killed += was_killed;
-    std::printf("trial %d: kill at %.3f s of %.3f s: %s\n", trial, at, full_s, was_killed ? "killed" : "had finished");
+    bool was_killed = false;
+    if (last) {
+      ::waitpid(pid, &st, 0);
+      ASSERT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << file_bytes(log);
+    } else {
+      was_killed = kill_at(pid, start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(at)));
+      killed += was_killed;
+    }
+    std::printf("run %d: checkpoint held %zu of %zu frames; %s\n", trial, before, frames,
+                last ? "not killed" : ((was_killed ? "killed at " : "finished before ") + std::to_string(at) + " s").c_str());
+    // A resumed run that got as far as its summary took every complete record it found.
+    if (trial > 0 && resumed_frames(log) >= 0) EXPECT_EQ(resumed_frames(log), long(before)) << file_bytes(log);
     // A final file, when there is one, is never a partial or different one.
-    if (fs::exists(out)) EXPECT_EQ(file_bytes(out), reference) << "trial " << trial;
-    if (!was_killed) fs::remove(out);  // start the next run from its checkpoint only
+    if (fs::exists(out)) EXPECT_EQ(file_bytes(out), reference) << "run " << trial;
+    if (!was_killed && !last) fs::remove(out);
   }
-  // The last run resumes whatever the kills left and finishes.
-  args = bake;
-  args.insert(args.end(), {"--resume", "-o", out});
-  const pid_t last = spawn(args, dir + "/last.log");
-  ::waitpid(last, &st, 0);
-  const std::string text = file_bytes(dir + "/last.log");
-  ASSERT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << text;
   EXPECT_EQ(file_bytes(out), reference) << "the resumed bake differs from the uninterrupted one";
-  EXPECT_FALSE(fs::exists(out + ".partial")) << "the checkpoint outlived the bake";
+  EXPECT_FALSE(fs::exists(partial)) << "the checkpoint outlived the bake";
   EXPECT_GE(killed, 3) << "most kills should land mid-bake";
-  std::printf("%d of 5 runs killed mid-bake; last run: %s", killed, text.c_str());
+  std::printf("%d of 5 runs killed mid-bake\n", killed);
 }
