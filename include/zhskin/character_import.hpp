@@ -38,6 +38,9 @@ struct ImportOptions {
   // hostile file becomes an Error ("the importer crashed") instead of taking the caller
   // down (docs/robustness.md). The fuzzer turns it off to see the crashes.
   bool isolate = true;
+  // With isolate: the child's CPU-time limit (RLIMIT_CPU), against files that send assimp
+  // into a near-endless loop; 0: none.
+  int isolate_cpu_seconds = 600;
 };
 
 struct ImportReport {

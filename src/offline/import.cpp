@@ -11,6 +11,7 @@
 #include <assimp/scene.h>
 
 #include <pthread.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -20,6 +21,7 @@
 #include <cstdio>
 #include <cstring>
 #include <cerrno>
+#include <csignal>
 #include <exception>
 #include <functional>
 #include <cmath>
@@ -671,7 +673,7 @@ ImportedCharacter get_import(BinaryReader& r) {
 
 // Runs work in a forked child and returns its result; the child's Error comes back as the
 // same Error, a child killed by a signal (a crash inside assimp) as "the importer crashed".
-ImportedCharacter run_isolated(const std::string& path, const std::function<ImportedCharacter()>& work) {
+ImportedCharacter run_isolated(const std::string& path, int cpu_seconds, const std::function<ImportedCharacter()>& work) {
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) return work();
   std::fflush(stdout);
@@ -684,6 +686,10 @@ ImportedCharacter run_isolated(const std::string& path, const std::function<Impo
   }
   if (pid == 0) {
     ::close(fds[0]);
+    if (cpu_seconds > 0) {
+      const rlimit cpu{rlim_t(cpu_seconds), rlim_t(cpu_seconds) + 5};
+      (void)::setrlimit(RLIMIT_CPU, &cpu);
+    }
     BinaryWriter w;
     try {
       const ImportedCharacter r = work();
@@ -720,6 +726,9 @@ ImportedCharacter run_isolated(const std::string& path, const std::function<Impo
   int st = 0;
   while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
   }
+  if (WIFSIGNALED(st) && (WTERMSIG(st) == SIGXCPU || WTERMSIG(st) == SIGKILL))
+    fail(path, "cannot import: the importer (assimp) ran past its CPU-time limit (" + std::to_string(cpu_seconds) +
+                   " s) on this file");
   if (WIFSIGNALED(st))
     fail(path, std::string("cannot import: the importer (assimp) crashed on this file (") + ::strsignal(WTERMSIG(st)) + ")");
   if (!WIFEXITED(st) || WEXITSTATUS(st) != 0 || bytes.empty())
@@ -740,7 +749,7 @@ ImportedCharacter import_character(const std::string& path, const ImportOptions&
     run_with_large_stack([&] { im.run(); });
     return ImportedCharacter{std::move(im.ch), std::move(im.rep)};
   };
-  return options.isolate ? run_isolated(path, work) : work();
+  return options.isolate ? run_isolated(path, options.isolate_cpu_seconds, work) : work();
 }
 
 ImportedCharacter import_character_from_memory(const void* data, std::size_t size, const std::string& name,
@@ -752,7 +761,7 @@ ImportedCharacter import_character_from_memory(const void* data, std::size_t siz
     run_with_large_stack([&] { im.run(data, size); });
     return ImportedCharacter{std::move(im.ch), std::move(im.rep)};
   };
-  return options.isolate ? run_isolated(name, work) : work();
+  return options.isolate ? run_isolated(name, options.isolate_cpu_seconds, work) : work();
 }
 
 Character load_any_character(const std::string& path, const ImportOptions& options) {

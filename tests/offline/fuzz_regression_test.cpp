@@ -3,7 +3,9 @@
 // zhskin::Error or a clean read, never a crash, a sanitizer report (make test-asan) or
 // another exception. tests/data/bad/fuzz/assimp_crash/ holds inputs that crash assimp
 // itself (not fixable here): imported with the default isolation they must come back as
-// the one-line "importer crashed" error.
+// the one-line "importer crashed" error; tests/data/bad/fuzz/assimp_hang/ holds inputs that
+// send assimp into a near-endless loop: with a 2 s CPU limit they must come back as the
+// "ran past its CPU-time limit" error.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -65,6 +67,19 @@ TEST(FuzzRegression, EveryFoundInputIsHandled) {
         const std::string e = zhskin::test::expect_error(
             [&] { (void)zhskin::import_character_from_memory(bytes.data(), bytes.size(), f.path().string()); });
         EXPECT_NE(e.find("the importer (assimp) crashed"), std::string::npos) << e;
+        ++cases;
+      }
+      continue;
+    }
+    if (target == "assimp_hang") {
+      zhskin::ImportOptions options;
+      options.isolate_cpu_seconds = 2;
+      for (const auto& f : fs::directory_iterator(dir.path())) {
+        const std::vector<std::uint8_t> bytes = zhskin::read_file(f.path().string());
+        const std::string e = zhskin::test::expect_error([&] {
+          (void)zhskin::import_character_from_memory(bytes.data(), bytes.size(), f.path().string(), options);
+        });
+        EXPECT_NE(e.find("ran past its CPU-time limit (2 s)"), std::string::npos) << e;
         ++cases;
       }
       continue;
