@@ -199,7 +199,7 @@ TEST(BadMesh, CrashInsideAssimpIsContained) {
 
 // ---- environment maps (zhskin light) -------------------------------------------
 
-TEST(BadEnvironment, Empty) { expect_refused(cli("light " + bad("empty.exr")), "empty.exr", "cannot read OpenEXR image"); }
+TEST(BadEnvironment, Empty) { expect_refused(cli("light " + bad("empty.exr")), "empty.exr", "not an OpenEXR image (file too short)"); }
 
 TEST(BadEnvironment, NotFloat) {
   expect_refused(cli("light " + bad("eight_bit.png")), "eight_bit.png", "not a floating-point");
