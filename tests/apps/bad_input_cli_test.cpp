@@ -194,7 +194,13 @@ TEST(BadMesh, CrashInsideAssimpIsContained) {
   // Found by fuzz_import: assimp 5.2.5's MD5 loader dereferences null on this file. The
   // import runs in a child process, so the CLI reports it instead of dying.
   const std::string f = bad("fuzz/assimp_crash/md5_null_read.md5mesh");
-  expect_refused(cli("info " + f), "md5_null_read.md5mesh", "the importer (assimp) crashed on this file");
+  Outcome o = cli("info " + f);
+  if (kAddressSanitizer) {
+    // Under ASan the child prints its own crash report first; our error is the last line.
+    const auto cut = o.output.rfind('\n', o.output.size() >= 2 ? o.output.size() - 2 : 0);
+    if (cut != std::string::npos) o.output = o.output.substr(cut + 1);
+  }
+  expect_refused(o, "md5_null_read.md5mesh", "the importer (assimp) crashed on this file");
 }
 
 // ---- environment maps (zhskin light) -------------------------------------------
