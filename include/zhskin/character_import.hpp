@@ -34,6 +34,13 @@ struct ImportOptions {
   double weld_normal_degrees = 1.0;       // normals closer than this weld
   double weld_weight_tolerance = 1e-4;    // per bone weight
   double default_ticks_per_second = 25.0; // used when the file says 0
+  // Run assimp and the conversion in a child process (fork): a crash inside assimp on a
+  // hostile file becomes an Error ("the importer crashed") instead of taking the caller
+  // down (docs/robustness.md). The fuzzer turns it off to see the crashes.
+  bool isolate = true;
+  // With isolate: the child's CPU-time limit (RLIMIT_CPU), against files that send assimp
+  // into a near-endless loop; 0: none.
+  int isolate_cpu_seconds = 600;
 };
 
 struct ImportReport {
@@ -55,6 +62,13 @@ struct ImportedCharacter {
 
 // Throws Error("<path>: <problem>").
 ImportedCharacter import_character(const std::string& path, const ImportOptions& options = {});
+
+// The same from a file's bytes (assimp's ReadFileFromMemory): name's extension is the
+// format hint (none: assimp sniffs the content) and name is what errors are prefixed with.
+// Formats that refer to other files (.obj's .mtl, .gltf's buffers) find none. Used by the
+// import fuzzer (fuzz/).
+ImportedCharacter import_character_from_memory(const void* data, std::size_t size, const std::string& name,
+                                               const ImportOptions& options = {});
 
 // A runtime character file (by its magic) or anything assimp imports.
 Character load_any_character(const std::string& path, const ImportOptions& options = {});

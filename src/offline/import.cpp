@@ -10,8 +10,20 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <pthread.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <Eigen/LU>
 #include <algorithm>
+#include <fcntl.h>
+#include <cstdio>
+#include <cstring>
+#include <cerrno>
+#include <csignal>
+#include <exception>
+#include <functional>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -22,12 +34,57 @@
 
 #include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
 
 namespace zhskin {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+// Node hierarchies deeper than this are refused (real skeletons are < 100 deep). assimp's
+// parsers and its scene validation recurse once per level, so the import runs on a thread
+// with a large stack (kImportStackBytes, reserved lazily) that survives far deeper files
+// than the limit instead of overflowing (docs/robustness.md).
+constexpr int kMaxNodeDepth = 1000;
+constexpr std::size_t kImportStackBytes = std::size_t(1) << 30;
+
+// assimp's messages can quote the rest of the file; keep the one line short.
+std::string short_message(std::string why) {
+  std::replace(why.begin(), why.end(), '\n', ' ');
+  std::replace(why.begin(), why.end(), '\r', ' ');
+  if (why.size() > 240) why = why.substr(0, 240) + "...";
+  return why;
+}
+
+// Runs f on a thread with a kImportStackBytes stack; rethrows what it throws.
+void run_with_large_stack(const std::function<void()>& f) {
+  struct Job {
+    const std::function<void()>* f;
+    std::exception_ptr error;
+  } job{&f, nullptr};
+  pthread_attr_t attr;
+  pthread_attr_init(&attr);
+  pthread_attr_setstacksize(&attr, kImportStackBytes);
+  pthread_t thread;
+  auto body = [](void* p) -> void* {
+    auto* j = static_cast<Job*>(p);
+    try {
+      (*j->f)();
+    } catch (...) {
+      j->error = std::current_exception();
+    }
+    return nullptr;
+  };
+  const int rc = pthread_create(&thread, &attr, body, &job);
+  pthread_attr_destroy(&attr);
+  if (rc != 0) {
+    f();  // no thread (resource limits): import on this one
+    return;
+  }
+  pthread_join(thread, nullptr);
+  if (job.error) std::rethrow_exception(job.error);
+}
 
 Mat4 to_mat4(const aiMatrix4x4& a) {
   Mat4 m;
@@ -123,11 +180,16 @@ struct Importer {
   void read_nodes() {
     // Iterative DFS so that hostile depths cannot blow the stack.
     std::vector<std::pair<const aiNode*, int>> stack{{scene->mRootNode, -1}};
+    std::vector<int> depth;  // per node, the root at 0
     while (!stack.empty()) {
       auto [nd, parent] = stack.back();
       stack.pop_back();
       if (node_index.count(nd)) error("corrupt scene: node graph is not a tree");
       const int idx = static_cast<int>(nodes.size());
+      depth.push_back(parent < 0 ? 0 : depth[parent] + 1);
+      if (depth.back() > kMaxNodeDepth)
+        error("node hierarchy is deeper than " + std::to_string(kMaxNodeDepth) + " levels (at node '" +
+              std::string(nd->mName.C_Str()) + "')");
       nodes.push_back(nd);
       node_parent.push_back(parent);
       const Mat4 local = to_mat4(nd->mTransformation);
@@ -546,21 +608,29 @@ struct Importer {
     }
   }
 
-  void run() {
-    std::error_code ec;
-    const auto st = std::filesystem::status(path, ec);
-    if (ec || !std::filesystem::exists(st)) fail(path, "cannot open: no such file");
-    if (!std::filesystem::is_regular_file(st)) fail(path, "cannot open: not a regular file");
-    {
+  // memory: the file's bytes (import_character_from_memory) instead of reading path.
+  void run(const void* memory = nullptr, std::size_t memory_size = 0) {
+    if (!memory) {
+      std::error_code ec;
+      const auto st = std::filesystem::status(path, ec);
+      if (ec || !std::filesystem::exists(st)) fail(path, "cannot open: no such file");
+      if (!std::filesystem::is_regular_file(st)) fail(path, "cannot open: not a regular file");
       std::ifstream probe(path, std::ios::binary);
       if (!probe) fail(path, "cannot open: not readable");
     }
     Assimp::Importer imp;
     imp.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    scene = imp.ReadFile(path, aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure);
+    const unsigned flags = aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
+    if (memory) {
+      if (memory_size == 0) fail(path, "cannot import: empty file");
+      std::string hint = std::filesystem::path(path).extension().string();
+      if (!hint.empty()) hint.erase(0, 1);
+      scene = imp.ReadFileFromMemory(memory, memory_size, flags, hint.c_str());
+    } else {
+      scene = imp.ReadFile(path, flags);
+    }
     if (!scene) {
-      std::string why = imp.GetErrorString();
-      std::replace(why.begin(), why.end(), '\n', ' ');
+      const std::string why = short_message(imp.GetErrorString());
       fail(path, "cannot import: " + (why.empty() ? std::string("unknown format or corrupt file") : why));
     }
     if (!scene->mRootNode) fail(path, "cannot import: the scene has no nodes");
@@ -609,12 +679,125 @@ struct Importer {
 
 }  // namespace
 
+namespace {
+
+// The import's result as bytes, for the trip from the isolated child to the caller.
+void put_import(BinaryWriter& w, const ImportedCharacter& r) {
+  write_character(w, r.character);
+  const ImportReport& p = r.report;
+  for (std::size_t v : {p.meshes, p.raw_vertices, p.welded_vertices, p.raw_triangles, p.triangles, p.skin_bones,
+                        p.bone_joints})
+    w.put<std::uint64_t>(v);
+  w.put_vector(p.split_to_welded);
+  w.put<std::uint64_t>(p.warnings.size());
+  for (const auto& s : p.warnings) w.put_string(s);
+}
+
+ImportedCharacter get_import(BinaryReader& r) {
+  ImportedCharacter out;
+  out.character = read_character(r);
+  ImportReport& p = out.report;
+  for (std::size_t* v : {&p.meshes, &p.raw_vertices, &p.welded_vertices, &p.raw_triangles, &p.triangles,
+                         &p.skin_bones, &p.bone_joints})
+    *v = r.get<std::uint64_t>();
+  p.split_to_welded = r.get_vector<std::uint32_t>();
+  const auto n = r.get<std::uint64_t>();
+  if (n > r.remaining() / 8) r.truncated();
+  for (std::uint64_t i = 0; i < n; ++i) p.warnings.push_back(r.get_string());
+  return out;
+}
+
+// Runs work in a forked child and returns its result; the child's Error comes back as the
+// same Error, a child killed by a signal (a crash inside assimp) as "the importer crashed".
+ImportedCharacter run_isolated(const std::string& path, int cpu_seconds, const std::function<ImportedCharacter()>& work) {
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) return work();
+  std::fflush(stdout);
+  std::fflush(stderr);
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    return work();
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    if (cpu_seconds > 0) {
+      const rlimit cpu{rlim_t(cpu_seconds), rlim_t(cpu_seconds) + 5};
+      (void)::setrlimit(RLIMIT_CPU, &cpu);
+    }
+    BinaryWriter w;
+    try {
+      const ImportedCharacter r = work();
+      w.put<std::uint8_t>(1);
+      put_import(w, r);
+    } catch (const Error& e) {
+      w.put<std::uint8_t>(0);
+      w.put_string(e.what());
+    } catch (const std::exception& e) {
+      w.put<std::uint8_t>(0);
+      w.put_string(path + ": cannot import: " + short_message(e.what()));
+    }
+    const std::uint8_t* p = w.bytes().data();
+    std::size_t left = w.bytes().size();
+    while (left > 0) {
+      const ssize_t k = ::write(fds[1], p, left);
+      if (k < 0 && errno == EINTR) continue;
+      if (k <= 0) ::_exit(3);
+      p += k;
+      left -= static_cast<std::size_t>(k);
+    }
+    ::_exit(0);  // no atexit handlers or static destructors of the parent's state
+  }
+  ::close(fds[1]);
+  std::vector<std::uint8_t> bytes;
+  std::uint8_t buf[65536];
+  for (;;) {
+    const ssize_t k = ::read(fds[0], buf, sizeof buf);
+    if (k < 0 && errno == EINTR) continue;
+    if (k <= 0) break;
+    bytes.insert(bytes.end(), buf, buf + k);
+  }
+  ::close(fds[0]);
+  int st = 0;
+  while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(st) && (WTERMSIG(st) == SIGXCPU || WTERMSIG(st) == SIGKILL))
+    fail(path, "cannot import: the importer (assimp) ran past its CPU-time limit (" + std::to_string(cpu_seconds) +
+                   " s) on this file");
+  if (WIFSIGNALED(st))
+    fail(path, std::string("cannot import: the importer (assimp) crashed on this file (") + ::strsignal(WTERMSIG(st)) + ")");
+  if (!WIFEXITED(st) || WEXITSTATUS(st) != 0 || bytes.empty())
+    fail(path, "cannot import: the importer (assimp) failed on this file (exit status " +
+                   std::to_string(WIFEXITED(st) ? WEXITSTATUS(st) : -1) + ")");
+  BinaryReader r(bytes, path);
+  if (r.get<std::uint8_t>() == 0) throw Error(r.get_string());
+  return get_import(r);
+}
+
+}  // namespace
+
 ImportedCharacter import_character(const std::string& path, const ImportOptions& options) {
-  Importer im;
-  im.path = path;
-  im.opt = options;
-  im.run();
-  return {std::move(im.ch), std::move(im.rep)};
+  auto work = [&] {
+    Importer im;
+    im.path = path;
+    im.opt = options;
+    run_with_large_stack([&] { im.run(); });
+    return ImportedCharacter{std::move(im.ch), std::move(im.rep)};
+  };
+  return options.isolate ? run_isolated(path, options.isolate_cpu_seconds, work) : work();
+}
+
+ImportedCharacter import_character_from_memory(const void* data, std::size_t size, const std::string& name,
+                                               const ImportOptions& options) {
+  auto work = [&] {
+    Importer im;
+    im.path = name;
+    im.opt = options;
+    run_with_large_stack([&] { im.run(data, size); });
+    return ImportedCharacter{std::move(im.ch), std::move(im.rep)};
+  };
+  return options.isolate ? run_isolated(name, options.isolate_cpu_seconds, work) : work();
 }
 
 Character load_any_character(const std::string& path, const ImportOptions& options) {
