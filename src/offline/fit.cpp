@@ -389,7 +389,7 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   rep.lobe_seconds = rep.lobes.seconds;
   const auto t1 = std::chrono::steady_clock::now();
 
-  const std::size_t nv = bake.vertex_count(), nfeat = bake.feature_spec.size();
+  const std::size_t nv = bake.vertex_count();
   const int d = rep.lobes.d;
   const auto& train = rep.holdout.training;
 

@@ -135,9 +135,13 @@ TEST(KillResume, FiveRandomKillsInARowEndBitIdentical) {
     std::printf("run %d: checkpoint held %zu of %zu frames; %s\n", trial, before, frames,
                 last ? "not killed" : ((was_killed ? "killed at " : "finished before ") + std::to_string(at) + " s").c_str());
     // A resumed run that got as far as its summary took every complete record it found.
-    if (trial > 0 && resumed_frames(log) >= 0) EXPECT_EQ(resumed_frames(log), long(before)) << file_bytes(log);
+    if (trial > 0 && resumed_frames(log) >= 0) {
+      EXPECT_EQ(resumed_frames(log), long(before)) << file_bytes(log);
+    }
     // A final file, when there is one, is never a partial or different one.
-    if (fs::exists(out)) EXPECT_EQ(file_bytes(out), reference) << "run " << trial;
+    if (fs::exists(out)) {
+      EXPECT_EQ(file_bytes(out), reference) << "run " << trial;
+    }
     if (!was_killed && !last) fs::remove(out);
   }
   EXPECT_EQ(file_bytes(out), reference) << "the resumed bake differs from the uninterrupted one";
