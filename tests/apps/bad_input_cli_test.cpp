@@ -294,8 +294,11 @@ TEST_F(BadBake, HugeDimensionsRefusedBeforeAllocating) {
   fix_checksum(b);
   expect_refused(fit(b, "huge_vertices.zhbake", limits), "huge_vertices.zhbake", "truncated file");
   // The frame count: 2^62 frames.
+  // Layout (docs/formats.md, bake v2): frame count, 28 bytes per frame, the stored poses
+  // (10 doubles per joint and frame), features, the two visibility arrays, the checksum.
+  const std::size_t pose_doubles = bake.frames.size() * bake.character.joints.size() * 10;
   const std::size_t frames_at = bytes.size() - 8 - (8 + 4 * n) * 2 - (8 + 8 * bake.features.size()) -
-                                bake.frames.size() * 16 - 8;
+                                (8 + 8 * pose_doubles) - bake.frames.size() * 28 - 8;
   b = bytes;
   ASSERT_EQ(*reinterpret_cast<const std::uint64_t*>(b.data() + frames_at), bake.frames.size());
   poke<std::uint64_t>(b, frames_at, std::uint64_t(1) << 62);
