@@ -323,10 +323,14 @@ void run_demo(const DemoOptions& o) {
     const Json b = Json::parse(bb.begin(), bb.end(), nullptr, false);
     if (!b.is_discarded())
       for (const auto& c : b["cases"])
-        if (c.value("name", "") == "character" && c.value("threads", 0) == b["machine"].value("threads", 0))
-          std::printf("  shading speed:   %.0f frames/s (%s, %d threads), %.0fx ray tracing  paper: > 170 Hz\n",
-                      c.value("fps", 0.0), c.value("path", "").c_str(), c.value("threads", 0),
-                      c.value("speedup_vs_raytrace", 0.0));
+        if (c.value("name", "") == "character" && c.value("threads", 0) == b["machine"].value("threads", 0)) {
+          const std::string where =
+              c.value("path", "") == "gpu"
+                  ? "GPU " + c.value("device", std::string("?")) + ", step 1 on the " + c.value("synthesis", std::string("?"))
+                  : "CPU, " + std::to_string(c.value("threads", 0)) + " threads";
+          std::printf("  shading speed:   %.0f frames/s (%s), %.0fx ray tracing   paper: > 170 Hz\n", c.value("fps", 0.0),
+                      where.c_str(), c.value("speedup_vs_raytrace", 0.0));
+        }
   }
 }
 
