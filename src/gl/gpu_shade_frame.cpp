@@ -12,61 +12,13 @@
 #include <random>
 
 #include "gpu_shade_detail.hpp"
+#include "zhskin/sh_axes.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/runtime.hpp"
 
 namespace zhskin::gl::detail {
 namespace {
 
-struct AxisBasis {
-  std::array<Vec3, 3> u1;
-  std::array<Vec3, 5> u2;
-  std::array<Vec3, 7> u3;
-  Eigen::Matrix3d inv1;
-  Eigen::Matrix<double, 5, 5> inv2;
-  Eigen::Matrix<double, 7, 7> inv3;
-};
-
-// Y_l(U): column k holds y_l(u_k) (the 2l+1 coefficients of band l).
-template <int L>
-Eigen::Matrix<double, 2 * L + 1, 2 * L + 1> band_matrix(const Vec3* u) {
-  Eigen::Matrix<double, 2 * L + 1, 2 * L + 1> Y;
-  for (int k = 0; k < 2 * L + 1; ++k) {
-    double y[kShCoeffs];
-    sh_eval_unit(u[k].x(), u[k].y(), u[k].z(), y);
-    for (int m = 0; m < 2 * L + 1; ++m) Y(m, k) = y[L * L + m];
-  }
-  return Y;
-}
-
-template <int L, std::size_t N>
-void best_axes(std::array<Vec3, N>& best) {
-  std::mt19937 rng(4321 + L);
-  std::normal_distribution<double> G(0, 1);
-  double best_cond = 1e300;
-  for (int trial = 0; trial < 2000; ++trial) {
-    std::array<Vec3, N> u;
-    for (auto& a : u) a = Vec3(G(rng), G(rng), G(rng)).normalized();
-    const Eigen::Matrix<double, N, N> Y = band_matrix<L>(u.data());
-    const auto sv = Eigen::JacobiSVD<Eigen::Matrix<double, N, N>>(Y).singularValues();
-    const double cond = sv(0) / sv(Eigen::Index(N) - 1);
-    if (cond < best_cond) best_cond = cond, best = u;
-  }
-}
-
-const AxisBasis& axis_basis() {
-  static const AxisBasis basis = [] {
-    AxisBasis b;
-    b.u1 = {Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ()};
-    best_axes<2>(b.u2);
-    best_axes<3>(b.u3);
-    b.inv1 = band_matrix<1>(b.u1.data()).inverse();
-    b.inv2 = band_matrix<2>(b.u2.data()).inverse();
-    b.inv3 = band_matrix<3>(b.u3.data()).inverse();
-    return b;
-  }();
-  return basis;
-}
 
 }  // namespace
 
@@ -86,7 +38,7 @@ int frame_constants(const FastShadeFrame& f, std::vector<float>& c) {
     for (int b = 0; b < 2; ++b) c[kConstM2 + 2 * a + b] = float(brdf.op.block(2, a + 2, b + 2));
   c[kConstM3] = float(brdf.op.block(3, 3, 3));
 
-  const AxisBasis& B = axis_basis();
+  const ShZonalAxes& B = sh_zonal_axes();
   for (int ch = 0; ch < 3; ++ch) {
     const ShVector L = f.lighting.col(ch);
     c[kConstL0 + ch] = float(L(0));

@@ -16,6 +16,7 @@
 
 #include "zhskin/error.hpp"
 #include "zhskin/runtime_fast.hpp"
+#include "zhskin/sh_axes.hpp"
 
 // After the includes: only this file's own functions get vectorisable sqrt.
 #pragma GCC optimize("no-math-errno")
@@ -27,63 +28,6 @@ constexpr int W = kShadeLanes;
 constexpr int kMaxParams = 3 * 7;  // d <= 19 (kUnitXYZ, 3 lobes)
 constexpr double kPi = 3.14159265358979323846;
 
-// ---- the fixed axes of the zonal factorisation (step 5) ---------------------------------
-// Band l: 2l+1 axes u_k with Y_l(U) (columns y_l(u_k)) invertible; L_l = Y_l(U) w exactly.
-// Band 1 uses the coordinate axes (Y_1 is a scaled signed permutation: condition 1); bands 2
-// and 3 the best-conditioned of a fixed, seeded set of random candidates (chosen once).
-struct AxisBasis {
-  std::array<Vec3, 3> u1;
-  std::array<Vec3, 5> u2;
-  std::array<Vec3, 7> u3;
-  Eigen::Matrix3d inv1;
-  Eigen::Matrix<double, 5, 5> inv2;
-  Eigen::Matrix<double, 7, 7> inv3;
-  double cond2 = 0, cond3 = 0;
-};
-
-template <int L>
-Eigen::Matrix<double, 2 * L + 1, 2 * L + 1> band_matrix(const Vec3* u) {
-  Eigen::Matrix<double, 2 * L + 1, 2 * L + 1> Y;
-  for (int k = 0; k < 2 * L + 1; ++k) {
-    double y[kShCoeffs];
-    sh_eval_unit(u[k].x(), u[k].y(), u[k].z(), y);
-    for (int m = 0; m < 2 * L + 1; ++m) Y(m, k) = y[L * L + m];
-  }
-  return Y;
-}
-
-template <int L, std::size_t N>
-double best_axes(std::array<Vec3, N>& best) {
-  std::mt19937 rng(1234 + L);
-  std::normal_distribution<double> G(0, 1);
-  double best_cond = 1e300;
-  for (int trial = 0; trial < 3000; ++trial) {
-    std::array<Vec3, N> u;
-    for (auto& a : u) a = Vec3(G(rng), G(rng), G(rng)).normalized();
-    const Eigen::MatrixXd Y = band_matrix<L>(u.data());
-    const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(Y).singularValues();
-    const double cond = sv(0) / sv(Eigen::Index(N) - 1);
-    if (cond < best_cond) {
-      best_cond = cond;
-      best = u;
-    }
-  }
-  return best_cond;
-}
-
-const AxisBasis& axis_basis() {
-  static const AxisBasis basis = [] {
-    AxisBasis b;
-    b.u1 = {Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ()};
-    b.cond2 = best_axes<2>(b.u2);
-    b.cond3 = best_axes<3>(b.u3);
-    b.inv1 = band_matrix<1>(b.u1.data()).inverse();
-    b.inv2 = band_matrix<2>(b.u2.data()).inverse();
-    b.inv3 = band_matrix<3>(b.u3.data()).inverse();
-    return b;
-  }();
-  return basis;
-}
 
 // ---- per-frame constants ---------------------------------------------------------------
 struct FrameConsts {
@@ -119,7 +63,7 @@ FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& f) {
     for (int b = 0; b < 2; ++b) c.m2[a][b] = float(brdf.op.block(2, a + 2, b + 2));
   c.m3 = float(brdf.op.block(3, 3, 3));
 
-  const AxisBasis& B = axis_basis();
+  const ShZonalAxes& B = sh_zonal_axes();
   for (int ch = 0; ch < 3; ++ch) {
     const ShVector L = f.lighting.col(ch);
     c.L0[ch] = float(L(0));
@@ -488,7 +432,7 @@ std::vector<float> checked_features(const PoseModel& model, std::span<const doub
 
 ShadeEngine::ShadeEngine(const PoseModel& model, CoefficientStorage storage)
     : model_(&validated(model)), n_(model.vertex_count()), skinner_(model.character), storage_(storage) {
-  (void)axis_basis();  // build the tables once, outside the first frame
+  (void)sh_zonal_axes();  // build the tables once, outside the first frame
   const int d = model.params_per_vertex;
   const std::size_t blocks = (n_ + W - 1) / W;
   block_rows_.assign(1, 0);
