@@ -1,0 +1,86 @@
+// The augmentation spec (bake.hpp BakeAugment): parsing and printing, apart from the pose
+// generation in bake_augment.cpp so the bake-file reader needs no ray casting.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "zhskin/bake.hpp"
+#include "zhskin/error.hpp"
+
+namespace zhskin {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double parse_number(const std::string& spec, const std::string& s, double lo, double hi) {
+  char* end = nullptr;
+  const double v = std::strtod(s.c_str(), &end);
+  if (s.empty() || *end != '\0' || !(v >= lo && v <= hi))
+    throw Error("augment '" + spec + "': '" + s + "' is not a number in [" + std::to_string(lo) + ", " +
+                std::to_string(hi) + "]");
+  return v;
+}
+
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+}  // namespace
+
+const char* bake_pose_kind_name(BakePoseKind k) {
+  switch (k) {
+    case BakePoseKind::clip: return "clip";
+    case BakePoseKind::blend: return "blend";
+    case BakePoseKind::mix: return "mix";
+    case BakePoseKind::perturb: return "perturb";
+    case BakePoseKind::heldout_perturb: return "heldout_perturb";
+  }
+  return "?";
+}
+
+std::string BakeAugment::spec() const {
+  std::string s;
+  auto add = [&](const std::string& part) { s += (s.empty() ? "" : ",") + part; };
+  if (blend > 0) add("blend:" + std::to_string(blend));
+  if (mix > 0) add("mix:" + std::to_string(mix) + ":" + number(mix_extend));
+  if (perturb > 0) add("perturb:" + std::to_string(perturb) + ":" + number(perturb_radians));
+  return s.empty() ? "none" : s;
+}
+
+BakeAugment parse_bake_augment(const std::string& spec) {
+  BakeAugment a;
+  if (spec == "none" || spec.empty()) return a;
+  std::size_t start = 0;
+  while (start <= spec.size()) {
+    const std::size_t comma = std::min(spec.find(',', start), spec.size());
+    const std::string part = spec.substr(start, comma - start);
+    std::vector<std::string> f;
+    for (std::size_t p = 0; p <= part.size();) {
+      const std::size_t c = std::min(part.find(':', p), part.size());
+      f.push_back(part.substr(p, c - p));
+      p = c + 1;
+    }
+    const bool ok_arity = f.size() == 2 || (f.size() == 3 && f[0] != "blend");
+    if (!ok_arity || (f[0] != "blend" && f[0] != "mix" && f[0] != "perturb"))
+      throw Error("augment '" + spec + "': '" + part +
+                  "' is not blend:N, mix:N[:E] or perturb:N[:S] (or 'none' alone)");
+    const int n = int(parse_number(spec, f[1], 0, 100000));
+    if (f[0] == "blend") a.blend += n;
+    if (f[0] == "mix") {
+      a.mix += n;
+      if (f.size() == 3) a.mix_extend = parse_number(spec, f[2], 0, 2);
+    }
+    if (f[0] == "perturb") {
+      a.perturb += n;
+      if (f.size() == 3) a.perturb_radians = parse_number(spec, f[2], 0, kPi);
+    }
+    start = comma + 1;
+  }
+  return a;
+}
+
+}  // namespace zhskin
