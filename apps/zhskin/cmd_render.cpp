@@ -52,38 +52,6 @@ bool ends_with(const std::string& s, const std::string& suffix) {
 
 // "EX,EY,EZ,TX,TY,TZ[,FOV]": eye then target (world space), optionally the vertical field of
 // view; up is `up` (the character's tallest axis) unless the view is nearly along it.
-Camera parse_render_camera(const std::string& spec, const Eigen::Vector3d& up) {
-  std::vector<double> v;
-  std::stringstream ss(spec);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    std::size_t used = 0;
-    double x = 0;
-    try {
-      x = std::stod(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size() || !std::isfinite(x))
-      fail("", "--camera '" + spec + "': '" + item + "' is not a finite number");
-    v.push_back(x);
-  }
-  if (v.size() != 6 && v.size() != 7)
-    fail("", "--camera '" + spec + "': want EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES]");
-  Camera c;
-  c.eye = Eigen::Vector3d(v[0], v[1], v[2]);
-  c.target = Eigen::Vector3d(v[3], v[4], v[5]);
-  if ((c.eye - c.target).norm() == 0) fail("", "--camera '" + spec + "': eye equals target");
-  if (v.size() == 7) {
-    if (!(v[6] > 1 && v[6] < 170)) fail("", "--camera '" + spec + "': field of view outside (1, 170) degrees");
-    c.fov_y_degrees = v[6];
-  }
-  const Eigen::Vector3d f = (c.target - c.eye).normalized();
-  c.up = up;
-  if (std::abs(f.dot(up)) > 0.99) c.up = Eigen::Vector3d(up.z(), up.x(), up.y());  // another axis
-  c.near_plane = std::max(1e-6, 1e-4 * (c.eye - c.target).norm());
-  return c;
-}
 
 // Fails early (before any work) when the output cannot be written.
 void check_output(const RenderArgs& a) {
@@ -256,6 +224,39 @@ std::string shell_quote(const std::string& s) {
 
 }  // namespace
 
+Camera parse_camera_option(const std::string& spec, const Eigen::Vector3d& up) {
+  std::vector<double> v;
+  std::stringstream ss(spec);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(x))
+      fail("", "--camera '" + spec + "': '" + item + "' is not a finite number");
+    v.push_back(x);
+  }
+  if (v.size() != 6 && v.size() != 7)
+    fail("", "--camera '" + spec + "': want EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES]");
+  Camera c;
+  c.eye = Eigen::Vector3d(v[0], v[1], v[2]);
+  c.target = Eigen::Vector3d(v[3], v[4], v[5]);
+  if ((c.eye - c.target).norm() == 0) fail("", "--camera '" + spec + "': eye equals target");
+  if (v.size() == 7) {
+    if (!(v[6] > 1 && v[6] < 170)) fail("", "--camera '" + spec + "': field of view outside (1, 170) degrees");
+    c.fov_y_degrees = v[6];
+  }
+  const Eigen::Vector3d f = (c.target - c.eye).normalized();
+  c.up = up;
+  if (std::abs(f.dot(up)) > 0.99) c.up = Eigen::Vector3d(up.z(), up.x(), up.y());  // another axis
+  c.near_plane = std::max(1e-6, 1e-4 * (c.eye - c.target).norm());
+  return c;
+}
+
 void run_render(const RenderArgs& a) {
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
     fail("", "--width and --height must be in 16..8192");
@@ -295,7 +296,7 @@ void run_render(const RenderArgs& a) {
   if (a.up.empty()) up[int(std::max_element(extent.data(), extent.data() + 3) - extent.data())] = 1;
   else up[a.up[0] - 'x'] = 1;
   const Camera cam = a.camera.empty() ? character_camera(box, 0, double(a.width) / a.height)
-                                      : parse_render_camera(a.camera, up);
+                                      : parse_camera_option(a.camera, up);
 
   ShadeEngine engine(model);
   PanelDrawer drawer(c, a.software);

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "stages.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/io.hpp"
 #include "zhskin/runtime_fast.hpp"
@@ -29,27 +30,6 @@ bool ends_with(const std::string& s, const std::string& suffix) {
 }
 
 // "EX,EY,EZ,TX,TY,TZ": eye then target (world space).
-Camera parse_camera(const std::string& spec) {
-  std::vector<double> v;
-  std::stringstream ss(spec);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument("trailing");
-    } catch (const std::exception&) {
-      fail("", "camera '" + spec + "': '" + item + "' is not a number (want EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z)");
-    }
-    if (!std::isfinite(v.back())) fail("", "camera '" + spec + "': not finite");
-  }
-  if (v.size() != 6) fail("", "camera '" + spec + "': want 6 numbers EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z");
-  Camera c;
-  c.eye = Eigen::Vector3d(v[0], v[1], v[2]);
-  c.target = Eigen::Vector3d(v[3], v[4], v[5]);
-  if ((c.eye - c.target).norm() == 0) fail("", "camera '" + spec + "': eye equals target");
-  return c;
-}
 
 void write_csv(const std::string& path, const std::vector<Eigen::Vector3f>& rgb) {
   std::string text = "r,g,b\n";
@@ -90,7 +70,7 @@ void run_shade(const ShadeArgs& a) {
   else if (!c.clips.empty()) sample_clip(c, c.clips.front(), a.time, pose);
   const Camera cam = a.camera.empty() ? camera_framing(bounding_box(c.rest_positions), Eigen::Vector3d(0.2, 0.3, 1).normalized(),
                                                         Eigen::Vector3d::UnitY())
-                                      : parse_camera(a.camera);
+                                      : parse_camera_option(a.camera, Eigen::Vector3d::UnitY());
   ShadeEngine engine(model);
   std::vector<Eigen::Vector3f> rgb;
   engine.shade(pose, {}, {.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows}, rgb);

@@ -7,6 +7,7 @@
 
 #include "zhskin/bake.hpp"
 #include "zhskin/fit.hpp"
+#include "zhskin/render.hpp"
 
 namespace zhskin::cli {
 
@@ -77,5 +78,9 @@ struct RenderArgs {
   std::uint64_t seed = 1;
 };
 void run_render(const RenderArgs& args);
+
+// --camera EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES] of render and shade; `up` is the
+// world up (another axis when the view looks along it). Throws Error naming the problem.
+Camera parse_camera_option(const std::string& spec, const Eigen::Vector3d& up);
 
 }  // namespace zhskin::cli
