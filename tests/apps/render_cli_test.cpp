@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <regex>
 
+#include "fitted_tube.hpp"
 #include "test_support.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/fit.hpp"
@@ -32,20 +33,7 @@ namespace fs = std::filesystem;
 
 std::string shq(const std::string& s) { return "'" + s + "'"; }
 
-// A tube with its ground plane, baked over its bend clip and fitted: the real pipeline.
-const std::string& tube_model_path() {
-  static const std::string path = [] {
-    const Tube tube = make_bending_tube({.segments = 16, .rings = 13});
-    BakeSettings bs;
-    bs.frames = 30;
-    bs.rays = 512;
-    const Bake bake = bake_visibility(tube.character, bs).bake;
-    const std::string p = zhskin::test::temp_dir() + "/tube.zhmodel";
-    save_model(p, fit_model(bake, FitSettings{}));
-    return p;
-  }();
-  return path;
-}
+const std::string& tube_model_path() { return zhskin::test::fitted_tube_model_path(); }
 
 const std::string kCamera = "--camera 1.2,-2.2,0.9,0,-0.2,0.45 --up z";
 

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "fitted_tube.hpp"
 #include "test_support.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/fit.hpp"
@@ -27,19 +28,7 @@ namespace fs = std::filesystem;
 
 std::string shq(const std::string& s) { return "'" + s + "'"; }
 
-// The tube with its ground plane, baked over its bend clip and fitted (the real pipeline).
-const std::string& tube_model_path() {
-  static const std::string path = [] {
-    const Tube tube = make_bending_tube({.segments = 16, .rings = 13});
-    BakeSettings bs;
-    bs.frames = 30;
-    bs.rays = 512;
-    const std::string p = zhskin::test::temp_dir() + "/tube.zhmodel";
-    save_model(p, fit_model(bake_visibility(tube.character, bs).bake, FitSettings{}));
-    return p;
-  }();
-  return path;
-}
+const std::string& tube_model_path() { return zhskin::test::fitted_tube_model_path(); }
 
 bool have_xvfb() { return run_command("command -v xvfb-run").status == 0; }
 
