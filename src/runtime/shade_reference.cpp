@@ -2,6 +2,7 @@
 // (runtime.hpp, docs/shading.md). Correct first: no clamping anywhere, every step validated.
 #include <Eigen/Geometry>
 #include <cmath>
+#include <mutex>
 #include <string>
 
 #include <tbb/blocked_range.h>
@@ -139,6 +140,10 @@ std::vector<Eigen::Vector3f> shade_mesh_reference(const SkinnedMesh& mesh, std::
 
   const ZhLobe hemisphere = unoccluded_hemisphere_lobe();
   std::vector<Eigen::Vector3f> out(n);
+  // A bad vertex is reported by its lowest index, whatever order the threads reach it in.
+  std::mutex error_mutex;
+  std::size_t first_bad = n;
+  std::string first_error;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<ZhLobe> vertex_lobes(shadows ? lobes_per_vertex : 1);
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
@@ -155,10 +160,16 @@ std::vector<Eigen::Vector3f> shade_mesh_reference(const SkinnedMesh& mesh, std::
         const Vec3 p = mesh.position(i).cast<double>();
         out[i] = shade_vertex(mesh.frame(i).cast<double>(), p, eye, vertex_lobes, lighting, brdf).cast<float>();
       } catch (const Error& e) {
-        fail("", "vertex " + std::to_string(i) + ": " + e.what());
+        const std::lock_guard lock(error_mutex);
+        if (i < first_bad) {
+          first_bad = i;
+          first_error = "vertex " + std::to_string(i) + ": " + e.what();
+        }
+        return;  // the rest of this range cannot hold a lower index
       }
     }
   });
+  if (first_bad < n) fail("", first_error);
   return out;
 }
 
