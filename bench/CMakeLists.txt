@@ -14,3 +14,9 @@ if(srcs)
     target_link_libraries(zhskin_microbench PRIVATE zhskin_gl)
   endif()
 endif()
+
+# Issue 9's piecewise-linear experiment (docs/generalisation.md): an offline measurement, not a benchmark.
+if(TARGET zhskin_offline)
+  add_executable(zhskin_piecewise_experiment piecewise_experiment.cpp)
+  target_link_libraries(zhskin_piecewise_experiment PRIVATE zhskin_offline zhskin_runtime)
+endif()

@@ -26,7 +26,9 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
   FitSettings s = settings;
   s.progress = !quiet && interactive_terminal();
-  const Bake bake = with_holdout_poses(load_bake(bake_path), s.holdout, s.progress);  // perturb:S poses
+  Bake loaded = load_bake(bake_path);
+  if (s.features) encode_bake_features(loaded, *s.features);  // before the perturb:S poses get features
+  const Bake bake = with_holdout_poses(loaded, s.holdout, s.progress);  // perturb:S poses
   FitReport rep;
   const PoseModel model = fit_model(bake, s, &rep);
   save_model(output, model);
@@ -48,8 +50,9 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
     sum.lobe_fit_error = visibility_error(lobe_held, bake.visibility, nv, held);
   }
   if (!quiet) {
-    std::printf("fitted %s: %d lobes, %zu features (%s, mean %.1f per vertex), hold-out %s: %zu training, %zu held-out frames\n",
-                bake_path.c_str(), s.lobes, bake.feature_spec.size(), joint_subsets_name(s.subsets),
+    std::printf("fitted %s: %d lobes, %zu %s features (%s, mean %.1f per vertex), hold-out %s: %zu training, %zu held-out frames\n",
+                bake_path.c_str(), s.lobes, bake.feature_spec.size(), feature_encoding_name(bake.feature_spec.encoding),
+                joint_subsets_name(s.subsets),
                 rep.mean_features_per_vertex, s.holdout.c_str(), rep.holdout.training.size(), held.size());
     std::printf("  lobe fits %.2f s, linear model %.2f s (ridge %.3g x trace/j by %d-fold CV) -> %s, %.2f MB\n",
                 rep.lobe_seconds, rep.model_seconds, rep.ridge_relative, s.cv_folds, output.c_str(), sum.model_mb);
@@ -69,7 +72,7 @@ namespace {
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("fit", "Fit ZH lobes over a bake and the linear pose -> lobes model");
   struct Args {
-    std::string bake, output, encoding = "band1", joints = zhskin::joint_subsets_name(zhskin::FitSettings{}.subsets);
+    std::string bake, output, features, encoding = "band1", joints = zhskin::joint_subsets_name(zhskin::FitSettings{}.subsets);
     std::string ridge = zhskin::FitSettings{}.ridge_per_vertex ? "vertex" : "group";
     zhskin::FitSettings settings;
     int threads = 0;
@@ -96,6 +99,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--ridge", a->ridge, "Ridge weight by CV per vertex or per group of vertices sharing a feature set")
       ->capture_default_str()
       ->check(CLI::IsMember({"vertex", "group"}));
+  cmd->add_option("--features", a->features,
+                  "Pose features: axis-angle, quaternion, matrix, geometric (docs/generalisation.md); "
+                  "default: the bake's (axis-angle)");
   cmd->add_option("--encoding", a->encoding, "Lobe axis encoding: xy (a_z >= 0), xyz, band1")->capture_default_str();
   cmd->add_option("--lobe-ridge", a->settings.lobe_ridge, "Ridge on the g of each per-frame lobe fit")
       ->capture_default_str();
@@ -104,6 +110,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->callback([a] {
     a->settings.encoding = zhskin::cli::parse_lobe_encoding(a->encoding);
     a->settings.subsets = zhskin::parse_joint_subsets(a->joints);
+    if (!a->features.empty()) a->settings.features = zhskin::parse_feature_encoding(a->features);
     a->settings.ridge_per_vertex = a->ridge == "vertex";
     zhskin::cli::run_fit(a->bake, a->settings, a->threads, a->output, false);
   });

@@ -102,6 +102,10 @@ struct Bake {
   Pose pose(std::size_t frame) const;
 };
 
+// Recomputes the bake's features in another encoding (same joints) from its poses, so one
+// bake serves models of any FeatureEncoding (zhskin fit --features). No-op for the same one.
+void encode_bake_features(Bake& bake, FeatureEncoding encoding);
+
 // Sample times of one clip: t_k = k·duration/frames, k = 0..frames-1; one frame (t = 0)
 // for a zero-duration clip.
 std::vector<double> bake_frame_times(const Clip& clip, int frames);

@@ -234,8 +234,18 @@ enum class FeatureEncoding {
   axis_angle,  // 3 values per joint: angle·axis of q_rel, angle in [0, π] (q_rel.w >= 0)
   quaternion,  // 4 values per joint: q_rel (x, y, z, w) with w >= 0
   matrix,      // 9 values per joint: R(q_rel) row-major
+  // 12 values per joint, from the joint's transform in the frame of the features' common
+  // ancestor A (the deepest joint above every feature joint's parent), G = G_A⁻¹ G_j, minus
+  // the same in the bind pose: the joint's origin (3, divided by the largest bind-pose origin
+  // distance from A, so the values are O(1) at any unit) and the columns of G's rotation
+  // (9, row-major, scale removed). Occlusion depends on where limbs are relative to each
+  // other, which is closer to linear in these than in chained local rotations
+  // (docs/generalisation.md).
+  geometric,
 };
-int feature_width(FeatureEncoding e);  // 3, 4 or 9
+int feature_width(FeatureEncoding e);  // 3, 4, 9 or 12
+FeatureEncoding parse_feature_encoding(const std::string& name);  // axis-angle, quaternion, matrix, geometric
+const char* feature_encoding_name(FeatureEncoding e);
 
 // The skeleton root: the deepest joint that is an ancestor-or-self of every joint that
 // drives a bone with weight. Its own transform and its ancestors' only place the whole

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -70,6 +71,9 @@ struct FitSettings {
   // Store the training poses' feature range in the model, so the runtime clamps features
   // into it (PoseModel::feature_lo/hi) instead of extrapolating.
   bool clamp_features = true;
+  // Pose feature encoding of the model (FeatureEncoding); empty: the bake's own. Another
+  // one is computed from the bake's poses (encode_bake_features).
+  std::optional<FeatureEncoding> features;
   bool progress = false;
 };
 

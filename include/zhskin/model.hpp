@@ -63,7 +63,8 @@ struct PoseModel {
 
 inline constexpr char kModelMagic[9] = "ZHSKMODL";
 // Version 2 adds the feature range; version 1 files are read without one (no clamp).
-inline constexpr std::uint32_t kModelVersion = 2;
+// Version 3 (same layout) admits the geometric feature encoding.
+inline constexpr std::uint32_t kModelVersion = 3;
 void save_model(const std::string& path, const PoseModel& model);  // atomic
 PoseModel load_model(const std::string& path);                     // fully validated
 std::uint64_t model_file_bytes(const std::string& path);

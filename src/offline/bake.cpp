@@ -148,6 +148,15 @@ Pose Bake::pose(std::size_t frame) const {
   return sample_clip(character, clip, frames[frame].time);
 }
 
+void encode_bake_features(Bake& bake, FeatureEncoding encoding) {
+  if (encoding == bake.feature_spec.encoding) return;
+  bake.feature_spec.encoding = encoding;
+  const std::size_t nf = bake.frame_count(), fw = bake.feature_spec.size();
+  bake.features.assign(nf * fw, 0.0);
+  for (std::size_t f = 0; f < nf; ++f)
+    pose_features(bake.character, bake.feature_spec, bake.pose(f), &bake.features[f * fw]);
+}
+
 void plan_bake_poses(Bake& bake) {
   const BakeSettings& s = bake.settings;
   bake.frames.clear();

@@ -381,6 +381,11 @@ void fit_per_vertex(const Bake& bake, const FitSettings& s, const LobeFits& lobe
 }  // namespace
 
 PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
+  if (s.features && *s.features != bake.feature_spec.encoding) {
+    Bake encoded = bake;
+    encode_bake_features(encoded, *s.features);
+    return fit_model(encoded, s, report);
+  }
   const auto t0 = std::chrono::steady_clock::now();
   FitReport local;
   FitReport& rep = report ? *report : local;
@@ -459,9 +464,14 @@ std::vector<float> lobe_params_to_sh(const std::vector<float>& params, std::size
 }
 
 std::vector<float> model_sh(const PoseModel& model, const Bake& bake, const std::vector<std::uint32_t>& frames) {
-  if (model.vertex_count() != bake.vertex_count() || model.feature_count() != bake.feature_spec.size())
+  if (model.vertex_count() != bake.vertex_count())
     throw Error("model and bake are of different characters (" + std::to_string(model.vertex_count()) + " vs " +
                 std::to_string(bake.vertex_count()) + " vertices)");
+  if (model.feature_count() != bake.feature_spec.size() || model.feature_spec.encoding != bake.feature_spec.encoding)
+    throw Error(std::string("model and bake have different pose features (") +
+                feature_encoding_name(model.feature_spec.encoding) + ", " + std::to_string(model.feature_count()) +
+                " vs " + feature_encoding_name(bake.feature_spec.encoding) + ", " +
+                std::to_string(bake.feature_spec.size()) + "): encode_bake_features first");
   const std::size_t nv = bake.vertex_count();
   std::vector<float> out(frames.size() * nv * kShCoeffs);
   tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {

@@ -15,8 +15,26 @@ int feature_width(FeatureEncoding e) {
     case FeatureEncoding::axis_angle: return 3;
     case FeatureEncoding::quaternion: return 4;
     case FeatureEncoding::matrix: return 9;
+    case FeatureEncoding::geometric: return 12;
   }
   return 3;
+}
+
+const char* feature_encoding_name(FeatureEncoding e) {
+  switch (e) {
+    case FeatureEncoding::axis_angle: return "axis-angle";
+    case FeatureEncoding::quaternion: return "quaternion";
+    case FeatureEncoding::matrix: return "matrix";
+    case FeatureEncoding::geometric: return "geometric";
+  }
+  return "?";
+}
+
+FeatureEncoding parse_feature_encoding(const std::string& name) {
+  for (auto e : {FeatureEncoding::axis_angle, FeatureEncoding::quaternion, FeatureEncoding::matrix,
+                 FeatureEncoding::geometric})
+    if (name == feature_encoding_name(e)) return e;
+  fail("", "unknown pose feature encoding '" + name + "' (expected axis-angle, quaternion, matrix or geometric)");
 }
 
 namespace {
@@ -120,12 +138,78 @@ std::vector<int> moving_joints(const Character& c, const std::vector<std::string
   return out;
 }
 
+namespace {
+
+// The frame geometric features are measured in: the common ancestor of every feature
+// joint's parent (the skeleton root for moving_joints), -1 when there is none.
+int geometric_reference_joint(const Character& c, const std::vector<int>& joints) {
+  int a = -2;
+  for (const int j : joints) {
+    const int p = c.joints[j].parent;
+    if (p < 0) return -1;
+    a = a == -2 ? p : common_ancestor(c, a, p);
+    if (a < 0) return -1;
+  }
+  return a < 0 ? -1 : a;
+}
+
+// G_A⁻¹ G_j for every feature joint j (forward kinematics down to the largest index).
+std::vector<Mat4> relative_transforms(const Character& c, const std::vector<int>& joints, const Pose& pose,
+                                      int reference) {
+  int last = reference;
+  for (const int j : joints) last = std::max(last, j);
+  std::vector<Mat4> global(std::size_t(last) + 1);
+  for (int j = 0; j <= last; ++j) {
+    const Mat4 local = pose[j].matrix();
+    const int p = c.joints[j].parent;
+    global[j] = p >= 0 ? Mat4(global[p] * local) : local;
+  }
+  const Mat4 to_reference = reference >= 0 ? Mat4(global[reference].inverse()) : Mat4(Mat4::Identity());
+  std::vector<Mat4> out;
+  out.reserve(joints.size());
+  for (const int j : joints) out.push_back(to_reference * global[j]);
+  return out;
+}
+
+// Origin and scale-free rotation of G = G_A⁻¹ G_j: 12 values (see FeatureEncoding::geometric).
+void geometric_values(const Mat4& g, double length_scale, double* o) {
+  for (int a = 0; a < 3; ++a) *o++ = g(a, 3) / length_scale;
+  Mat3 r = g.topLeftCorner<3, 3>();
+  for (int b = 0; b < 3; ++b) {
+    const double n = r.col(b).norm();
+    if (n > 0) r.col(b) /= n;
+  }
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) *o++ = r(a, b);
+}
+
+void geometric_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose, double* out) {
+  const int reference = geometric_reference_joint(c, spec.joints);
+  const std::vector<Mat4> bind = relative_transforms(c, spec.joints, rest_pose(c), reference);
+  const std::vector<Mat4> now = relative_transforms(c, spec.joints, pose, reference);
+  double length_scale = 0;
+  for (const Mat4& g : bind) length_scale = std::max(length_scale, g.col(3).head<3>().norm());
+  if (!(length_scale > 0)) length_scale = 1;
+  for (std::size_t k = 0; k < spec.joints.size(); ++k) {
+    double b[12];
+    geometric_values(bind[k], length_scale, b);
+    geometric_values(now[k], length_scale, out);
+    for (int i = 0; i < 12; ++i) out[i] -= b[i];
+    out += 12;
+  }
+  *out = 1.0;
+}
+
+}  // namespace
+
 void pose_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose, double* out) {
   if (pose.size() != c.joints.size())
     fail("", "pose has " + std::to_string(pose.size()) + " joints, the character " + std::to_string(c.joints.size()));
+  for (const int j : spec.joints)
+    if (j < 0 || j >= static_cast<int>(c.joints.size())) fail("", "feature joint " + std::to_string(j) + " out of range");
+  if (spec.encoding == FeatureEncoding::geometric) return geometric_features(c, spec, pose, out);
   double* o = out;
   for (const int j : spec.joints) {
-    if (j < 0 || j >= static_cast<int>(c.joints.size())) fail("", "feature joint " + std::to_string(j) + " out of range");
     // q_rel = q_bind⁻¹ · q_pose: R_pose = R_bind · R_rel (METHOD.md §4). One sign of the
     // double cover, w >= 0, so the angle is in [0, π].
     Quat q = (c.joints[j].bind_local.rotation.conjugate() * pose[j].rotation).normalized();
@@ -153,6 +237,7 @@ void pose_features(const Character& c, const PoseFeatureSpec& spec, const Pose& 
           for (int b = 0; b < 3; ++b) *o++ = r(a, b);
         break;
       }
+      case FeatureEncoding::geometric: break;  // handled above
     }
   }
   *o = 1.0;

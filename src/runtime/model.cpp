@@ -111,7 +111,7 @@ PoseModel load_model(const std::string& path) {
   m.character = read_character(b);
   for (auto j : b.get_vector<std::int32_t>(m.character.joints.size())) m.feature_spec.joints.push_back(j);
   const auto fenc = b.get<std::int32_t>();
-  if (fenc < 0 || fenc > 2) b.corrupt("unknown feature encoding");
+  if (fenc < 0 || fenc > (version >= 3 ? 3 : 2)) b.corrupt("unknown feature encoding");  // geometric: v3
   m.feature_spec.encoding = static_cast<FeatureEncoding>(fenc);
   m.lobes = b.get<std::int32_t>();
   const auto enc = b.get<std::int32_t>();

@@ -107,6 +107,16 @@ TEST(BakeCli, FitAndBadInput) {
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("held-out visibility error"), std::string::npos) << r.output;
   EXPECT_TRUE(fs::exists(dir + "/small.zhmodel"));
+  // Another pose feature encoding, computed from the bake's poses; eval and shade follow the model's.
+  r = zhskin::test::run_command(cli + " fit " + dir + "/small.zhbake --holdout every:4 --features geometric -o " + dir +
+                                "/geo.zhmodel");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("13 geometric features"), std::string::npos) << r.output;
+  r = zhskin::test::run_command(cli + " eval " + dir + "/geo.zhmodel --bake " + dir + "/small.zhbake --rays 64 --frames 1");
+  ASSERT_EQ(r.status, 0) << r.output;
+  r = zhskin::test::run_command(cli + " shade " + dir + "/geo.zhmodel --time 0.5 -o " + dir + "/geo.csv");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_GT(fs::file_size(dir + "/geo.csv"), 100u);
 
   struct Case {
     std::string args, needle;
@@ -119,6 +129,7 @@ TEST(BakeCli, FitAndBadInput) {
       {"fit " + dir + "/small.zhbake --holdout blocks:50 -o " + dir + "/o.zhmodel", "holds out no frame"},
       {"fit " + tube_file() + " -o " + dir + "/o.zhmodel", "not a zhskin bake file"},
       {"fit " + dir + "/small.zhbake --encoding polar -o " + dir + "/o.zhmodel", "unknown lobe encoding"},
+      {"fit " + dir + "/small.zhbake --features euler -o " + dir + "/o.zhmodel", "unknown pose feature encoding 'euler'"},
   };
   for (const Case& c : cases) {
     r = zhskin::test::run_command(cli + " " + c.args);

@@ -60,6 +60,49 @@ Bake planted_bake(std::size_t frames, double noise, std::uint32_t seed) {
   return b;
 }
 
+// A bake of random poses of the tube's bend joint (stored poses, axis-angle features) whose
+// visibility is a planted linear model of the poses' *geometric* features: one lobe per
+// vertex, parameters f_geo·X_p. Nonlinear in the axis-angle features the bake carries.
+Bake planted_geometric_bake(std::size_t frames, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Bake b;
+  b.character = small_tube().character;
+  b.settings.animations = {b.character.clips[0].name};
+  b.feature_spec.joints = {1};
+  const PoseFeatureSpec geo{{1}, FeatureEncoding::geometric};
+  const std::size_t nv = b.character.vertex_count(), nf = geo.size();  // 12 + 1
+  const int d = zh_param_count(1, ZhAxisEncoding::kBand1Vector);
+  std::vector<Eigen::MatrixXd> X(nv);
+  for (auto& x : X) {
+    x = Eigen::MatrixXd::Zero(nf, d);
+    x.row(nf - 1) << 0.8, 0.3, 1.2, 1.5, 0.2, -0.1;
+    x.topRows(nf - 1) = 0.3 * Eigen::MatrixXd::NullaryExpr(nf - 1, d, [&]() { return g(rng); });
+  }
+  for (std::uint32_t f = 0; f < frames; ++f) {
+    b.frames.push_back({0, f, 0.0});
+    Pose pose = rest_pose(b.character);
+    const Eigen::Vector3d axis(u(rng), u(rng), u(rng));
+    pose[1].rotation = pose[1].rotation * Quat(Eigen::AngleAxisd(1.4 * std::abs(u(rng)), axis.normalized()));
+    b.poses.push_back(pose);
+    const std::vector<double> aa = pose_features(b.character, b.feature_spec, pose);
+    b.features.insert(b.features.end(), aa.begin(), aa.end());
+    const std::vector<double> fg = pose_features(b.character, geo, pose);
+    const Eigen::VectorXd feat = Eigen::Map<const Eigen::VectorXd>(fg.data(), nf);
+    for (std::size_t p = 0; p < nv; ++p) {
+      const Eigen::VectorXd params = X[p].transpose() * feat;
+      const ZhLobes l = zh_decode(std::span<const double>(params.data(), d), 1, ZhAxisEncoding::kBand1Vector);
+      const ShVector v = zh_to_sh(l.span());
+      for (int i = 0; i < kShCoeffs; ++i) {
+        b.visibility.push_back(float(v(i)));
+        b.visibility_cos.push_back(0.0f);
+      }
+    }
+  }
+  return b;
+}
+
 std::string file_bytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), {});
@@ -123,6 +166,43 @@ TEST(Fit, RecoversPlantedLinearModel) {
   const auto pred2 = model_sh(m2, noisy, rep2.holdout.heldout);
   EXPECT_LT(variance_share(pred2, noisy.visibility, noisy.vertex_count(), rep2.holdout.heldout, rep2.holdout.training),
             0.1);
+}
+
+TEST(Fit, FeatureEncodingIsComputedFromTheStoredPoses) {
+  // The bake carries axis-angle features; fit --features geometric recomputes them from the
+  // poses and recovers a model planted in geometric features, which axis-angle cannot.
+  const Bake b = planted_geometric_bake(64, 11);
+  Bake encoded = b;
+  encode_bake_features(encoded, FeatureEncoding::geometric);
+  ASSERT_EQ(encoded.feature_spec.size(), 13u);
+  for (std::size_t f = 0; f < b.frame_count(); ++f) {
+    const auto direct = pose_features(b.character, {{1}, FeatureEncoding::geometric}, b.poses[f]);
+    for (std::size_t j = 0; j < 13; ++j) ASSERT_EQ(encoded.frame_features(f)[j], direct[j]);
+  }
+  FitSettings s;
+  s.lobes = 1;
+  s.encoding = ZhAxisEncoding::kBand1Vector;
+  s.holdout = "every:4";
+  s.lobe_ridge = 1e-10;
+  s.clamp_features = false;  // recovery of the linear model itself
+  s.features = FeatureEncoding::geometric;
+  FitReport rep;
+  const PoseModel m = fit_model(b, s, &rep);
+  EXPECT_EQ(m.feature_spec.encoding, FeatureEncoding::geometric);
+  EXPECT_EQ(m.feature_count(), 13u);
+  const auto& held = rep.holdout.heldout;
+  const double geo = visibility_error(model_sh(m, encoded, held), b.visibility, b.vertex_count(), held).mean;
+  s.features.reset();  // the bake's own axis-angle features
+  FitReport rep_aa;
+  const PoseModel m_aa = fit_model(b, s, &rep_aa);
+  EXPECT_EQ(m_aa.feature_spec.encoding, FeatureEncoding::axis_angle);
+  const double aa = visibility_error(model_sh(m_aa, b, held), b.visibility, b.vertex_count(), held).mean;
+  std::printf("held-out error of a planted geometric model: geometric features %.2e, axis-angle %.2e\n", geo, aa);
+  EXPECT_LT(geo, 2e-3);  // ridge by CV leaves a little bias
+  EXPECT_GT(aa, 10 * geo);
+  EXPECT_GT(aa, 1e-3);
+  // The model's features and the bake's must agree for the measures.
+  EXPECT_NE(test::expect_error([&] { model_sh(m, b, held); }).find("pose features"), std::string::npos);
 }
 
 TEST(Fit, ModelFileRoundTripsAndIgnoresThreadCount) {

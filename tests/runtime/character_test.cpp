@@ -409,6 +409,64 @@ TEST(Features, ValuesByHandForEachEncoding) {
   }
 }
 
+TEST(Features, GeometricByHandOnAChain) {
+  // A chain root(0) -> a(1) -> b(2) -> c(3), features of a, b and c: their origins and
+  // rotations in the root's frame, minus the bind pose's, origins divided by the largest bind
+  // distance from the root (c's, here). Computed here from the rotations by hand.
+  Character ch;
+  ch.joints.resize(4);
+  const Eigen::Vector3d off_a(0, 0, 1), off_b(0, 1, 1), off_c(1, 0, 0);
+  ch.joints[0].name = "root";
+  ch.joints[0].bind_local.translation = Eigen::Vector3d(5, 6, 7);  // placement: no feature sees it
+  ch.joints[1] = {"a", 0, {}};
+  ch.joints[1].bind_local.translation = off_a;
+  ch.joints[2] = {"b", 1, {}};
+  ch.joints[2].bind_local.translation = off_b;
+  const Quat bind_b(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()));
+  ch.joints[2].bind_local.rotation = bind_b;
+  ch.joints[3] = {"c", 2, {}};
+  ch.joints[3].bind_local.translation = off_c;
+  const double scale = (off_a + off_b + bind_b * off_c).norm();
+  const PoseFeatureSpec spec{{1, 2, 3}, FeatureEncoding::geometric};
+  EXPECT_EQ(spec.size(), 37u);
+  const auto zero = pose_features(ch, spec, rest_pose(ch));
+  for (int i = 0; i < 36; ++i) EXPECT_NEAR(zero[i], 0, 1e-15);
+  EXPECT_EQ(zero[36], 1.0);
+
+  Pose pose = rest_pose(ch);
+  const Eigen::Matrix3d Ra = rodrigues(Eigen::Vector3d::UnitX(), 0.9);
+  const Eigen::Matrix3d Rb = rodrigues(Eigen::Vector3d(1, 2, 0).normalized(), -0.5);
+  pose[0].rotation = Quat(rodrigues(Eigen::Vector3d::UnitY(), 1.2));  // turning the root changes nothing
+  pose[1].rotation = Quat(Ra);
+  pose[2].rotation = bind_b * Quat(Rb);
+  const Eigen::Matrix3d Bb = bind_b.toRotationMatrix();
+  const Eigen::Vector3d pa = off_a, pb = off_a + Ra * off_b, pc = pb + Ra * Bb * Rb * off_c;
+  const Eigen::Vector3d pa0 = off_a, pb0 = off_a + off_b, pc0 = pb0 + Bb * off_c;
+  const Eigen::Matrix3d Ga = Ra, Gb = Ra * Bb * Rb, Gc = Gb;  // c's local rotation is the identity
+  const Eigen::Matrix3d Ga0 = Eigen::Matrix3d::Identity(), Gb0 = Bb, Gc0 = Bb;
+  const auto f = pose_features(ch, spec, pose);
+  const Eigen::Vector3d p[3] = {pa - pa0, pb - pb0, pc - pc0};
+  const Eigen::Matrix3d g[3] = {Ga - Ga0, Gb - Gb0, Gc - Gc0};
+  for (int k = 0; k < 3; ++k) {
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(f[12 * k + i], p[k][i] / scale, 1e-12) << "joint " << k << " origin " << i;
+    for (int i = 0; i < 9; ++i) EXPECT_NEAR(f[12 * k + 3 + i], g[k](i / 3, i % 3), 1e-12) << "joint " << k << " rotation";
+  }
+  // Scale in the skeleton (a centimetre rig) leaves the features unchanged.
+  Character big = ch;
+  for (auto& j : big.joints) j.bind_local.translation *= 100;
+  Pose big_pose = pose;
+  for (std::size_t j = 0; j < pose.size(); ++j) big_pose[j].translation = big.joints[j].bind_local.translation;
+  const auto fb = pose_features(big, spec, big_pose);
+  for (int i = 0; i < 37; ++i) EXPECT_NEAR(fb[i], f[i], 1e-12);
+}
+
+TEST(Features, EncodingNamesRoundTrip) {
+  for (auto e : {FeatureEncoding::axis_angle, FeatureEncoding::quaternion, FeatureEncoding::matrix,
+                 FeatureEncoding::geometric})
+    EXPECT_EQ(parse_feature_encoding(feature_encoding_name(e)), e);
+  EXPECT_NE(expect_error([] { parse_feature_encoding("euler"); }).find("'euler'"), std::string::npos);
+}
+
 TEST(Features, RelativeToBindAndSignFree) {
   // A joint whose bind rotation is not the identity: q_rel = q_bind⁻¹ q_pose.
   Character c = two_joint_character();
@@ -450,6 +508,10 @@ TEST(Features, InvariantToGlobalPlacement) {
   turned[0].rotation = Quat(r0);
   turned[0].translation = Eigen::Vector3d(0.5, 0.25, -2);
   EXPECT_EQ(pose_features(moved, spec, turned), f);
+  const PoseFeatureSpec geometric{spec.joints, FeatureEncoding::geometric};
+  const auto fg = pose_features(c, geometric, pose), gg = pose_features(moved, geometric, turned);
+  ASSERT_EQ(fg.size(), gg.size());
+  for (std::size_t i = 0; i < fg.size(); ++i) EXPECT_NEAR(gg[i], fg[i], 1e-12);
   const auto s1 = skin_reference(moved, pose_skinning_matrices(moved, turned));
   for (std::size_t i = 0; i < c.vertex_count(); ++i) {
     const Eigen::Vector3d expect = r * (r0 * s0.positions[i] + Eigen::Vector3d(0.5, 0.25, -2)) + Eigen::Vector3d(3, -1, 8);
