@@ -20,3 +20,8 @@ if(TARGET zhskin_offline)
   add_executable(zhskin_piecewise_experiment piecewise_experiment.cpp)
   target_link_libraries(zhskin_piecewise_experiment PRIVATE zhskin_offline zhskin_runtime)
 endif()
+if(TARGET zhskin_offline)
+  # Issue 9's SH-space refinement experiment (docs/generalisation.md).
+  add_executable(zhskin_sh_objective_experiment sh_objective_experiment.cpp)
+  target_link_libraries(zhskin_sh_objective_experiment PRIVATE zhskin_offline zhskin_runtime)
+endif()

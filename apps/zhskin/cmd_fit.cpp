@@ -102,6 +102,15 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--features", a->features,
                   "Pose features: axis-angle, quaternion, matrix, geometric (docs/generalisation.md); "
                   "default: the bake's (axis-angle)");
+  cmd->add_option("--refine-sh", a->settings.sh_refine_iterations,
+                  "Levenberg-Marquardt iterations per vertex on the SH error of the synthesised lobes after the "
+                  "ridge (0: off; docs/generalisation.md)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100));
+  cmd->add_option("--refine-lambda", a->settings.sh_refine_lambda_scale,
+                  "--refine-sh ridge weight, relative to the CV ridge weight in parameter space")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e6));
   cmd->add_option("--encoding", a->encoding, "Lobe axis encoding: xy (a_z >= 0), xyz, band1")->capture_default_str();
   cmd->add_option("--lobe-ridge", a->settings.lobe_ridge, "Ridge on the g of each per-frame lobe fit")
       ->capture_default_str();

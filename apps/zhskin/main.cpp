@@ -28,7 +28,10 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    // A usage error: one line, like every other error (CLI11 would add a second).
+    std::fprintf(stderr, "zhskin: error: %s (see --help)\n", e.what());
+    return 2;
   } catch (const zhskin::Error& e) {
     std::fprintf(stderr, "zhskin: error: %s\n", e.what());
     return 1;

@@ -74,6 +74,12 @@ struct FitSettings {
   // Pose feature encoding of the model (FeatureEncoding); empty: the bake's own. Another
   // one is computed from the bake's poses (encode_bake_features).
   std::optional<FeatureEncoding> features;
+  // SH-space refinement (fit_refine.cpp): after the ridge in parameter space, this many
+  // Levenberg-Marquardt iterations per vertex on the SH error of the synthesised lobes
+  // against the baked SH over the training frames; 0: off. Its ridge weight is
+  // sh_refine_lambda_scale × the CV ridge weight × the mean squared gain of the SH map.
+  int sh_refine_iterations = 0;
+  double sh_refine_lambda_scale = 1e-3;
   bool progress = false;
 };
 
@@ -162,6 +168,23 @@ struct FitReport {
 
 // Fits lobes over the bake and the linear model on the training frames.
 PoseModel fit_model(const Bake& bake, const FitSettings& settings, FitReport* report = nullptr);
+
+// ---- SH-space refinement (fit_refine.cpp) ------------------------------------------
+
+// One vertex: A (training frames × its features, the constant last), V (frames × 16, the
+// target SH), coefficients X (features × d). The objective is
+//   Σ_f ||SH(zh_decode(Xᵀ a_f)) - v_f||² + λ ||X without its last row||²
+// (METHOD.md §3-4: the lobes the runtime synthesises, judged in SH space).
+double sh_objective(const Eigen::MatrixXd& A, const Eigen::MatrixXd& V, int lobes, ZhAxisEncoding encoding,
+                    double lambda, const Eigen::MatrixXd& X);
+// Levenberg-Marquardt on sh_objective from X (refined in place); the Jacobian of frame f
+// is Jp_f ⊗ a_fᵀ, Jp_f (16 × d) by central differences. Returns the final objective
+// (never above the starting one).
+double refine_sh(const Eigen::MatrixXd& A, const Eigen::MatrixXd& V, int lobes, ZhAxisEncoding encoding,
+                 double lambda, int iterations, Eigen::MatrixXd& X);
+// Mean over the vertices and training frames of ||∂SH/∂param||² at the lobe fits: the
+// factor that converts a parameter-space ridge weight into an SH-space one.
+double sh_map_gain(const LobeFits& fits, std::size_t vertices, const std::vector<std::uint32_t>& frames);
 
 // ---- measures (METHOD.md §7) ---------------------------------------------------------
 

@@ -380,6 +380,41 @@ void fit_per_vertex(const Bake& bake, const FitSettings& s, const LobeFits& lobe
 
 }  // namespace
 
+namespace {
+
+// SH-space refinement of every vertex (fit_refine.cpp), from its ridge solution. The SH
+// ridge weight is the median CV weight (relative to the vertex's centred feature trace)
+// converted by the SH map's mean squared gain and scaled by sh_refine_lambda_scale.
+void refine_model_sh(const Bake& bake, const FitSettings& s, const LobeFits& fits,
+                     const std::vector<std::uint32_t>& train, const std::vector<std::vector<std::uint16_t>>& columns_of,
+                     const std::vector<double>& lambdas, std::vector<Eigen::MatrixXd>& X_of) {
+  const std::size_t nv = bake.vertex_count();
+  std::vector<double> sorted = lambdas;
+  std::sort(sorted.begin(), sorted.end());
+  const double lambda_relative = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  const double gain = sh_map_gain(fits, nv, train);
+  Progress bar("refine in SH space", nv, s.progress);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 4), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t p = r.begin(); p != r.end(); ++p) {
+      const auto& cols = columns_of[p];
+      Eigen::MatrixXd A(train.size(), cols.size()), V(train.size(), kShCoeffs);
+      for (std::size_t f = 0; f < train.size(); ++f) {
+        for (std::size_t c = 0; c < cols.size(); ++c) A(f, c) = bake.frame_features(train[f])[cols[c]];
+        for (int i = 0; i < kShCoeffs; ++i) V(f, i) = bake.vis(train[f], p)[i];
+      }
+      const Eigen::Index m = A.cols() - 1;  // without the constant
+      double trace = 0;
+      if (m > 0) trace = (A.leftCols(m).rowwise() - A.leftCols(m).colwise().mean()).squaredNorm() / double(m);
+      const double lambda = s.sh_refine_lambda_scale * lambda_relative * trace * gain;
+      refine_sh(A, V, fits.lobes, fits.encoding, lambda, s.sh_refine_iterations, X_of[p]);
+      bar.advance();
+    }
+  });
+  bar.finish();
+}
+
+}  // namespace
+
 PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   if (s.features && *s.features != bake.feature_spec.encoding) {
     Bake encoded = bake;
@@ -417,6 +452,7 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   } else {
     fit_per_group(bake, s, rep.lobes, train, columns_of, X_of, lambdas);
   }
+  if (s.sh_refine_iterations > 0) refine_model_sh(bake, s, rep.lobes, train, columns_of, lambdas, X_of);
   model.feature_offsets.assign(nv + 1, 0);
   for (std::size_t p = 0; p < nv; ++p) model.feature_offsets[p + 1] = model.feature_offsets[p] + columns_of[p].size();
   model.feature_index.resize(model.feature_offsets[nv]);

@@ -112,6 +112,10 @@ TEST(BakeCli, FitAndBadInput) {
                                 "/geo.zhmodel");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("13 geometric features"), std::string::npos) << r.output;
+  r = zhskin::test::run_command(cli + " fit " + dir + "/small.zhbake --holdout every:4 --refine-sh 2 -o " + dir +
+                                "/refined.zhmodel");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir + "/refined.zhmodel"));
   r = zhskin::test::run_command(cli + " eval " + dir + "/geo.zhmodel --bake " + dir + "/small.zhbake --rays 64 --frames 1");
   ASSERT_EQ(r.status, 0) << r.output;
   r = zhskin::test::run_command(cli + " shade " + dir + "/geo.zhmodel --time 0.5 -o " + dir + "/geo.csv");
@@ -120,6 +124,7 @@ TEST(BakeCli, FitAndBadInput) {
 
   struct Case {
     std::string args, needle;
+    int status = 1;  // 2: a usage error (an option's value out of its range)
   };
   const std::vector<Case> cases = {
       {"bake " + dir + "/nothing.x -o " + dir + "/o.zhbake", "nothing.x"},
@@ -129,11 +134,12 @@ TEST(BakeCli, FitAndBadInput) {
       {"fit " + dir + "/small.zhbake --holdout blocks:50 -o " + dir + "/o.zhmodel", "holds out no frame"},
       {"fit " + tube_file() + " -o " + dir + "/o.zhmodel", "not a zhskin bake file"},
       {"fit " + dir + "/small.zhbake --encoding polar -o " + dir + "/o.zhmodel", "unknown lobe encoding"},
+      {"fit " + dir + "/small.zhbake --refine-sh -1 -o " + dir + "/o.zhmodel", "--refine-sh: Value -1 not in range", 2},
       {"fit " + dir + "/small.zhbake --features euler -o " + dir + "/o.zhmodel", "unknown pose feature encoding 'euler'"},
   };
   for (const Case& c : cases) {
     r = zhskin::test::run_command(cli + " " + c.args);
-    EXPECT_EQ(r.status, 1) << c.args << "\n" << r.output;
+    EXPECT_EQ(r.status, c.status) << c.args << "\n" << r.output;
     EXPECT_NE(r.output.find(c.needle), std::string::npos) << c.args << "\n" << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << "not one line: " << r.output;
   }

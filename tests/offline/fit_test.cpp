@@ -205,6 +205,70 @@ TEST(Fit, FeatureEncodingIsComputedFromTheStoredPoses) {
   EXPECT_NE(test::expect_error([&] { model_sh(m, b, held); }).find("pose features"), std::string::npos);
 }
 
+TEST(Fit, ShRefinementReachesAStationaryPointOfItsObjective) {
+  // One vertex, 1 lobe (band1, d = 6), 3 features + constant over 40 frames. The planted
+  // coefficients give SH targets exactly; refine_sh starts from a perturbed copy.
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g;
+  const int d = zh_param_count(1, ZhAxisEncoding::kBand1Vector);
+  Eigen::MatrixXd A(40, 4), V(40, kShCoeffs), X_true(4, d);
+  X_true.setZero();
+  X_true.row(3) << 0.8, 0.3, 1.2, 1.5, 0.2, -0.1;
+  X_true.topRows(3) = 0.2 * Eigen::MatrixXd::NullaryExpr(3, d, [&]() { return g(rng); });
+  for (int f = 0; f < 40; ++f) {
+    A.row(f) << std::sin(0.3 * f), std::cos(0.17 * f), 0.5 * g(rng), 1.0;
+    const Eigen::VectorXd y = X_true.transpose() * A.row(f).transpose();
+    const ZhLobes l = zh_decode(std::span<const double>(y.data(), d), 1, ZhAxisEncoding::kBand1Vector);
+    V.row(f) = zh_to_sh(l.span()).transpose();
+  }
+  Eigen::MatrixXd X = X_true + 0.05 * Eigen::MatrixXd::NullaryExpr(4, d, [&]() { return g(rng); });
+  const double start = sh_objective(A, V, 1, ZhAxisEncoding::kBand1Vector, 0.0, X);
+  const double end = refine_sh(A, V, 1, ZhAxisEncoding::kBand1Vector, 0.0, 30, X);
+  EXPECT_LE(end, start);
+  EXPECT_NEAR(end, sh_objective(A, V, 1, ZhAxisEncoding::kBand1Vector, 0.0, X), 1e-12);
+  EXPECT_LT(end, 1e-6 * start) << "noiseless targets: the objective goes to (float) zero";
+  // With a ridge the minimum is no longer the planted X: check stationarity by central
+  // differences of the objective itself (independent of the Kronecker-structured normal
+  // equations), relative to the gradient at the start.
+  const double lambda = 0.05;
+  auto gradient = [&](const Eigen::MatrixXd& at) {
+    Eigen::MatrixXd G(at.rows(), at.cols());
+    for (Eigen::Index i = 0; i < at.size(); ++i) {
+      Eigen::MatrixXd p = at, m = at;
+      p.data()[i] += 1e-3;
+      m.data()[i] -= 1e-3;
+      G.data()[i] = (sh_objective(A, V, 1, ZhAxisEncoding::kBand1Vector, lambda, p) -
+                     sh_objective(A, V, 1, ZhAxisEncoding::kBand1Vector, lambda, m)) / 2e-3;
+    }
+    return G;
+  };
+  Eigen::MatrixXd Xr = X_true + 0.2 * Eigen::MatrixXd::NullaryExpr(4, d, [&]() { return g(rng); });
+  const double g0 = gradient(Xr).norm();
+  refine_sh(A, V, 1, ZhAxisEncoding::kBand1Vector, lambda, 30, Xr);
+  const double g1 = gradient(Xr).norm();
+  std::printf("SH refinement: objective %.3g -> %.3g (noiseless); |gradient| %.3g -> %.3g (ridge %.2g)\n", start, end,
+              g0, g1, lambda);
+  EXPECT_LT(g1, 1e-3 * g0);
+}
+
+TEST(Fit, ShRefinementLowersTheTrainingShError) {
+  // Through fit_model: refined coefficients fit the training frames' baked SH at least as
+  // well as the parameter-space ridge they start from.
+  const Bake b = planted_geometric_bake(40, 13);  // axis-angle features: the ridge cannot fit exactly
+  FitSettings s;
+  s.lobes = 1;
+  s.holdout = "every:4";
+  FitReport rep;
+  const PoseModel ridge = fit_model(b, s, &rep);
+  s.sh_refine_iterations = 5;
+  const PoseModel refined = fit_model(b, s);
+  const auto& train = rep.holdout.training;
+  const double e_ridge = visibility_error(model_sh(ridge, b, train), b.visibility, b.vertex_count(), train).mean;
+  const double e_refined = visibility_error(model_sh(refined, b, train), b.visibility, b.vertex_count(), train).mean;
+  std::printf("training SH error: ridge %.3e, refined %.3e\n", e_ridge, e_refined);
+  EXPECT_LT(e_refined, e_ridge);
+}
+
 TEST(Fit, ModelFileRoundTripsAndIgnoresThreadCount) {
   const Bake b = planted_bake(24, 0.001, 7);
   FitSettings s;
