@@ -71,7 +71,7 @@ Bake load_bake(const std::string& path) {
   s.offset_fraction = body.get<double>();
   s.seed = body.get<std::uint64_t>();
   const auto enc = body.get<std::int32_t>();
-  if (enc < 0 || enc > 2) body.corrupt("unknown feature encoding " + std::to_string(enc));
+  if (enc < 0 || enc > 3) body.corrupt("unknown feature encoding " + std::to_string(enc));
   s.encoding = static_cast<FeatureEncoding>(enc);
   const auto n_anim = body.get<std::uint64_t>();
   if (n_anim > 100000) body.corrupt("absurd animation count");
