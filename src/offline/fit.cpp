@@ -378,20 +378,14 @@ void fit_per_vertex(const Bake& bake, const FitSettings& s, const LobeFits& lobe
   });
 }
 
-}  // namespace
-
-namespace {
-
 // SH-space refinement of every vertex (fit_refine.cpp), from its ridge solution. The SH
-// ridge weight is the median CV weight (relative to the vertex's centred feature trace)
-// converted by the SH map's mean squared gain and scaled by sh_refine_lambda_scale.
+// ridge weight is lambda_relative (the median CV weight, relative to the vertex's centred
+// feature trace) converted by the SH map's mean squared gain and scaled by
+// sh_refine_lambda_scale.
 void refine_model_sh(const Bake& bake, const FitSettings& s, const LobeFits& fits,
                      const std::vector<std::uint32_t>& train, const std::vector<std::vector<std::uint16_t>>& columns_of,
-                     const std::vector<double>& lambdas, std::vector<Eigen::MatrixXd>& X_of) {
+                     double lambda_relative, std::vector<Eigen::MatrixXd>& X_of) {
   const std::size_t nv = bake.vertex_count();
-  std::vector<double> sorted = lambdas;
-  std::sort(sorted.begin(), sorted.end());
-  const double lambda_relative = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
   const double gain = sh_map_gain(fits, nv, train);
   Progress bar("refine in SH space", nv, s.progress);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 4), [&](const tbb::blocked_range<std::size_t>& r) {
@@ -452,7 +446,11 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   } else {
     fit_per_group(bake, s, rep.lobes, train, columns_of, X_of, lambdas);
   }
-  if (s.sh_refine_iterations > 0) refine_model_sh(bake, s, rep.lobes, train, columns_of, lambdas, X_of);
+  std::vector<double> sorted = lambdas;
+  std::sort(sorted.begin(), sorted.end());
+  rep.ridge_relative = sorted[sorted.size() / 2];
+  model.ridge = rep.ridge_relative;
+  if (s.sh_refine_iterations > 0) refine_model_sh(bake, s, rep.lobes, train, columns_of, rep.ridge_relative, X_of);
   model.feature_offsets.assign(nv + 1, 0);
   for (std::size_t p = 0; p < nv; ++p) model.feature_offsets[p + 1] = model.feature_offsets[p] + columns_of[p].size();
   model.feature_index.resize(model.feature_offsets[nv]);
@@ -474,10 +472,6 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
         model.feature_hi[j] = std::max(model.feature_hi[j], v);
       }
   }
-  std::vector<double> sorted = lambdas;
-  std::sort(sorted.begin(), sorted.end());
-  rep.ridge_relative = sorted[sorted.size() / 2];
-  model.ridge = rep.ridge_relative;
   rep.mean_features_per_vertex = double(model.feature_offsets[nv]) / double(nv);
   rep.model_seconds = seconds_since(t1);
   model.fit_seconds = seconds_since(t0);
