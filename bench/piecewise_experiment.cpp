@@ -22,46 +22,16 @@
 #include <string>
 #include <vector>
 
+#include "experiment_support.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/fit.hpp"
 
 using namespace zhskin;
 
-namespace {
-
-// A linear model fitted by ridge (weight by CV) on the given frames' lobe parameters, with
-// the feature clamp of zhskin fit (into those frames' range): one piece of the model.
-struct Piece {
-  Eigen::MatrixXd X;                  // features × (vertices · d)
-  std::vector<double> lo, hi;         // feature range of its frames
-};
-
-Piece fit_piece(const Bake& bake, const LobeFits& lobes, const std::vector<std::uint32_t>& frames, int folds) {
-  const std::size_t fw = bake.feature_spec.size(), q = bake.vertex_count() * std::size_t(lobes.d);
-  Eigen::MatrixXd A(frames.size(), fw), B(frames.size(), q);
-  Piece p;
-  p.lo.assign(fw, std::numeric_limits<double>::max());
-  p.hi.assign(fw, std::numeric_limits<double>::lowest());
-  for (std::size_t r = 0; r < frames.size(); ++r) {
-    for (std::size_t j = 0; j < fw; ++j) {
-      A(r, j) = bake.frame_features(frames[r])[j];
-      p.lo[j] = std::min(p.lo[j], A(r, j));
-      p.hi[j] = std::max(p.hi[j], A(r, j));
-    }
-    for (std::size_t k = 0; k < q; ++k) B(r, k) = lobes.params[std::size_t(frames[r]) * q + k];
-  }
-  p.X = ridge_cv(A, B, std::min<int>(folds, int(frames.size()) / 2)).X;
-  return p;
-}
-
-Eigen::RowVectorXd predict(const Piece& p, const double* features, std::size_t fw) {
-  Eigen::RowVectorXd f(fw);
-  for (std::size_t j = 0; j < fw; ++j) f(j) = std::clamp(features[j], p.lo[j], p.hi[j]);
-  return f * p.X;
-}
-
-}  // namespace
+using experiment::Piece;
+using experiment::fit_piece;
+using experiment::predict;
 
 int main(int argc, char** argv) try {
   if (argc < 4) {
@@ -91,7 +61,7 @@ int main(int argc, char** argv) try {
   const Piece global = fit_piece(bake, lobes, train, s.cv_folds);
   std::vector<float> global_params(held.size() * nv * d);
   for (std::size_t i = 0; i < held.size(); ++i) {
-    const Eigen::RowVectorXd y = predict(global, bake.frame_features(held[i]), fw + 1);
+    const Eigen::RowVectorXd y = predict(global, bake.frame_features(held[i]));
     for (std::size_t q = 0; q < nv * d; ++q) global_params[i * nv * d + q] = float(y(q));
   }
   const double share_global = share_of(global_params);
@@ -169,7 +139,7 @@ int main(int argc, char** argv) try {
     for (int c = 0; c < K; ++c) wsum += w[c] = std::exp(-dist2(f, centre[c]) / (2 * sigma * sigma));
     const int k = nearest(f);
     for (int c = 0; c < K; ++c) {
-      const Eigen::RowVectorXd y = predict(pieces[c], bake.frame_features(f), fw + 1);
+      const Eigen::RowVectorXd y = predict(pieces[c], bake.frame_features(f));
       const double wc = wsum > 0 ? w[c] / wsum : (c == k ? 1.0 : 0.0);
       for (std::size_t q = 0; q < nv * d; ++q) {
         soft[i * nv * d + q] += float(wc * y(q));

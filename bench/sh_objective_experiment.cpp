@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "experiment_support.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/fit.hpp"
@@ -39,31 +40,20 @@ int main(int argc, char** argv) try {
   FitSettings s;
   const Holdout h = make_holdout(bake, split);
   const LobeFits lobes = fit_lobes(bake, s.lobes, s.encoding, s.lobe_ridge, false);
-  const std::size_t nv = bake.vertex_count(), m = bake.feature_spec.size();
+  const std::size_t nv = bake.vertex_count();
   const int d = lobes.d;
-  Eigen::MatrixXd A(h.training.size(), m);
-  std::vector<double> lo(m, std::numeric_limits<double>::max()), hi(m, std::numeric_limits<double>::lowest());
-  for (std::size_t r = 0; r < h.training.size(); ++r)
-    for (std::size_t j = 0; j < m; ++j) {
-      A(r, j) = bake.frame_features(h.training[r])[j];
-      lo[j] = std::min(lo[j], A(r, j));
-      hi[j] = std::max(hi[j], A(r, j));
-    }
-  Eigen::MatrixXd B(h.training.size(), nv * d);
-  for (std::size_t r = 0; r < h.training.size(); ++r)
-    for (std::size_t k = 0; k < nv * std::size_t(d); ++k) B(r, k) = lobes.params[std::size_t(h.training[r]) * nv * d + k];
-  const RidgeSolution ridge = ridge_cv(A, B, s.cv_folds);
+  const experiment::Piece ridge = experiment::fit_piece(bake, lobes, h.training, s.cv_folds);
 
   std::vector<std::uint32_t> all(bake.frame_count()), index(h.heldout.size());
   std::iota(all.begin(), all.end(), 0u);
   std::iota(index.begin(), index.end(), 0u);
   const std::vector<float> lobe_ref = lobe_params_to_sh(lobes.params, nv, s.lobes, s.encoding, all);
   auto report = [&](const char* what, const Eigen::MatrixXd& X) {
+    experiment::Piece piece = ridge;
+    piece.X = X;
     std::vector<float> params(h.heldout.size() * nv * d);
     for (std::size_t i = 0; i < h.heldout.size(); ++i) {
-      Eigen::RowVectorXd a(m);
-      for (std::size_t j = 0; j < m; ++j) a(j) = std::clamp(bake.frame_features(h.heldout[i])[j], lo[j], hi[j]);
-      const Eigen::RowVectorXd y = a * X;
+      const Eigen::RowVectorXd y = experiment::predict(piece, bake.frame_features(h.heldout[i]));
       for (std::size_t k = 0; k < nv * std::size_t(d); ++k) params[i * nv * d + k] = float(y(k));
     }
     const std::vector<float> sh = lobe_params_to_sh(params, nv, s.lobes, s.encoding, index);
@@ -83,7 +73,7 @@ int main(int argc, char** argv) try {
       for (std::size_t r = 0; r < h.training.size(); ++r)
         for (int i = 0; i < kShCoeffs; ++i) V(r, i) = bake.vis(h.training[r], p)[i];
       Eigen::MatrixXd Xp = X.middleCols(p * d, d);
-      refine_sh(A, V, s.lobes, s.encoding, lambda, iterations, Xp);
+      refine_sh(ridge.A, V, s.lobes, s.encoding, lambda, iterations, Xp);
       X.middleCols(p * d, d) = Xp;
     });
     char what[96];
