@@ -10,6 +10,7 @@
 #include <cstring>
 #include <string>
 
+#include "gl_program.hpp"
 #include "zhskin/error.hpp"
 
 namespace zhskin::gl {
@@ -72,40 +73,8 @@ void check_gl(const char* what) {
   }
 }
 
-GLuint compile(GLenum type, const char* source) {
-  const GLuint s = glCreateShader(type);
-  glShaderSource(s, 1, &source, nullptr);
-  glCompileShader(s);
-  GLint ok = 0;
-  glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    char log[2048] = {};
-    glGetShaderInfoLog(s, sizeof log, nullptr, log);
-    glDeleteShader(s);
-    std::string line(log);
-    std::replace(line.begin(), line.end(), '\n', ' ');
-    fail("", "renderer shader does not compile: " + line);
-  }
-  return s;
-}
-
 GLuint link_program() {
-  const GLuint vs = compile(GL_VERTEX_SHADER, kVertexShader), fs = compile(GL_FRAGMENT_SHADER, kFragmentShader);
-  const GLuint p = glCreateProgram();
-  glAttachShader(p, vs);
-  glAttachShader(p, fs);
-  glLinkProgram(p);
-  glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(p, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    char log[2048] = {};
-    glGetProgramInfoLog(p, sizeof log, nullptr, log);
-    glDeleteProgram(p);
-    fail("", std::string("renderer program does not link: ") + log);
-  }
-  return p;
+  return detail::build_program({{GL_VERTEX_SHADER, kVertexShader}, {GL_FRAGMENT_SHADER, kFragmentShader}}, "renderer");
 }
 
 template <class T>

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstring>
 
+#include "gl_program.hpp"
 #include "gpu_shade_detail.hpp"
 #include "zhskin/error.hpp"
 
@@ -21,36 +22,7 @@ namespace {
 constexpr int kMaxParams = 21;  // the shader's P[] (d <= 19 for 3 lobes, kUnitXYZ)
 
 GLuint compile_program(const std::string& source, const char* what) {
-  const GLuint shader = glCreateShader(GL_COMPUTE_SHADER);
-  const char* text = source.c_str();
-  glShaderSource(shader, 1, &text, nullptr);
-  glCompileShader(shader);
-  GLint ok = 0;
-  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    GLint len = 0;
-    glGetShaderiv(shader, GL_INFO_LOG_LENGTH, &len);
-    std::string log(std::size_t(std::max(len, 1)), '\0');
-    glGetShaderInfoLog(shader, len, nullptr, log.data());
-    glDeleteShader(shader);
-    std::replace(log.begin(), log.end(), '\n', ' ');
-    fail("", std::string("gpu shade: the ") + what + " shader does not compile: " + log.c_str());
-  }
-  const GLuint program = glCreateProgram();
-  glAttachShader(program, shader);
-  glLinkProgram(program);
-  glDeleteShader(shader);
-  glGetProgramiv(program, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    GLint len = 0;
-    glGetProgramiv(program, GL_INFO_LOG_LENGTH, &len);
-    std::string log(std::size_t(std::max(len, 1)), '\0');
-    glGetProgramInfoLog(program, len, nullptr, log.data());
-    glDeleteProgram(program);
-    std::replace(log.begin(), log.end(), '\n', ' ');
-    fail("", std::string("gpu shade: the ") + what + " program does not link: " + log.c_str());
-  }
-  return program;
+  return build_program({{GL_COMPUTE_SHADER, source.c_str()}}, std::string("gpu shade: the ") + what);
 }
 
 // A buffer of `bytes` (at least 16) holding `data` (may be null), reallocated in place.
