@@ -36,13 +36,17 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int
   sum.frames = result.bake.frame_count();
   sum.vertices = result.bake.vertex_count();
   sum.resumed_frames = result.resumed_frames;
-  const double traced = double(sum.frames - sum.resumed_frames) * sum.vertices * (result.bake.settings.rays / 2);
+  double traced = 0;  // rays traced by this run (half of each frame's directions)
+  for (std::size_t f = sum.resumed_frames; f < sum.frames; ++f)
+    traced += double(sum.vertices) * (result.bake.settings.rays_for(result.bake.frames[f]) / 2);
   sum.rays_per_second = sum.seconds > 0 ? traced / sum.seconds : 0;
   if (!quiet) {
-    std::printf("baked %s: %zu frames (%zu resumed; augment %s) x %zu vertices, %d rays (%d traced) per vertex, "
-                "%zu moving joints\n",
-                input.c_str(), sum.frames, sum.resumed_frames, result.bake.settings.augment.spec().c_str(), sum.vertices,
-                result.bake.settings.rays, result.bake.settings.rays / 2, result.bake.feature_spec.joints.size());
+    const BakeSettings& bs = result.bake.settings;
+    std::printf("baked %s: %zu frames (%zu resumed; synthetic poses %s at %d rays, from hold-out %s's training "
+                "frames) x %zu vertices, %d rays (%d traced) per vertex, %zu moving joints\n",
+                input.c_str(), sum.frames, sum.resumed_frames, bs.augment.spec().c_str(),
+                bs.augment_rays > 0 ? bs.augment_rays : bs.rays, bs.holdout.c_str(), sum.vertices, bs.rays,
+                bs.rays / 2, result.bake.feature_spec.joints.size());
     std::printf("  %.2f s, %.1f M rays/s on %d threads -> %s\n", sum.seconds, sum.rays_per_second / 1e6,
                 threads > 0 ? threads : hw, output.c_str());
   }
@@ -53,11 +57,18 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int
 
 namespace {
 
+zhskin::BakeSettings cli_bake_defaults() {
+  zhskin::BakeSettings s;
+  s.augment_rays = zhskin::kDefaultAugmentRays;
+  s.holdout = zhskin::kDefaultHoldout;
+  return s;
+}
+
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("bake", "Ray-cast per-vertex SH visibility over animation frames");
   struct Args {
     std::string input, output;
-    zhskin::BakeSettings settings;
+    zhskin::BakeSettings settings = cli_bake_defaults();
     std::string augment = zhskin::kDefaultBakeAugment;
     int threads = 0;
     bool resume = false;
@@ -75,7 +86,15 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--offset", a->settings.offset_fraction, "Ray origin offset along n, x bounding-box diagonal")
       ->capture_default_str();
   cmd->add_option("--augment", a->augment,
-                  "Extra training poses: none, or a comma list of blend:N, mix:N[:E], perturb:N[:S] (docs/bake.md)")
+                  "Synthetic training poses: none, or a comma list of shuffle:N, box:N, perturb:N[:S], blend:N, "
+                  "mix:N[:E] (docs/bake.md)")
+      ->capture_default_str();
+  cmd->add_option("--augment-rays", a->settings.augment_rays,
+                  "Directions per vertex for the synthetic poses (0: as --rays)")
+      ->capture_default_str();
+  cmd->add_option("--holdout", a->settings.holdout,
+                  "Draw the synthetic poses from this hold-out's training frames only (blocks:N | half | "
+                  "animation:NAME | every:K | perturb:S | none); zhskin fit then uses it")
       ->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue a stopped bake from OUTPUT.partial (same settings only)");
   auto distributed = zhskin::cli::add_distributed_bake_options(cmd);

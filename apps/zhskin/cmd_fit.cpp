@@ -27,6 +27,8 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
   FitSettings s = settings;
   s.progress = !quiet && interactive_terminal();
   Bake loaded = load_bake(bake_path);
+  if (s.holdout.empty())  // the hold-out the bake drew its synthetic poses under (v3), else the default
+    s.holdout = loaded.settings.holdout.empty() ? kDefaultHoldout : loaded.settings.holdout;
   if (s.features) encode_bake_features(loaded, *s.features);  // before the perturb:S poses get features
   const Bake bake = with_holdout_poses(loaded, s.holdout, s.progress);  // perturb:S poses
   FitReport rep;
@@ -75,14 +77,16 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     std::string bake, output, features, encoding = "band1", joints = zhskin::joint_subsets_name(zhskin::FitSettings{}.subsets);
     std::string ridge = zhskin::FitSettings{}.ridge_per_vertex ? "vertex" : "group";
     zhskin::FitSettings settings;
+    std::string holdout;  // empty: the bake's
     int threads = 0;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("BAKE", a->bake, "Bake file from `zhskin bake`")->required();
   cmd->add_option("-o,--output", a->output, "Model file to write")->required();
   cmd->add_option("--lobes", a->settings.lobes, "ZH lobes per vertex (1..3)")->capture_default_str()->check(CLI::Range(1, 3));
-  cmd->add_option("--holdout", a->settings.holdout, "blocks:N | half | animation:NAME | every:K | perturb:S | none")
-      ->capture_default_str();
+  cmd->add_option("--holdout", a->holdout,
+                  "blocks:N | half | animation:NAME | every:K | perturb:S | none (default: the bake's own, "
+                  "from zhskin bake --holdout)");
   cmd->add_option("--joints", a->joints,
                   "Per-vertex feature sets: global (the paper), chain (kinematic neighbourhood) or select "
                   "(forward selection by CV)")
@@ -121,6 +125,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     a->settings.subsets = zhskin::parse_joint_subsets(a->joints);
     if (!a->features.empty()) a->settings.features = zhskin::parse_feature_encoding(a->features);
     a->settings.ridge_per_vertex = a->ridge == "vertex";
+    a->settings.holdout = a->holdout;
     zhskin::cli::run_fit(a->bake, a->settings, a->threads, a->output, false);
   });
 });

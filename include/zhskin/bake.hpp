@@ -25,44 +25,59 @@
 namespace zhskin {
 
 class RayScene;
+struct BakeFrame;
 
-// Training-pose augmentation (bake_augment.cpp, docs/bake.md): poses added after the clip
-// frames, each made from one or two clip frames of the bake (its sources), so a hold-out
-// can keep every augmented pose whose sources are all training frames and drop the rest.
-//   blend:N      N poses, each the whole-pose interpolation (slerp of rotations, lerp of
-//                translations and scales) at t ~ U[0, 1] between two clip frames (of
-//                different clips when the bake has more than one)
-//   mix:N[:E]    N poses between two clip frames A, B: translations and non-moving joints
-//                at one t ~ U[0, 1], every moving joint's rotation at its own
-//                t_j ~ U[-E, 1+E] (default E = 0.25): each joint within, and somewhat
-//                beyond, the range between the two frames, the joints decorrelated
-//   perturb:N[:S] N poses, each a clip frame with every moving joint's rotation composed
-//                with a random rotation (uniform axis, angle ~ U[0, S]; default 0.2 rad)
-// A spec is "none" or a comma-separated list of these; "none" (the library default)
-// bakes the clip frames alone.
+// Synthetic training poses (bake_augment.cpp, docs/bake.md; METHOD.md §4): poses added after
+// the clip frames, made from the training clip frames of the bake's hold-out
+// (BakeSettings::holdout) only, so that nothing derived from a held-out frame enters a fit.
+//   shuffle:N     N poses: every moving joint takes its local rotation from an independently
+//                 drawn training frame (the rest of the pose from one more drawn frame)
+//   box:N         N poses: every moving joint's axis-angle rotation (relative to bind, as the
+//                 axis-angle pose features) uniform in the training frames' per-component range
+//   perturb:N[:S] N poses, each a training frame with every moving joint's rotation composed
+//                 with a random rotation (uniform axis, angle ~ U[0, S]; default 0.2 rad)
+//   blend:N       N poses, each the whole-pose interpolation (slerp of rotations, lerp of
+//                 translations and scales) at t ~ U[0, 1] between two training frames (of
+//                 different clips when the bake has more than one)
+//   mix:N[:E]     N poses between two training frames A, B: translations and non-moving joints
+//                 at one t ~ U[0, 1], every moving joint's rotation at its own
+//                 t_j ~ U[-E, 1+E] (default E = 0.25)
+// A spec is "none" or a comma-separated list of these; "none" (the library default) bakes
+// the clip frames alone. perturb, blend and mix poses name their source frames (a hold-out
+// can drop those whose sources it holds out); shuffle and box poses depend on every training
+// frame, so only the bake's own hold-out may use them (holdout.hpp).
 struct BakeAugment {
-  int blend = 0, mix = 0, perturb = 0;
+  int blend = 0, mix = 0, perturb = 0, shuffle = 0, box = 0;
   double mix_extend = 0.25, perturb_radians = 0.2;
-  bool empty() const { return blend + mix + perturb == 0; }
+  bool empty() const { return blend + mix + perturb + shuffle + box == 0; }
+  int count() const { return blend + mix + perturb + shuffle + box; }
   std::string spec() const;  // canonical form, "none" when empty
 };
 BakeAugment parse_bake_augment(const std::string& spec);  // throws Error
 // What `zhskin bake` uses unless told otherwise (docs/generalisation.md measures it).
 inline constexpr const char* kDefaultBakeAugment = "none";
+inline constexpr int kDefaultAugmentRays = 256;
 
 struct BakeSettings {
   std::vector<std::string> animations;  // exact clip names; empty: every clip
   int frames = 120;                     // per animation: t_k = k·duration/frames, k < frames
   int rays = 1024;                      // directions over the whole sphere (half are traced)
+  int augment_rays = 0;                 // the same for the synthetic poses; 0: rays
   double offset_fraction = 1e-4;        // ray origin offset along n, × bounding-box diagonal
   std::uint64_t seed = 1;               // per-vertex twist of the direction set
   FeatureEncoding encoding = FeatureEncoding::axis_angle;
   BakeAugment augment;                  // extra training poses (none by default)
+  // The hold-out whose training clip frames the synthetic poses are drawn from (canonical
+  // HoldoutSpec text); "none": every clip frame. zhskin fit uses it by default.
+  std::string holdout = "none";
+  int rays_for(const BakeFrame& f) const;  // rays, or augment_rays for a synthetic pose
 };
 
 // Where a baked pose comes from. heldout_perturb poses are made in memory for the
 // perturb:S hold-out (never written by zhskin bake).
-enum class BakePoseKind : std::uint32_t { clip = 0, blend = 1, mix = 2, perturb = 3, heldout_perturb = 4 };
+enum class BakePoseKind : std::uint32_t {
+  clip = 0, blend = 1, mix = 2, perturb = 3, heldout_perturb = 4, shuffle = 5, box = 6
+};
 const char* bake_pose_kind_name(BakePoseKind k);
 
 // One baked frame: which clip, which sample, at what time (seconds). Augmented poses keep
@@ -75,6 +90,7 @@ struct BakeFrame {
   BakePoseKind kind = BakePoseKind::clip;
   std::uint32_t source[2] = {UINT32_MAX, UINT32_MAX};  // bake frame indices; UINT32_MAX: itself
   bool is_clip() const { return kind == BakePoseKind::clip; }
+  bool is_synthetic() const { return kind != BakePoseKind::clip && kind != BakePoseKind::heldout_perturb; }
 };
 
 struct Bake {
@@ -86,7 +102,10 @@ struct Bake {
   PoseFeatureSpec feature_spec;     // the moving joints of the baked clips
   std::vector<double> features;     // frames × feature_spec.size(), row-major
   std::vector<float> visibility;    // frames × vertices × 16, unweighted SH visibility
-  std::vector<float> visibility_cos;  // frames × vertices × 16, cosine-weighted
+  // Cosine-weighted visibility of the leading cos_frame_count() frames (the clip frames, and
+  // the hold-out poses of a bake without synthetic poses): the predecessor's baseline, which
+  // only the evaluation's clip frames need. cos_frames × vertices × 16.
+  std::vector<float> visibility_cos;
 
   std::size_t frame_count() const { return frames.size(); }
   std::size_t vertex_count() const { return character.vertex_count(); }
@@ -95,6 +114,9 @@ struct Bake {
   }
   const float* vis_cos(std::size_t frame, std::size_t vertex) const {
     return &visibility_cos[(frame * vertex_count() + vertex) * kShCoeffs];
+  }
+  std::size_t cos_frame_count() const {
+    return vertex_count() ? visibility_cos.size() / (vertex_count() * kShCoeffs) : 0;
   }
   const double* frame_features(std::size_t frame) const { return &features[frame * feature_spec.size()]; }
   const std::string& animation_of(std::size_t frame) const { return settings.animations[frames[frame].animation]; }
@@ -113,6 +135,8 @@ std::vector<double> bake_frame_times(const Clip& clip, int frames);
 // The clip frames of the settings' animations, then the augmented poses
 // (append_augmented_poses): fills bake.frames and bake.poses.
 void plan_bake_poses(Bake& bake);
+// How many leading frames get cosine-weighted visibility: those before the first synthetic pose.
+std::size_t cos_frames(const Bake& bake);
 // Appends settings.augment's poses to bake.frames / bake.poses (bake_augment.cpp);
 // deterministic in settings.seed. The clip frames must be in place.
 void append_augmented_poses(Bake& bake);
@@ -125,6 +149,10 @@ Pose perturb_pose(const Bake& bake, const Pose& pose, double max_radians, std::u
 // per held-out clip frame of blocks:20 (that frame perturbed by up to S radians, seeded by
 // the bake's seed), ray-traced with the bake's own settings. Other specs: the bake as is.
 Bake with_holdout_poses(const Bake& bake, const std::string& holdout_spec, bool progress = false);
+
+// The bake without its synthetic poses (the clip frames and any heldout_perturb poses, in
+// order, sources renumbered): what the paper's models and the evaluation's baselines train on.
+Bake without_synthetic_poses(const Bake& bake);
 
 // Validates settings against the character (clip names exist, rays >= 32 and even,
 // frames >= 1, offset finite and positive) and resolves an empty animation list to all
@@ -166,7 +194,10 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& settings, con
 inline constexpr char kBakeMagic[9] = "ZHSKBAKE";
 // Version 2 stores every baked pose, its kind and sources, and the augmentation spec;
 // version 1 files (clip frames only) are still read, their poses sampled from the clips.
-inline constexpr std::uint32_t kBakeVersion = 2;
+// Version 3 adds the synthetic kinds shuffle and box, the synthetic poses' ray count and
+// the hold-out they were drawn under, and keeps cosine-weighted visibility for the frames
+// before the first synthetic pose only.
+inline constexpr std::uint32_t kBakeVersion = 3;
 void save_bake(const std::string& path, const Bake& bake);
 Bake load_bake(const std::string& path);
 

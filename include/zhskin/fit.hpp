@@ -10,33 +10,12 @@
 #include <Eigen/Core>
 
 #include "zhskin/bake.hpp"
+#include "zhskin/holdout.hpp"
 #include "zhskin/model.hpp"
 #include "zhskin/zh.hpp"
 
 namespace zhskin {
 
-// Which bake frames train the model and which are held out (never touch the fit, ridge
-// selection included). Specs, per animation with k its frame index:
-//   blocks:N        frames with floor(k/N) odd are held out (default blocks:20)
-//   half            the second half (k >= frames/2) is held out
-//   animation:NAME  every frame of NAME is held out; the other animations train
-//   every:K         frames with k % K == K-1 are held out
-//   perturb:S       blocks:20's held-out clip frames, each perturbed by up to S radians per
-//                   moving joint and ray-traced (with_holdout_poses, bake.hpp): those
-//                   heldout_perturb poses are held out, the clip frames they come from
-//                   are dropped, blocks:20's training frames train
-//   none            nothing is held out
-// Augmented poses (bake.hpp BakeAugment) train when none of their source frames is held
-// out, and are dropped otherwise; heldout_perturb poses count only for perturb:S.
-struct Holdout {
-  std::string spec;
-  std::vector<std::uint32_t> training, heldout;  // bake frame indices, ascending
-};
-// Throws Error for an unknown spec, an unknown animation, or a split that leaves no
-// training frames (or, for a spec other than none, no held-out frames).
-Holdout make_holdout(const Bake& bake, const std::string& spec);
-// S of a perturb:S spec, 0 for any other spec; throws Error for a malformed perturb spec.
-double perturb_holdout_radians(const std::string& spec);
 
 // How each vertex's feature set J_p is chosen (zhskin/model.hpp).
 enum class JointSubsets {

@@ -33,6 +33,14 @@ namespace zhskin {
 
 inline constexpr int kShadeLanes = 16;  // vertices per SIMD block
 
+// Step 1's inputs from double pose features: the length and finiteness checked, the features
+// clamped into the training range once, then u = PoseModel::inputs (the features, or [g(x); 1]).
+// The scratch is the caller's: nothing is allocated once it has grown.
+struct InputScratch {
+  std::vector<float> features, inputs, code;
+};
+const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s);
+
 // What changes per frame besides the pose.
 struct FastShadeFrame {
   ShLighting lighting = ShLighting::Zero();  // world frame
@@ -67,9 +75,9 @@ class ShadeEngine {
   void shade(const Pose& pose, std::span<const double> features, const FastShadeFrame& frame,
              std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel);
 
-  // Steps 1-5 on an already skinned mesh (mesh.count == vertex_count()) with float features
-  // (feature_count() values, unchecked beyond the length).
-  void shade_skinned(const SkinnedMesh& mesh, std::span<const float> features, const FastShadeFrame& frame,
+  // Steps 1-5 on an already skinned mesh (mesh.count == vertex_count()) with the step-1 inputs
+  // u (input_count() values: checked_inputs, PoseModel::inputs; unchecked beyond the length).
+  void shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
                      std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel);
 
   // Steps 2-5 from given lobe parameters (vertex_count() × d floats, PoseModel::synthesize's
@@ -85,9 +93,9 @@ class ShadeEngine {
                    const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
                    Threading threading = Threading::parallel);
 
-  // Step 1 alone for K feature vectors (features_km: K × feature_count() floats, character
-  // after character) into params_kp (K × vertex_count() × d floats). The crowd's mat-mat.
-  void synthesize_crowd(std::span<const float> features_km, std::size_t K, std::vector<float>& params_kp,
+  // Step 1 alone for K input vectors (inputs_km: K × input_count() floats from checked_inputs,
+  // character after character) into params_kp (K × vertex_count() × d floats). The crowd's mat-mat.
+  void synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
                         Threading threading = Threading::parallel) const;
 
   // Floating-point work per frame (counted multiply-adds as 2), for the bench: step 1 per
@@ -102,7 +110,8 @@ class ShadeEngine {
   std::size_t n_ = 0;
   Skinner skinner_;
   SkinnedMesh mesh_;
-  std::vector<float> features_f_;
+  std::vector<double> pose_features_;
+  InputScratch inputs_;
   std::vector<float> params_;
   // Step 1 coefficients re-laid once for the block loop: block b uses the rows
   // [block_rows_[b], block_rows_[b+1]) (the union of its vertices' features, feature
@@ -114,10 +123,8 @@ class ShadeEngine {
   CoefficientStorage storage_ = CoefficientStorage::f32;
   std::vector<std::uint16_t> block_coeffs16_;  // the same, as float16 (storage_ == f16)
   std::vector<SkinnedMesh> crowd_meshes_;
-  std::vector<float> crowd_features_;
+  std::vector<float> crowd_inputs_;
 };
 
-// Validating helper: float features from doubles (length and finiteness checked).
-std::vector<float> checked_features(const PoseModel& model, std::span<const double> features);
 
 }  // namespace zhskin

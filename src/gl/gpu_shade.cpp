@@ -62,7 +62,8 @@ struct GpuShadeEngine::State {
   GLuint rest = 0, bones = 0, weights = 0, coefficients = 0, feature_offsets = 0, feature_index = 0, indices = 0;
   std::uint32_t influences = 1;
   // CPU-side workspaces (no allocation per frame once warmed up).
-  std::vector<float> mats_f, features_f, params_f, consts_f, readback;
+  std::vector<float> mats_f, features_f, params_f, consts_f, readback;  // features_f: step-1 inputs u
+  InputScratch inputs;
   std::unique_ptr<ShadeEngine> cpu_crowd;  // Synthesis::cpu with K > 1: its threaded mat-mat step 1
 
   GLuint* all_buffers[17] = {&positions, &normals, &tangents, &bitangents, &shades, &params, &features, &matrices,
@@ -75,7 +76,7 @@ struct GpuShadeEngine::State {
     for (GLuint b : {positions, normals, tangents, bitangents, shades}) buffer_data(b, v4, nullptr, GL_DYNAMIC_COPY);
     if (options.synthesis == Synthesis::cpu)
       buffer_data(params, K_needed * n * std::size_t(d) * sizeof(float), nullptr, GL_STREAM_DRAW);
-    buffer_data(features, K_needed * model->feature_count() * sizeof(float), nullptr, GL_STREAM_DRAW);
+    buffer_data(features, K_needed * model->input_count() * sizeof(float), nullptr, GL_STREAM_DRAW);
     buffer_data(matrices, K_needed * character->bones.size() * 12 * sizeof(float), nullptr, GL_STREAM_DRAW);
     capacity_K = K_needed;
   }
@@ -166,7 +167,7 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
     const std::size_t W = kSynthesisBlock, d = std::size_t(s.d), d4 = (d + 3) / 4 * 4, blocks = s.n_padded / W;
     std::vector<std::uint32_t> block_rows(1, 0), block_features;
     std::vector<float> block_coeffs;
-    std::vector<int> slot(model.feature_count(), -1);
+    std::vector<int> slot(model.input_count(), -1);
     for (std::size_t b = 0; b < blocks; ++b) {
       const std::size_t p0 = b * W, p1 = std::min(s.n, p0 + W);
       std::vector<std::uint32_t> used;
@@ -244,16 +245,16 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
                     (s.options.synthesis == Synthesis::gpu ? kFlagGpuSynthesis : 0);
   const Character& c = *s.character;
   const PoseModel& m = *s.model;
-  const std::size_t F = m.feature_count(), nb = c.bones.size(), d = std::size_t(s.d);
+  const std::size_t F = m.input_count(), nb = c.bones.size(), d = std::size_t(s.d);
   s.features_f.resize(K * F);
   s.mats_f.resize(K * nb * 12);
   if (s.options.synthesis == Synthesis::cpu) s.params_f.resize(K * s.n * d);
   for (std::size_t k = 0; k < K; ++k) {
     const Pose pose = poses[k].empty() ? rest_pose(c) : poses[k];
     check_pose(c, pose, K == 1 ? "shade" : "shade: crowd pose " + std::to_string(k));
-    const std::vector<float> fk = (features.empty() || features[k].empty())
-                                      ? checked_features(m, pose_features(c, m.feature_spec, pose))
-                                      : checked_features(m, features[k]);
+    const std::vector<float>& fk = (features.empty() || features[k].empty())
+                                       ? checked_inputs(m, pose_features(c, m.feature_spec, pose), s.inputs)
+                                       : checked_inputs(m, features[k], s.inputs);
     std::copy(fk.begin(), fk.end(), s.features_f.begin() + k * F);
     const std::vector<Mat4> S = pose_skinning_matrices(c, pose);
     for (std::size_t b = 0; b < nb; ++b)

@@ -38,7 +38,7 @@ struct FrameRecord {
     std::memcpy(p, &frame, 4), p += 4;
     std::memcpy(p, b.frame_features(f), feature_width * 8), p += feature_width * 8;
     std::memcpy(p, &b.visibility[f * nv], nv * 4), p += nv * 4;
-    std::memcpy(p, &b.visibility_cos[f * nv], nv * 4);
+    if (f < b.cos_frame_count()) std::memcpy(p, &b.visibility_cos[f * nv], nv * 4);  // else zeros: a synthetic pose
     return out;
   }
   std::uint32_t frame_of(const std::vector<std::uint8_t>& rec) const {
@@ -51,13 +51,13 @@ struct FrameRecord {
     const std::uint8_t* p = rec.data() + 4;
     std::memcpy(&b.features[f * feature_width], p, feature_width * 8), p += feature_width * 8;
     std::memcpy(&b.visibility[f * nv], p, nv * 4), p += nv * 4;
-    std::memcpy(&b.visibility_cos[f * nv], p, nv * 4);
+    if (f < b.cos_frame_count()) std::memcpy(&b.visibility_cos[f * nv], p, nv * 4);
   }
   void copy(const Bake& from, Bake& to, std::size_t f) const {
     const std::size_t nv = vertices * kShCoeffs;
     std::copy_n(from.frame_features(f), feature_width, &to.features[f * feature_width]);
     std::copy_n(&from.visibility[f * nv], nv, &to.visibility[f * nv]);
-    std::copy_n(&from.visibility_cos[f * nv], nv, &to.visibility_cos[f * nv]);
+    if (f < from.cos_frame_count()) std::copy_n(&from.visibility_cos[f * nv], nv, &to.visibility_cos[f * nv]);
   }
 };
 

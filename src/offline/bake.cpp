@@ -4,12 +4,14 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 
 #include "bake_checkpoint.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/holdout.hpp"
 #include "zhskin/progress.hpp"
 #include "zhskin/raycast.hpp"
 
@@ -78,6 +80,9 @@ std::vector<double> bake_frame_times(const Clip& clip, int frames) {
 BakeSettings resolve_bake_settings(const Character& c, BakeSettings s) {
   if (s.rays < 32 || s.rays % 2 != 0 || s.rays > (1 << 20))
     throw Error("bake: --rays must be an even number in [32, 1048576], got " + std::to_string(s.rays));
+  if (s.augment_rays != 0 && (s.augment_rays < 32 || s.augment_rays % 2 != 0 || s.augment_rays > (1 << 20)))
+    throw Error("bake: --augment-rays must be 0 (as --rays) or an even number in [32, 1048576], got " +
+                std::to_string(s.augment_rays));
   if (s.frames < 1 || s.frames > 100000) throw Error("bake: --frames must be in [1, 100000], got " + std::to_string(s.frames));
   if (!(s.offset_fraction > 0 && s.offset_fraction < 0.1)) throw Error("bake: ray offset fraction must be in (0, 0.1)");
   if (s.animations.empty()) {
@@ -85,6 +90,11 @@ BakeSettings resolve_bake_settings(const Character& c, BakeSettings s) {
   } else {
     for (const std::string& name : s.animations) (void)c.clip(name);  // throws, listing the clips
   }
+  const HoldoutSpec holdout = HoldoutSpec::parse(s.holdout);
+  if (holdout.rule == HoldoutSpec::Rule::animation &&
+      std::find(s.animations.begin(), s.animations.end(), holdout.animation) == s.animations.end())
+    throw Error("bake: hold-out '" + s.holdout + "' names an animation that is not baked");
+  s.holdout = holdout.str();
   return s;
 }
 
@@ -193,7 +203,7 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
   const std::size_t nf = bake.frames.size(), nv = c.vertex_count(), fw = bake.feature_spec.size();
   bake.features.assign(nf * fw, 0.0);
   bake.visibility.assign(nf * nv * kShCoeffs, 0.0f);
-  bake.visibility_cos.assign(nf * nv * kShCoeffs, 0.0f);
+  bake.visibility_cos.assign(cos_frames(bake) * nv * kShCoeffs, 0.0f);
 
   const float offset = float(s.offset_fraction * bounding_box(c.rest_positions).diagonal());
   std::vector<bool> done(nf, false);
@@ -218,8 +228,8 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
     pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
     skinner.skin_pose(pose, mesh);
     scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
-    bake_pose(mesh, scene, s.rays, offset, s.seed, &bake.visibility[f * nv * kShCoeffs],
-              &bake.visibility_cos[f * nv * kShCoeffs]);
+    bake_pose(mesh, scene, s.rays_for(bake.frames[f]), offset, s.seed, &bake.visibility[f * nv * kShCoeffs],
+              f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
     if (checkpoint) checkpoint->append(bake, f);
     if (run.frame_baked) run.frame_baked(bake, f);
     done[f] = true;

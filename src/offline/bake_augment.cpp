@@ -1,12 +1,12 @@
-// Training-pose augmentation (bake.hpp BakeAugment, docs/bake.md) and the poses of the
-// perturb:S hold-out (issue 9, options 3 and 5).
+// Synthetic training poses (bake.hpp BakeAugment, docs/bake.md; METHOD.md §4) and the poses
+// of the perturb:S hold-out.
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdlib>
 
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/holdout.hpp"
 #include "zhskin/progress.hpp"
 #include "zhskin/raycast.hpp"
 
@@ -56,16 +56,48 @@ Pose perturb_pose(const Bake& bake, const Pose& pose, double max_radians, std::u
   return out;
 }
 
+namespace {
+
+// The training clip frames of the bake's hold-out: the only frames synthetic poses may use.
+std::vector<std::uint32_t> training_clip_frames(const Bake& bake) {
+  const std::vector<bool> held = held_out_clip_frames(bake, HoldoutSpec::parse(bake.settings.holdout));
+  std::vector<std::uint32_t> out;
+  for (std::uint32_t f = 0; f < bake.frames.size(); ++f)
+    if (bake.frames[f].is_clip() && !held[f]) out.push_back(f);
+  return out;
+}
+
+// Per moving joint, the per-component range of its axis-angle rotation relative to bind (the
+// axis-angle pose features) over the given frames: lo, hi (3 per joint each).
+void axis_angle_box(const Bake& bake, const std::vector<std::uint32_t>& frames, std::vector<double>& lo,
+                    std::vector<double>& hi) {
+  const PoseFeatureSpec spec{bake.feature_spec.joints, FeatureEncoding::axis_angle};
+  lo.assign(spec.size() - 1, 1e300);
+  hi.assign(spec.size() - 1, -1e300);
+  for (std::uint32_t f : frames) {
+    const std::vector<double> x = pose_features(bake.character, spec, bake.poses[f]);
+    for (std::size_t k = 0; k + 1 < x.size(); ++k) lo[k] = std::min(lo[k], x[k]), hi[k] = std::max(hi[k], x[k]);
+  }
+}
+
+// R_pose = R_bind · exp(aa) (the inverse of the axis-angle feature encoding).
+Quat from_axis_angle(const Quat& bind, const Eigen::Vector3d& aa) {
+  const double angle = aa.norm();
+  const Quat rel = angle > 1e-300 ? Quat(Eigen::AngleAxisd(angle, aa / angle)) : Quat::Identity();
+  return (bind * rel).normalized();
+}
+
+}  // namespace
+
 void append_augmented_poses(Bake& bake) {
   const BakeAugment& aug = bake.settings.augment;
   if (aug.empty()) return;
-  std::vector<std::uint32_t> clip_frames;
-  for (std::uint32_t f = 0; f < bake.frames.size(); ++f)
-    if (bake.frames[f].is_clip()) clip_frames.push_back(f);
-  if (clip_frames.size() < 2 && (aug.blend > 0 || aug.mix > 0))
-    throw Error("bake: augment blend/mix needs at least two clip frames (the bake has " +
-                std::to_string(clip_frames.size()) + ")");
-  if (clip_frames.empty()) throw Error("bake: augment needs clip frames");
+  const std::vector<std::uint32_t> train = training_clip_frames(bake);
+  if (train.size() < 2 && (aug.blend > 0 || aug.mix > 0))
+    throw Error("bake: augment blend/mix needs at least two training clip frames (hold-out '" + bake.settings.holdout +
+                "' leaves " + std::to_string(train.size()) + ")");
+  if (train.empty())
+    throw Error("bake: synthetic poses need training clip frames (hold-out '" + bake.settings.holdout + "' leaves none)");
   std::uint64_t rng = bake.settings.seed * 0xD1B54A32D192ED03ull + 0xA5A5A5A5ull;
   std::uint32_t index = 0;
   auto add = [&](BakePoseKind kind, std::uint32_t a, std::uint32_t b, Pose pose) {
@@ -78,18 +110,18 @@ void append_augmented_poses(Bake& bake) {
     bake.frames.push_back(fr);
     bake.poses.push_back(std::move(pose));
   };
-  // Two distinct clip frames; of different clips when `other_clip` and the bake has several.
+  auto any = [&] { return train[pick(rng, train.size())]; };
+  // Two distinct training frames; of different clips when `other_clip` and the bake has several.
   auto pair = [&](bool other_clip) {
-    const std::uint32_t a = clip_frames[pick(rng, clip_frames.size())];
+    const std::uint32_t a = any();
     for (int tries = 0; tries < 1000; ++tries) {
-      const std::uint32_t b = clip_frames[pick(rng, clip_frames.size())];
+      const std::uint32_t b = any();
       if (b == a) continue;
       if (other_clip && bake.settings.animations.size() > 1 && bake.frames[b].animation == bake.frames[a].animation)
         continue;
       return std::pair{a, b};
     }
-    return std::pair{a, clip_frames[(std::find(clip_frames.begin(), clip_frames.end(), a) - clip_frames.begin() + 1) %
-                                    clip_frames.size()]};
+    return std::pair{a, train[(std::find(train.begin(), train.end(), a) - train.begin() + 1) % train.size()]};
   };
   for (int i = 0; i < aug.blend; ++i) {
     const auto [a, b] = pair(true);
@@ -106,22 +138,45 @@ void append_augmented_poses(Bake& bake) {
     add(BakePoseKind::mix, a, b, std::move(p));
   }
   for (int i = 0; i < aug.perturb; ++i) {
-    const std::uint32_t a = clip_frames[pick(rng, clip_frames.size())];
+    const std::uint32_t a = any();
     add(BakePoseKind::perturb, a, a, perturb_pose(bake, bake.poses[a], aug.perturb_radians, rng));
+  }
+  for (int i = 0; i < aug.shuffle; ++i) {  // every moving joint from its own training frame
+    const std::uint32_t a = any();
+    Pose p = bake.poses[a];
+    for (int j : bake.feature_spec.joints) p[j].rotation = bake.poses[any()][j].rotation;
+    add(BakePoseKind::shuffle, a, a, std::move(p));
+  }
+  if (aug.box > 0) {  // every moving joint uniform in the training frames' axis-angle box
+    std::vector<double> lo, hi;
+    axis_angle_box(bake, train, lo, hi);
+    for (int i = 0; i < aug.box; ++i) {
+      const std::uint32_t a = any();
+      Pose p = bake.poses[a];
+      for (std::size_t k = 0; k < bake.feature_spec.joints.size(); ++k) {
+        Eigen::Vector3d aa;
+        for (int c = 0; c < 3; ++c) aa(c) = lo[3 * k + c] + (hi[3 * k + c] - lo[3 * k + c]) * uniform(rng);
+        const int j = bake.feature_spec.joints[k];
+        p[j].rotation = from_axis_angle(bake.character.joints[j].bind_local.rotation, aa);
+      }
+      add(BakePoseKind::box, a, a, std::move(p));
+    }
   }
 }
 
 Bake with_holdout_poses(const Bake& source, const std::string& spec, bool progress) {
-  const double s = perturb_holdout_radians(spec);
-  if (!(s > 0)) return source;
+  const HoldoutSpec holdout = HoldoutSpec::parse(spec);
+  if (holdout.rule != HoldoutSpec::Rule::perturb) return source;
+  const double s = holdout.radians;
   Bake bake = source;
   if (bake.poses.size() != bake.frames.size()) {  // a hand-made bake: sample its clip frames
     bake.poses.clear();
     for (std::size_t f = 0; f < bake.frames.size(); ++f) bake.poses.push_back(source.pose(f));
   }
   std::vector<std::uint32_t> base;
-  for (std::uint32_t f : make_holdout(source, "blocks:20").heldout)
-    if (source.frames[f].is_clip()) base.push_back(f);
+  const std::vector<bool> held = held_out_clip_frames(source, holdout);  // blocks:20's held-out clip frames
+  for (std::uint32_t f = 0; f < source.frames.size(); ++f)
+    if (held[f]) base.push_back(f);
   std::uint64_t rng = bake.settings.seed * 0x9E3779B97F4A7C15ull + 0x5EEDull;
   const std::size_t first = bake.frames.size();
   for (std::uint32_t i = 0; i < base.size(); ++i) {
@@ -136,7 +191,8 @@ Bake with_holdout_poses(const Bake& source, const std::string& spec, bool progre
   const std::size_t nf = bake.frames.size(), nv = bake.vertex_count(), fw = bake.feature_spec.size();
   bake.features.resize(nf * fw);
   bake.visibility.resize(nf * nv * kShCoeffs);
-  bake.visibility_cos.resize(nf * nv * kShCoeffs);
+  const bool with_cos = bake.cos_frame_count() == first;  // no synthetic poses before them
+  if (with_cos) bake.visibility_cos.resize(nf * nv * kShCoeffs);
   const float offset = float(bake.settings.offset_fraction * bounding_box(bake.character.rest_positions).diagonal());
   Skinner skinner(bake.character);
   SkinnedMesh mesh;
@@ -147,11 +203,36 @@ Bake with_holdout_poses(const Bake& source, const std::string& spec, bool progre
     skinner.skin_pose(bake.poses[f], mesh);
     scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, bake.character.triangles);
     bake_pose(mesh, scene, bake.settings.rays, offset, bake.settings.seed, &bake.visibility[f * nv * kShCoeffs],
-              &bake.visibility_cos[f * nv * kShCoeffs]);
+              with_cos ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
     bar.advance();
   }
   bar.finish();
   return bake;
+}
+
+Bake without_synthetic_poses(const Bake& bake) {
+  Bake out;
+  out.character = bake.character;
+  out.settings = bake.settings;
+  out.feature_spec = bake.feature_spec;
+  const std::size_t nv = bake.vertex_count(), fw = bake.feature_spec.size(), row = nv * kShCoeffs;
+  std::vector<std::uint32_t> renumbered(bake.frames.size(), UINT32_MAX);
+  for (std::uint32_t f = 0; f < bake.frames.size(); ++f) {
+    if (bake.frames[f].is_synthetic()) continue;
+    renumbered[f] = std::uint32_t(out.frames.size());
+    BakeFrame fr = bake.frames[f];
+    for (std::uint32_t& s : fr.source)
+      if (s != UINT32_MAX) s = renumbered[s];  // sources of kept frames are clip frames before them
+    out.frames.push_back(fr);
+    if (f < bake.poses.size()) out.poses.push_back(bake.poses[f]);
+    out.features.insert(out.features.end(), bake.features.begin() + f * fw, bake.features.begin() + (f + 1) * fw);
+    out.visibility.insert(out.visibility.end(), bake.visibility.begin() + f * row, bake.visibility.begin() + (f + 1) * row);
+    if (f < bake.cos_frame_count())
+      out.visibility_cos.insert(out.visibility_cos.end(), bake.visibility_cos.begin() + f * row,
+                                bake.visibility_cos.begin() + (f + 1) * row);
+  }
+  out.settings.augment = BakeAugment{};
+  return out;
 }
 
 }  // namespace zhskin

@@ -1,5 +1,6 @@
-// The augmentation spec (bake.hpp BakeAugment): parsing and printing, apart from the pose
-// generation in bake_augment.cpp so the bake-file reader needs no ray casting.
+// The augmentation spec (bake.hpp BakeAugment): parsing and printing, and the per-frame
+// settings the bake file reader needs, apart from the pose generation in bake_augment.cpp
+// so the reader needs no ray casting.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -38,8 +39,20 @@ const char* bake_pose_kind_name(BakePoseKind k) {
     case BakePoseKind::mix: return "mix";
     case BakePoseKind::perturb: return "perturb";
     case BakePoseKind::heldout_perturb: return "heldout_perturb";
+    case BakePoseKind::shuffle: return "shuffle";
+    case BakePoseKind::box: return "box";
   }
   return "?";
+}
+
+int BakeSettings::rays_for(const BakeFrame& f) const {
+  return f.is_synthetic() && augment_rays > 0 ? augment_rays : rays;
+}
+
+std::size_t cos_frames(const Bake& bake) {
+  std::size_t n = 0;
+  while (n < bake.frames.size() && !bake.frames[n].is_synthetic()) ++n;
+  return n;
 }
 
 std::string BakeAugment::spec() const {
@@ -48,6 +61,8 @@ std::string BakeAugment::spec() const {
   if (blend > 0) add("blend:" + std::to_string(blend));
   if (mix > 0) add("mix:" + std::to_string(mix) + ":" + number(mix_extend));
   if (perturb > 0) add("perturb:" + std::to_string(perturb) + ":" + number(perturb_radians));
+  if (shuffle > 0) add("shuffle:" + std::to_string(shuffle));
+  if (box > 0) add("box:" + std::to_string(box));
   return s.empty() ? "none" : s;
 }
 
@@ -64,12 +79,15 @@ BakeAugment parse_bake_augment(const std::string& spec) {
       f.push_back(part.substr(p, c - p));
       p = c + 1;
     }
-    const bool ok_arity = f.size() == 2 || (f.size() == 3 && f[0] != "blend");
-    if (!ok_arity || (f[0] != "blend" && f[0] != "mix" && f[0] != "perturb"))
+    const bool takes_third = f[0] == "mix" || f[0] == "perturb";
+    const bool known = takes_third || f[0] == "blend" || f[0] == "shuffle" || f[0] == "box";
+    if (!known || !(f.size() == 2 || (f.size() == 3 && takes_third)))
       throw Error("augment '" + spec + "': '" + part +
-                  "' is not blend:N, mix:N[:E] or perturb:N[:S] (or 'none' alone)");
+                  "' is not shuffle:N, box:N, perturb:N[:S], blend:N or mix:N[:E] (or 'none' alone)");
     const int n = int(parse_number(spec, f[1], 0, 100000));
     if (f[0] == "blend") a.blend += n;
+    if (f[0] == "shuffle") a.shuffle += n;
+    if (f[0] == "box") a.box += n;
     if (f[0] == "mix") {
       a.mix += n;
       if (f.size() == 3) a.mix_extend = parse_number(spec, f[2], 0, 2);

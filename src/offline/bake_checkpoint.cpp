@@ -86,6 +86,7 @@ std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
     fail(path_, "checkpoint was made with other settings or another character; refusing to resume "
                 "(run without --resume to start over)");
   const std::size_t rb = record_bytes();
+  std::vector<float> unused_cos(nv * kShCoeffs);
   std::size_t good = kHeaderBytes, count = 0;
   while (r.remaining() >= rb) {
     const std::uint8_t* rec = bytes.data() + r.position();
@@ -96,7 +97,8 @@ std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
     if (stored != sum || frame >= frames_) break;  // torn or damaged record: stop here
     r.get_array(&bake.features[frame * fw], fw);
     r.get_array(&bake.visibility[frame * nv * kShCoeffs], nv * kShCoeffs);
-    r.get_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
+    if (frame < bake.cos_frame_count()) r.get_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
+    else r.get_array(unused_cos.data(), nv * kShCoeffs);  // a synthetic pose: no cosine-weighted visibility
     (void)r.get<std::uint64_t>();
     if (!done[frame]) ++count;
     done[frame] = true;
@@ -115,7 +117,8 @@ void BakeCheckpoint::append(const Bake& bake, std::size_t frame) {
   w.put<std::uint32_t>(static_cast<std::uint32_t>(frame));
   w.put_array(&bake.features[frame * fw], fw);
   w.put_array(&bake.visibility[frame * nv * kShCoeffs], nv * kShCoeffs);
-  w.put_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
+  if (frame < bake.cos_frame_count()) w.put_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
+  else w.bytes().resize(w.bytes().size() + nv * kShCoeffs * sizeof(float), 0);  // fixed-size records
   w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
   write_all(fd_, w.bytes().data(), w.bytes().size(), path_);
   if (::fsync(fd_) != 0) fail(path_, std::string("cannot sync checkpoint: ") + std::strerror(errno));

@@ -6,6 +6,7 @@
 #include "bake_checkpoint.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/holdout.hpp"
 #include "zhskin/io.hpp"
 
 namespace zhskin {
@@ -19,6 +20,8 @@ void write_bake_settings(BinaryWriter& w, const BakeSettings& s) {
   w.put<std::uint64_t>(s.animations.size());
   for (const auto& a : s.animations) w.put_string(a);
   w.put_string(s.augment.spec());  // version 2
+  w.put<std::int32_t>(s.augment_rays);  // version 3
+  w.put_string(s.holdout);
 }
 
 void save_bake(const std::string& path, const Bake& b) {
@@ -53,6 +56,8 @@ void save_bake(const std::string& path, const Bake& b) {
   w.put_vector(poses);
   w.put_vector(b.features);
   w.put_vector(b.visibility);
+  if (b.visibility_cos.size() != cos_frames(b) * b.vertex_count() * kShCoeffs)
+    fail("save_bake", "the cosine-weighted visibility does not cover exactly the frames before the first synthetic pose");
   w.put_vector(b.visibility_cos);
   write_checksummed_file_atomic(path, w);
 }
@@ -83,6 +88,21 @@ Bake load_bake(const std::string& path) {
       body.corrupt(std::string("bad augmentation spec: ") + e.what());
     }
   }
+  if (version >= 3) {
+    s.augment_rays = body.get<std::int32_t>();
+    if (s.augment_rays != 0 && (s.augment_rays < 2 || s.augment_rays % 2 != 0 || s.augment_rays > (1 << 20)))
+      body.corrupt("bad synthetic-pose ray count");
+    s.holdout = body.get_string(4096);
+    std::string canonical;
+    try {
+      canonical = HoldoutSpec::parse(s.holdout).str();
+    } catch (const Error& e) {
+      body.corrupt(std::string("bad hold-out spec: ") + e.what());
+    }
+    if (canonical != s.holdout) body.corrupt("hold-out spec '" + s.holdout + "' is not canonical");
+  } else {
+    s.holdout = "";  // unknown: synthetic poses (blend, mix, perturb) are split by their sources
+  }
   b.character = read_character(body);
   for (const auto& a : s.animations)
     if (std::none_of(b.character.clips.begin(), b.character.clips.end(),
@@ -107,7 +127,9 @@ Bake load_bake(const std::string& path) {
     if (f.animation >= n_anim || !std::isfinite(f.time)) body.corrupt("bad frame entry");
     if (version >= 2) {
       const auto kind = body.get<std::uint32_t>();
-      if (kind > static_cast<std::uint32_t>(BakePoseKind::perturb)) body.corrupt("bad frame kind " + std::to_string(kind));
+      const auto last = version >= 3 ? BakePoseKind::box : BakePoseKind::perturb;
+      if (kind > static_cast<std::uint32_t>(last) || kind == static_cast<std::uint32_t>(BakePoseKind::heldout_perturb))
+        body.corrupt("bad frame kind " + std::to_string(kind));
       f.kind = static_cast<BakePoseKind>(kind);
       f.source[0] = body.get<std::uint32_t>();
       f.source[1] = body.get<std::uint32_t>();
@@ -138,9 +160,11 @@ Bake load_bake(const std::string& path) {
   const std::size_t nv = b.character.vertex_count(), fw = b.feature_spec.size();
   b.features = body.get_vector<double>(nf * fw);
   b.visibility = body.get_vector<float>(nf * nv * kShCoeffs);
-  b.visibility_cos = body.get_vector<float>(nf * nv * kShCoeffs);
+  // Version 3: the cosine-weighted visibility of the frames before the first synthetic pose.
+  const std::size_t nc = version >= 3 ? cos_frames(b) : nf;
+  b.visibility_cos = body.get_vector<float>(nc * nv * kShCoeffs);
   if (b.features.size() != nf * fw || b.visibility.size() != nf * nv * kShCoeffs ||
-      b.visibility_cos.size() != nf * nv * kShCoeffs)
+      b.visibility_cos.size() != nc * nv * kShCoeffs)
     body.corrupt("array sizes disagree with frames x vertices");
   if (body.remaining() != 0) body.corrupt("trailing bytes");
   for (double v : b.features)

@@ -1,4 +1,4 @@
-// The linear pose model: synthesis (METHOD.md §5 step 1) and the model file.
+// The pose model: synthesis (METHOD.md §5 step 1) and the model file.
 #include "zhskin/model.hpp"
 
 #include <algorithm>
@@ -11,11 +11,24 @@
 
 namespace zhskin {
 
+const char* model_target_name(ModelTarget t) { return t == ModelTarget::sh ? "sh" : "lobes"; }
+
+const char* PoseModel::kind_name() const { return is_pose_code() ? "pose-code" : "linear"; }
+
 void PoseModel::validate(const std::string& what) const {
   character.validate(what + ": character");
-  const std::size_t nv = vertex_count(), nf = feature_count();
-  if (lobes < 1 || lobes > kZhMaxLobes) fail(what, "lobe count " + std::to_string(lobes) + " is not 1..3");
-  if (params_per_vertex != zh_param_count(lobes, encoding)) fail(what, "parameter count disagrees with lobes");
+  const std::size_t nv = vertex_count(), nf = feature_count(), nu = input_count();
+  if (target == ModelTarget::sh) {
+    if (params_per_vertex != kShCoeffs) fail(what, "an SH model has 16 parameters per vertex");
+  } else {
+    if (target != ModelTarget::lobes) fail(what, "unknown model target");
+    if (lobes < 1 || lobes > kZhMaxLobes) fail(what, "lobe count " + std::to_string(lobes) + " is not 1..3");
+    if (params_per_vertex != zh_param_count(lobes, encoding)) fail(what, "parameter count disagrees with lobes");
+  }
+  if (is_pose_code()) {
+    code.validate(what);
+    if (std::size_t(code.inputs) + 1 != nf) fail(what, "the pose code's inputs disagree with the pose features");
+  }
   for (int j : feature_spec.joints)
     if (j < 0 || std::size_t(j) >= character.joints.size()) fail(what, "feature joint out of range");
   if (feature_offsets.size() != nv + 1 || feature_offsets[0] != 0) fail(what, "feature offsets have the wrong size");
@@ -23,7 +36,7 @@ void PoseModel::validate(const std::string& what) const {
     if (feature_offsets[p + 1] < feature_offsets[p]) fail(what, "feature offsets are not ascending");
   if (feature_index.size() != feature_offsets[nv]) fail(what, "feature index count disagrees with offsets");
   for (auto j : feature_index)
-    if (j >= nf) fail(what, "feature index out of range");
+    if (j >= nu) fail(what, "input index out of range");
   if (coefficients.size() != std::size_t(feature_offsets[nv]) * params_per_vertex)
     fail(what, "coefficient count disagrees with offsets");
   for (float c : coefficients)
@@ -37,6 +50,15 @@ void PoseModel::validate(const std::string& what) const {
 
 void PoseModel::clamp_features(float* f) const {
   for (std::size_t j = 0; j < feature_lo.size(); ++j) f[j] = std::clamp(f[j], feature_lo[j], feature_hi[j]);
+}
+
+void PoseModel::inputs(const float* x, float* u, std::vector<float>& scratch) const {
+  if (!is_pose_code()) {
+    std::copy_n(x, feature_count(), u);
+    return;
+  }
+  code.evaluate(x, u, scratch);  // g(x), then the constant input
+  u[code.outputs] = 1.0f;
 }
 
 void PoseModel::synthesize_unchecked(const float* f, float* params) const {
@@ -64,16 +86,27 @@ void PoseModel::synthesize(const std::vector<double>& features, std::vector<floa
     f[j] = float(features[j]);
   }
   clamp_features(f.data());
+  std::vector<float> u(input_count()), scratch;
+  inputs(f.data(), u.data(), scratch);
   params.resize(vertex_count() * params_per_vertex);
-  synthesize_unchecked(f.data(), params.data());
+  synthesize_unchecked(u.data(), params.data());
 }
 
 void PoseModel::synthesize_lobes(const std::vector<double>& features, std::vector<ZhLobeF>& lobes_out) const {
+  if (target != ModelTarget::lobes) fail("", "model: an SH model has no lobes");
   std::vector<float> params;
   synthesize(features, params);
   lobes_out.resize(vertex_count() * lobes);
   for (std::size_t p = 0; p < vertex_count(); ++p)
     zh_decode(&params[p * params_per_vertex], lobes, encoding, &lobes_out[p * lobes]);
+}
+
+void PoseModel::synthesize_sh(const std::vector<double>& features, std::vector<float>& sh) const {
+  if (target == ModelTarget::sh) return synthesize(features, sh);
+  std::vector<ZhLobeF> l;
+  synthesize_lobes(features, l);
+  sh.resize(vertex_count() * kShCoeffs);
+  for (std::size_t p = 0; p < vertex_count(); ++p) zh_to_sh(&l[p * lobes], lobes, &sh[p * kShCoeffs]);
 }
 
 void save_model(const std::string& path, const PoseModel& m) {
@@ -98,6 +131,8 @@ void save_model(const std::string& path, const PoseModel& m) {
   w.put(m.fit_seconds);
   w.put_vector(m.feature_lo);  // version 2
   w.put_vector(m.feature_hi);
+  w.put<std::int32_t>(static_cast<std::int32_t>(m.target));  // version 4
+  write_pose_code(w, m.code);
   write_checksummed_file_atomic(path, w);
 }
 
@@ -118,7 +153,7 @@ PoseModel load_model(const std::string& path) {
   if (enc < 0 || enc > 2) b.corrupt("unknown lobe encoding");
   m.encoding = static_cast<ZhAxisEncoding>(enc);
   m.params_per_vertex = b.get<std::int32_t>();
-  if (m.lobes < 1 || m.lobes > kZhMaxLobes) b.corrupt("lobe count is not 1..3");
+  if (m.lobes < 0 || m.lobes > kZhMaxLobes || (version < 4 && m.lobes < 1)) b.corrupt("lobe count is not 1..3");
   m.feature_offsets = b.get_vector<std::uint32_t>(m.character.vertex_count() + 1);
   m.feature_index = b.get_vector<std::uint16_t>();
   m.coefficients = b.get_vector<float>();
@@ -131,6 +166,12 @@ PoseModel load_model(const std::string& path) {
   if (version >= 2) {
     m.feature_lo = b.get_vector<float>(m.feature_spec.size());
     m.feature_hi = b.get_vector<float>(m.feature_spec.size());
+  }
+  if (version >= 4) {
+    const auto target = b.get<std::int32_t>();
+    if (target != 0 && target != 1) b.corrupt("unknown model target " + std::to_string(target));
+    m.target = static_cast<ModelTarget>(target);
+    m.code = read_pose_code(b, int(m.feature_spec.size()) - 1);
   }
   if (b.remaining() != 0) b.corrupt("trailing bytes");
   try {

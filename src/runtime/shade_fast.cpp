@@ -417,17 +417,19 @@ const PoseModel& validated(const PoseModel& m) {
 
 }  // namespace
 
-std::vector<float> checked_features(const PoseModel& model, std::span<const double> features) {
+const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
   if (features.size() != model.feature_count())
     fail("", "shade: feature vector has " + std::to_string(features.size()) + " values, the model expects " +
                  std::to_string(model.feature_count()));
-  std::vector<float> f(features.size());
-  for (std::size_t j = 0; j < f.size(); ++j) {
+  s.features.resize(features.size());
+  for (std::size_t j = 0; j < features.size(); ++j) {
     if (!std::isfinite(features[j])) fail("", "shade: feature " + std::to_string(j) + " is not finite");
-    f[j] = float(features[j]);
+    s.features[j] = float(features[j]);
   }
-  model.clamp_features(f.data());
-  return f;
+  model.clamp_features(s.features.data());  // into the training range, once
+  s.inputs.resize(model.input_count());
+  model.inputs(s.features.data(), s.inputs.data(), s.code);
+  return s.inputs;
 }
 
 ShadeEngine::ShadeEngine(const PoseModel& model, CoefficientStorage storage)
@@ -436,7 +438,7 @@ ShadeEngine::ShadeEngine(const PoseModel& model, CoefficientStorage storage)
   const int d = model.params_per_vertex;
   const std::size_t blocks = (n_ + W - 1) / W;
   block_rows_.assign(1, 0);
-  std::vector<int> slot(model.feature_count(), -1);
+  std::vector<int> slot(model.input_count(), -1);
   for (std::size_t b = 0; b < blocks; ++b) {
     const std::size_t p0 = b * W, p1 = std::min(n_, p0 + W);
     std::vector<std::uint16_t> used;
@@ -470,25 +472,23 @@ void ShadeEngine::shade(const Pose& pose_in, std::span<const double> features, c
   const Pose pose = pose_in.empty() ? rest_pose(c) : pose_in;
   check_pose(c, pose, "shade");
   if (features.empty()) {
-    const std::vector<double> f = pose_features(c, model_->feature_spec, pose);
-    features_f_ = checked_features(*model_, f);
-  } else {
-    features_f_ = checked_features(*model_, features);
+    pose_features_.resize(model_->feature_count());
+    pose_features(c, model_->feature_spec, pose, pose_features_.data());
+    features = pose_features_;
   }
+  checked_inputs(*model_, features, inputs_);
   skinner_.skin_pose(pose, mesh_, threading);
-  shade_skinned(mesh_, features_f_, frame, rgb, threading);
+  shade_skinned(mesh_, inputs_.inputs, frame, rgb, threading);
 }
 
-void ShadeEngine::shade_skinned(const SkinnedMesh& mesh, std::span<const float> features, const FastShadeFrame& frame,
+void ShadeEngine::shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
                                 std::vector<Eigen::Vector3f>& rgb, Threading threading) {
   if (mesh.count != n_) fail("", "shade: skinned mesh has the wrong vertex count");
-  if (features.size() != model_->feature_count()) fail("", "shade: feature vector of the wrong length");
+  if (inputs.size() != model_->input_count()) fail("", "shade: step-1 inputs of the wrong length");
   const FrameConsts c = make_consts(*model_, frame);
   rgb.resize(n_);
   const std::size_t blocks = (n_ + W - 1) / W;
-  std::vector<float> clamped(features.begin(), features.end());  // into the training range
-  model_->clamp_features(clamped.data());
-  const float* f = clamped.data();
+  const float* f = inputs.data();
   for_blocks(blocks, threading, [&](std::size_t b) {
     const std::size_t base = b * W;
     const int count = int(std::min<std::size_t>(W, n_ - base));

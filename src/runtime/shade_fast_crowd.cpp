@@ -42,20 +42,16 @@ void tile(const float* X, int d, std::uint32_t r0, std::uint32_t r1, const std::
 
 }  // namespace
 
-void ShadeEngine::synthesize_crowd(std::span<const float> features_km, std::size_t K, std::vector<float>& params_kp,
+void ShadeEngine::synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
                                    Threading threading) const {
-  const std::size_t F = model_->feature_count();
+  const std::size_t F = model_->input_count();
   const int d = model_->params_per_vertex;
-  if (K == 0 || features_km.size() != K * F) fail("", "shade: crowd features of the wrong size");
-  // Features transposed and padded: FT[j][k], K padded to a multiple of the tile.
+  if (K == 0 || inputs_km.size() != K * F) fail("", "shade: crowd inputs of the wrong size");
+  // Inputs transposed and padded: FT[j][k], K padded to a multiple of the tile.
   const std::size_t Kp = (K + kTileK - 1) / kTileK * kTileK;
   std::vector<float> FT(F * Kp, 0.0f);
-  std::vector<float> fk(F);
-  for (std::size_t k = 0; k < K; ++k) {
-    std::copy_n(&features_km[k * F], F, fk.data());
-    model_->clamp_features(fk.data());  // into the training range
-    for (std::size_t j = 0; j < F; ++j) FT[j * Kp + k] = fk[j];
-  }
+  for (std::size_t k = 0; k < K; ++k)
+    for (std::size_t j = 0; j < F; ++j) FT[j * Kp + k] = inputs_km[k * F + j];
   params_kp.resize(K * n_ * d);
   const float* X = model_->coefficients.data();
   const std::uint16_t* idx = model_->feature_index.data();
@@ -97,22 +93,28 @@ void ShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const std::
     fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
                  " feature vectors");
   const Character& c = model_->character;
-  const std::size_t F = model_->feature_count();
-  crowd_features_.resize(K * F);
+  const std::size_t F = model_->input_count();
+  crowd_inputs_.resize(K * F);
   crowd_meshes_.resize(K);
   for (std::size_t k = 0; k < K; ++k) {
     const Pose pose = poses[k].empty() ? rest_pose(c) : poses[k];
     if (pose.size() != c.joints.size()) fail("", "shade: crowd pose " + std::to_string(k) + " has the wrong joint count");
-    std::vector<float> f;
-    if (features.empty() || features[k].empty()) f = checked_features(*model_, pose_features(c, model_->feature_spec, pose));
-    else f = checked_features(*model_, features[k]);
-    std::copy(f.begin(), f.end(), crowd_features_.begin() + k * F);
+    std::span<const double> x;
+    if (features.empty() || features[k].empty()) {
+      pose_features_.resize(model_->feature_count());
+      pose_features(c, model_->feature_spec, pose, pose_features_.data());
+      x = pose_features_;
+    } else {
+      x = features[k];
+    }
+    const std::vector<float>& u = checked_inputs(*model_, x, inputs_);
+    std::copy(u.begin(), u.end(), crowd_inputs_.begin() + k * F);
     for (const Transform& t : pose)
       if (!t.translation.allFinite() || !t.rotation.coeffs().allFinite() || !t.scale.allFinite())
         fail("", "shade: crowd pose " + std::to_string(k) + " is not finite");
     skinner_.skin_pose(pose, crowd_meshes_[k], threading);
   }
-  synthesize_crowd(crowd_features_, K, params_, threading);
+  synthesize_crowd(crowd_inputs_, K, params_, threading);
   rgb.resize(K);
   const std::size_t d = std::size_t(model_->params_per_vertex);
   for (std::size_t k = 0; k < K; ++k)

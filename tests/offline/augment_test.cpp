@@ -14,6 +14,7 @@
 #include "zhskin/error.hpp"
 #include "zhskin/fit.hpp"
 #include "zhskin/io.hpp"
+#include "zhskin/raycast.hpp"
 
 using namespace zhskin;
 
@@ -79,7 +80,13 @@ TEST(Augment, SpecsParseAndRejectNonsense) {
   EXPECT_DOUBLE_EQ(a.mix_extend, 0.5);
   EXPECT_DOUBLE_EQ(a.perturb_radians, 0.1);
   EXPECT_EQ(parse_bake_augment(a.spec()).spec(), a.spec());
-  for (const char* bad : {"mix", "mix:x", "blend:3:0.1", "perturb:5:9", "jitter:4", "mix:4,,", "mix:-1"})
+  const BakeAugment s = parse_bake_augment("box:7,shuffle:5,perturb:3:0.5");
+  EXPECT_EQ(s.shuffle, 5);
+  EXPECT_EQ(s.box, 7);
+  EXPECT_DOUBLE_EQ(s.perturb_radians, 0.5);
+  EXPECT_EQ(s.spec(), "perturb:3:0.5,shuffle:5,box:7");
+  for (const char* bad : {"mix", "mix:x", "blend:3:0.1", "perturb:5:9", "jitter:4", "mix:4,,", "mix:-1", "box:3:0.1",
+                          "shuffle:", "shuffle:2:1"})
     EXPECT_NE(test::expect_error([&] { parse_bake_augment(bad); }), "") << bad;
 }
 
@@ -264,4 +271,119 @@ TEST(PerturbHoldout, MatchesBruteForceRayCastingAtThePerturbedPoses) {
   EXPECT_GT(src_err2, 1.5 * err2);  // the perturbation is seen: the source frame's bake is further off
   EXPECT_NE(test::expect_error([&] { make_holdout(plain, "perturb:0.4"); }), "");
   EXPECT_NE(test::expect_error([&] { make_holdout(plain, "perturb:x"); }), "");
+}
+
+// ---- synthetic poses drawn from the bake's hold-out (METHOD.md §4) ------------------------
+
+namespace {
+
+// The tube bends linearly in time, so blocks:10 of 40 frames trains on bend angles up to
+// frame 29's and holds out frames 30-39, whose angles no training frame reaches.
+Bake synthetic_plan(const std::string& holdout, const std::string& augment) {
+  const Tube tube = small_tube();
+  Bake b;
+  b.character = tube.character;
+  BakeSettings s = settings(40, 64, augment);
+  s.holdout = holdout;
+  b.settings = resolve_bake_settings(b.character, s);
+  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
+  plan_bake_poses(b);
+  return b;
+}
+
+}  // namespace
+
+TEST(SyntheticPoses, ShuffleAndBoxUseTrainingFramesOnly) {
+  const Bake b = synthetic_plan("blocks:10", "shuffle:50,box:80,perturb:20:0.1");
+  const Holdout split = make_holdout(b, "blocks:10");
+  std::vector<bool> held(b.frames.size(), false);
+  for (auto f : split.heldout) held[f] = true;
+  double train_max = 0;
+  for (std::uint32_t f = 0; f < 40; ++f)
+    if (!held[f]) train_max = std::max(train_max, x_angle(b.character, b.poses[f]).angle);
+  ASSERT_LT(train_max + 0.05, x_angle(b.character, b.poses[39]).angle);
+  int shuffles = 0, boxes = 0;
+  double box_max = 0;
+  for (std::size_t f = 40; f < b.frames.size(); ++f) {
+    const BakeFrame& fr = b.frames[f];
+    EXPECT_TRUE(fr.is_synthetic());
+    EXPECT_FALSE(held[fr.source[0]]) << f;  // the rest of the pose comes from a training frame
+    if (fr.kind == BakePoseKind::shuffle) {
+      ++shuffles;
+      // The moving joint's rotation is exactly one training frame's.
+      bool from_training = false;
+      for (std::uint32_t c = 0; c < 40; ++c)
+        if (!held[c] && b.poses[c][1].rotation.coeffs() == b.poses[f][1].rotation.coeffs()) from_training = true;
+      EXPECT_TRUE(from_training) << f;
+    } else if (fr.kind == BakePoseKind::box) {
+      ++boxes;
+      const XAngle a = x_angle(b.character, b.poses[f]);
+      EXPECT_LT(a.off_axis, 1e-9);  // the training frames' y and z ranges are empty
+      EXPECT_GE(a.angle, -1e-9);
+      EXPECT_LE(a.angle, train_max + 1e-9);
+      box_max = std::max(box_max, a.angle);
+    }
+  }
+  EXPECT_EQ(shuffles, 50);
+  EXPECT_EQ(boxes, 80);
+  EXPECT_GT(box_max, 0.9 * train_max);  // the box fills its range
+  // Under hold-out none the box reaches the angles blocks:10 holds out.
+  const Bake all = synthetic_plan("none", "box:80");
+  double all_max = 0;
+  for (std::size_t f = 40; f < all.frames.size(); ++f) all_max = std::max(all_max, x_angle(all.character, all.poses[f]).angle);
+  EXPECT_GT(all_max, train_max + 0.05);
+}
+
+TEST(SyntheticPoses, OnlyTheBakesOwnHoldoutMayUseThem) {
+  const Bake b = synthetic_plan("blocks:10", "shuffle:10,box:10");
+  const Holdout h = make_holdout(b, "blocks:10");
+  EXPECT_EQ(h.training.size(), 20u + 20u);
+  EXPECT_EQ(h.clip_training.size(), 20u);
+  for (const char* other : {"half", "blocks:20", "none"}) {
+    const std::string e = test::expect_error([&] { make_holdout(b, other); });
+    EXPECT_NE(e.find("blocks:10"), std::string::npos) << e;
+  }
+  // perturb poses name their source: another hold-out drops those whose source it holds out.
+  const Bake p = synthetic_plan("blocks:10", "perturb:30");
+  const Holdout half = make_holdout(p, "half");
+  for (auto f : half.training)
+    if (!p.frames[f].is_clip()) EXPECT_LT(p.frames[p.frames[f].source[0]].index, 20u);
+}
+
+TEST(SyntheticPoses, BakedAtTheirOwnRayCountWithoutCosineRows) {
+  tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+  const Tube tube = small_tube();
+  BakeSettings s = settings(6, 256, "shuffle:3,box:2");
+  s.augment_rays = 64;
+  s.holdout = "every:3";
+  const Bake b = bake_visibility(tube.character, s).bake;
+  ASSERT_EQ(b.frame_count(), 11u);
+  EXPECT_EQ(b.cos_frame_count(), 6u);
+  const std::size_t nv = b.vertex_count();
+  const float offset = float(s.offset_fraction * bounding_box(tube.character.rest_positions).diagonal());
+  Skinner skinner(tube.character);
+  SkinnedMesh mesh;
+  RayScene scene;
+  for (std::size_t f : {std::size_t(2), std::size_t(7), std::size_t(10)}) {
+    skinner.skin_pose(b.poses[f], mesh);
+    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, tube.character.triangles);
+    std::vector<float> v(nv * kShCoeffs);
+    bake_pose(mesh, scene, f < 6 ? 256 : 64, offset, s.seed, v.data(), nullptr);
+    for (std::size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], b.visibility[f * nv * kShCoeffs + i]) << f;
+  }
+  // The file keeps the settings, the kinds and the cosine rows of the clip frames only.
+  const std::string path = test::temp_dir() + "/synthetic.zhbake";
+  save_bake(path, b);
+  const Bake r = load_bake(path);
+  EXPECT_EQ(r.settings.augment_rays, 64);
+  EXPECT_EQ(r.settings.holdout, "every:3");
+  EXPECT_EQ(r.settings.augment.spec(), "shuffle:3,box:2");
+  EXPECT_EQ(r.visibility, b.visibility);
+  EXPECT_EQ(r.visibility_cos, b.visibility_cos);
+  for (std::size_t f = 0; f < b.frame_count(); ++f) EXPECT_EQ(r.frames[f].kind, b.frames[f].kind);
+  // The clip-frame view drops them and keeps everything else.
+  const Bake clips = without_synthetic_poses(r);
+  EXPECT_EQ(clips.frame_count(), 6u);
+  EXPECT_EQ(clips.cos_frame_count(), 6u);
+  EXPECT_TRUE(std::equal(clips.visibility.begin(), clips.visibility.end(), r.visibility.begin()));
 }
