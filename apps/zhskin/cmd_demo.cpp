@@ -264,7 +264,7 @@ void run_demo(const DemoOptions& o) {
   const auto bytes = read_file(eval_path);
   const Json eval = Json::parse(bytes.begin(), bytes.end(), nullptr, false);
   if (eval.is_discarded()) fail(eval_path, "not valid JSON");
-  const Json& zhc = eval["methods"]["zhC"];
+  const Json& zhc = eval["methods"]["model"];
   report.settings = {{"character", o.character},
                      {"environment", o.env},
                      {"animations", o.animations.empty() ? std::string("all") : o.animations.front()},
@@ -316,7 +316,7 @@ void run_demo(const DemoOptions& o) {
     return m.is_object() ? m.value("mean", 0.0) : 0.0;
   };
   std::printf("  shading error:   diffuse %.3f, phong_32 %.3f vs ray-traced truth (unshadowed: %.3f, %.3f)\n",
-              shade("zhC", "phong_1"), shade("zhC", "phong_32"), shade("unshadowed", "phong_1"),
+              shade("model", "phong_1"), shade("model", "phong_32"), shade("unshadowed", "phong_1"),
               shade("unshadowed", "phong_32"));
   if (o.bench) {
     const auto bb = read_file(bench_path);

@@ -25,9 +25,7 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
   const std::string env_file = env_path.empty() ? kEvalDefaultEnv : env_path;
   const EnvironmentMap env = load_environment(env_file);  // fails first: cheap
   const PoseModel model = load_model(model_path);
-  Bake loaded = load_bake(bake_path);
-  encode_bake_features(loaded, model.feature_spec.encoding);  // the model's pose features
-  const Bake bake = with_holdout_poses(loaded, model.holdout, !quiet && interactive_terminal());
+  const Bake bake = evaluation_view(load_bake(bake_path), model.holdout, !quiet && interactive_terminal());
   EvalSettings s;
   s.rays = rays;
   s.shading_frames = shading_frames;

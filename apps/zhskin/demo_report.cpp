@@ -90,7 +90,7 @@ void error_table(std::ostringstream& h, const Json& e) {
   h << "</tr>\n";
   if (!e.contains("methods") || !e["methods"].is_object()) return;
   for (const auto& [name, m] : e["methods"].items()) {
-    h << "<tr" << (name == "zhC" ? " class=ours" : "") << "><td>" << escape(name) << "</td><td>"
+    h << "<tr" << (name == "model" ? " class=ours" : "") << "><td>" << escape(name) << "</td><td>"
       << mean_std(m.value("visibility_error", Json())) << "</td><td>"
       << (m.contains("variance_share") && m["variance_share"].is_number() ? fmt("%.3f", m["variance_share"].get<double>())
                                                                           : "–")
@@ -172,7 +172,7 @@ void write_demo_report(const std::string& path, const DemoReport& r) {
     h << "<p>Hold-out <code>" << escape(e.value("holdout", "")) << "</code>, " << e.value("vertices", 0)
       << " vertices. Visibility error: Σ‖v̂ − v‖² / Σ‖v‖² per frame; variance share: pose-dependent variance left "
          "(1 = no better than the training mean); shading: relative RMS error against ray-traced ground truth, "
-         "lit by the SH projection (sh) or the full map (env). <code>zhC</code> is the model shipped.</p>\n";
+         "lit by the SH projection (sh) or the full map (env). <code>model</code> is the model shipped; <code>paper_linear</code> the paper's linear 2-lobe model fitted on the same frames.</p>\n";
     error_table(h, e);
   }
   images(h, r.figures, "half");

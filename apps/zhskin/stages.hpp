@@ -33,6 +33,7 @@ struct FitSummary {
   double variance_share = 0, variance_share_total = 0;
 };
 ZhAxisEncoding parse_lobe_encoding(const std::string& name);
+std::vector<int> parse_widths(const std::string& text);  // --hidden 256,256
 // zhskin fit: fits and writes the model; prints and returns the held-out figures.
 FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, int threads, const std::string& output,
                    bool quiet);

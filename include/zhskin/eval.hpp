@@ -111,7 +111,7 @@ struct MethodEval {
 };
 
 struct EvalReport {
-  std::string character, holdout;
+  std::string character, holdout, model_kind;
   double model_mb = 0, fit_seconds = 0, seconds = 0, truth_seconds = 0;
   std::size_t vertices = 0;
   std::vector<std::uint32_t> training, heldout, shading_frames;
@@ -127,14 +127,20 @@ struct EvalReport {
   std::vector<double> fit_seconds_of;  // zh1, zh2 refit times (informational)
 };
 
-// Fits the comparison models on the model's training frames and measures every method:
-// zhC (the model), zh1, zh2 (fit_model, default settings, the model's hold-out), sh_linear,
-// cos_sh_linear, mean, unshadowed, zh2_fullsphere, then two oracles that see the held-out
+// What evaluate() takes: the bake's clip frames (synthetic poses dropped: the comparison
+// models train on the clip frames) and, for a perturb:S hold-out, its perturbed poses.
+Bake evaluation_view(const Bake& bake, const std::string& holdout, bool progress = false);
+
+// Measures every method on the held-out frames of the model's hold-out: "model" (the evaluated
+// model file, whatever its kind), the comparison methods fitted here on the same clip training
+// frames: paper_linear (the paper's global linear 2-lobe model, axis-angle features), zh1 and
+// zh3 (1 and 3 lobes), sh_linear and cos_sh_linear (linear models of the 16 plain or
+// cosine-weighted SH), mean, unshadowed, zh2_fullsphere; then two oracles that see the held-out
 // frames: oracle_baked_sh (the bake's SH) and oracle_zh2_lobe_fit (per-frame 2-lobe fits).
-// zhC's variance share is against zh2's per-frame lobe fits when the model has 2 lobes and
-// the default encoding (else fit_lobes with its lobes and encoding, default lobe ridge).
-// Throws Error when the model and bake are of different characters (or feature specs or
-// hold-out frames), or the model's hold-out leaves no held-out frames.
+// A lobe model's variance share is against its own per-frame lobe fits, an SH model's against
+// the baked SH. Throws Error when the model and bake are of different characters (or joints or
+// hold-out frames), the bake holds synthetic poses (pass evaluation_view), or the model's
+// hold-out leaves no held-out frames.
 EvalReport evaluate(const PoseModel& model, double model_mb, const Bake& bake, const EnvironmentMap& env,
                     const EvalSettings& settings);
 

@@ -12,6 +12,7 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/holdout.hpp"
 #include "zhskin/model.hpp"
+#include "zhskin/pose_code_fit.hpp"
 #include "zhskin/zh.hpp"
 
 namespace zhskin {
@@ -28,7 +29,26 @@ enum class JointSubsets {
 JointSubsets parse_joint_subsets(const std::string& name);
 const char* joint_subsets_name(JointSubsets s);
 
+// Which model the fit makes (model.hpp).
+enum class ModelKind {
+  linear,     // the paper's: the targets are a linear function of the clamped pose features
+  pose_code,  // mean + U·g(x): a PCA basis U of the targets and a nonlinear code g (pose_code.hpp)
+};
+ModelKind parse_model_kind(const std::string& name);  // linear, pose-code
+const char* model_kind_name(ModelKind k);
+
 struct FitSettings {
+  ModelKind model = ModelKind::linear;
+  ModelTarget target = ModelTarget::lobes;  // lobes (the paper) or the 16 SH coefficients
+  // Train on the bake's synthetic poses too (those the hold-out keeps), or on its clip frames only.
+  bool synthetic_poses = true;
+  // pose_code: K basis columns, the code g and how it is trained, and whether the basis and
+  // mean are re-solved by least squares for the trained g's codes (fit_pose_code.cpp).
+  int basis = 64;
+  PoseCode::Kind code = PoseCode::Kind::mlp;
+  MlpSettings mlp;
+  KernelSettings kernel;
+  bool refine_basis = true;
   int lobes = 2;
   // band1 (w = g_1 a) measured best on held-out frames: no sign seam at the equator.
   ZhAxisEncoding encoding = ZhAxisEncoding::kBand1Vector;
@@ -139,14 +159,24 @@ GroupSelection forward_select(const RidgeCv& cv, const RidgeCv::Target& t,
 
 struct FitReport {
   Holdout holdout;
+  std::vector<std::uint32_t> trained;  // the frames the model was fitted on
   double lobe_seconds = 0, model_seconds = 0;
   double ridge_relative = 0;
   double mean_features_per_vertex = 0;
-  LobeFits lobes;  // the per-frame lobe fits (for eval: the best lobes can do)
+  LobeFits lobes;  // the per-frame lobe fits (lobe targets; for eval: the best lobes can do)
+  // pose_code: the share of the training targets' variance the basis holds, the code's
+  // training error (relative to the codes' mean square), seconds of the basis and the code.
+  double basis_captured = 0, code_error = 0, basis_seconds = 0, code_seconds = 0;
+  std::string warning;  // one line, or empty (e.g. a static character)
 };
 
-// Fits lobes over the bake and the linear model on the training frames.
+// Fits the model on the training frames: the per-frame lobe fits (lobe targets), then the
+// linear model or the pose code model. A character without moving joints gets the constant
+// model (its baked visibility, the hold-out skipped) and a warning in the report.
 PoseModel fit_model(const Bake& bake, const FitSettings& settings, FitReport* report = nullptr);
+// The pose code model (fit_pose_code.cpp): PCA basis of the training targets, g trained on
+// the codes, the basis re-solved for g. Called by fit_model for ModelKind::pose_code.
+PoseModel fit_pose_code_model(const Bake& bake, const FitSettings& settings, FitReport& report);
 
 // ---- SH-space refinement (fit_refine.cpp) ------------------------------------------
 

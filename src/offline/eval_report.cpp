@@ -38,6 +38,7 @@ std::string eval_json(const EvalReport& r) {
   j["model_mb"] = r.model_mb;
   j["fit_seconds"] = r.fit_seconds;
   j["holdout"] = r.holdout;
+  j["model_kind"] = r.model_kind;
   Json methods = Json::object();
   for (const MethodEval& m : r.methods) {
     Json e;
@@ -119,7 +120,7 @@ std::vector<std::string> write_eval_plots(const EvalReport& r, const std::string
     std::ostringstream f;
     f << "# method mean std\n";
     for (const MethodEval& m : r.methods)
-      if (m.name == "zh1" || m.name == "zh2" || m.name == "zhC" || m.name == "sh_linear")
+      if (m.name == "zh1" || m.name == "paper_linear" || m.name == "model" || m.name == "sh_linear")
         f << m.name << " " << m.visibility.mean << " " << m.visibility.std << "\n", ++bars;
     write_text(d5, f.str());
   }

@@ -211,17 +211,24 @@ std::vector<std::uint16_t> fixed_columns(const Bake& bake, JointSubsets rule, st
   return cols;
 }
 
-// Training targets of vertex p: its lobe parameters at the training frames (rows × d).
-Eigen::MatrixXd vertex_targets(const LobeFits& lobes, std::size_t nv, std::size_t p,
-                               const std::vector<std::uint32_t>& train) {
-  Eigen::MatrixXd B(train.size(), lobes.d);
+// The targets of every frame and vertex, frames × vertices × d floats: the per-frame lobe
+// fits' parameters, or the baked SH (d = 16).
+struct Targets {
+  const float* data = nullptr;
+  int d = 0;
+  float at(std::size_t frame, std::size_t nv, std::size_t p, int k) const { return data[(frame * nv + p) * d + k]; }
+};
+
+// Training targets of vertex p at the training frames (rows × d).
+Eigen::MatrixXd vertex_targets(const Targets& t, std::size_t nv, std::size_t p, const std::vector<std::uint32_t>& train) {
+  Eigen::MatrixXd B(train.size(), t.d);
   for (std::size_t r = 0; r < train.size(); ++r)
-    for (int k = 0; k < lobes.d; ++k) B(r, k) = lobes.params[(std::size_t(train[r]) * nv + p) * lobes.d + k];
+    for (int k = 0; k < t.d; ++k) B(r, k) = t.at(train[r], nv, p, k);
   return B;
 }
 
 // One ridge weight per group of vertices sharing a feature set (the global model: one).
-void fit_per_group(const Bake& bake, const FitSettings& s, const LobeFits& lobes, const std::vector<std::uint32_t>& train,
+void fit_per_group(const Bake& bake, const FitSettings& s, const Targets& lobes, const std::vector<std::uint32_t>& train,
                    std::vector<std::vector<std::uint16_t>>& columns_of, std::vector<Eigen::MatrixXd>& X_of,
                    std::vector<double>& lambdas) {
   const std::size_t nv = bake.vertex_count();
@@ -242,7 +249,7 @@ void fit_per_group(const Bake& bake, const FitSettings& s, const LobeFits& lobes
       const double* f = bake.frame_features(train[r]);
       for (std::size_t c = 0; c < cols.size(); ++c) A(r, c) = f[cols[c]];
       for (std::size_t q = 0; q < verts.size(); ++q)
-        for (int k = 0; k < d; ++k) B(r, q * d + k) = lobes.params[(std::size_t(train[r]) * nv + verts[q]) * d + k];
+        for (int k = 0; k < d; ++k) B(r, q * d + k) = lobes.at(train[r], nv, verts[q], k);
     }
     const RidgeSolution sol = ridge_cv(A, B, s.cv_folds);
     lambdas[g] = sol.lambda_relative;
@@ -252,7 +259,7 @@ void fit_per_group(const Bake& bake, const FitSettings& s, const LobeFits& lobes
 
 // Per vertex: the ridge weight by CV on that vertex's targets, and for select the feature
 // set by forward selection over joint groups (fit_select.cpp).
-void fit_per_vertex(const Bake& bake, const FitSettings& s, const LobeFits& lobes, const std::vector<std::uint32_t>& train,
+void fit_per_vertex(const Bake& bake, const FitSettings& s, const Targets& lobes, const std::vector<std::uint32_t>& train,
                     std::vector<std::vector<std::uint16_t>>& columns_of, std::vector<Eigen::MatrixXd>& X_of,
                     std::vector<double>& lambdas) {
   const std::size_t nv = bake.vertex_count(), nfeat = bake.feature_spec.size();
@@ -330,48 +337,47 @@ void refine_model_sh(const Bake& bake, const FitSettings& s, const LobeFits& fit
 
 }  // namespace
 
-PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
-  if (s.features && *s.features != bake.feature_spec.encoding) {
-    Bake encoded = bake;
-    encode_bake_features(encoded, *s.features);
-    return fit_model(encoded, s, report);
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  FitReport local;
-  FitReport& rep = report ? *report : local;
-  rep.holdout = make_holdout(bake, s.holdout);
-  rep.lobes = fit_lobes(bake, s.lobes, s.encoding, s.lobe_ridge, s.progress);
-  rep.lobe_seconds = rep.lobes.seconds;
+namespace {
+
+// The paper's linear model over the bake's own features: ridge in parameter space per group
+// of vertices sharing a feature set, or per vertex (select), then the SH-space refinement.
+PoseModel fit_linear_model(const Bake& bake, const FitSettings& s, FitReport& rep) {
   const auto t1 = std::chrono::steady_clock::now();
-
   const std::size_t nv = bake.vertex_count();
-  const int d = rep.lobes.d;
-  const auto& train = rep.holdout.training;
-
+  const auto& train = rep.trained;
   PoseModel model;
   model.character = bake.character;
   model.feature_spec = bake.feature_spec;
-  model.lobes = s.lobes;
-  model.encoding = s.encoding;
+  model.target = s.target;
+  Targets targets;
+  if (s.target == ModelTarget::sh) {
+    model.lobes = 0;
+    targets = {bake.visibility.data(), kShCoeffs};
+  } else {
+    rep.lobes = fit_lobes(bake, s.lobes, s.encoding, s.lobe_ridge, s.progress);
+    rep.lobe_seconds = rep.lobes.seconds;
+    model.lobes = s.lobes;
+    model.encoding = s.encoding;
+    targets = {rep.lobes.params.data(), rep.lobes.d};
+  }
+  const int d = targets.d;
   model.params_per_vertex = d;
-  model.holdout = s.holdout;
-  model.heldout_frames = rep.holdout.heldout;
-  model.training_frames = train;
   model.joint_subsets = joint_subsets_name(s.subsets);
 
   std::vector<std::vector<std::uint16_t>> columns_of(nv);  // J_p, the constant last
   std::vector<Eigen::MatrixXd> X_of(nv);                    // |J_p| × d
   std::vector<double> lambdas;
   if (s.subsets == JointSubsets::select || s.ridge_per_vertex) {  // (select: always per vertex sets)
-    fit_per_vertex(bake, s, rep.lobes, train, columns_of, X_of, lambdas);
+    fit_per_vertex(bake, s, targets, train, columns_of, X_of, lambdas);
   } else {
-    fit_per_group(bake, s, rep.lobes, train, columns_of, X_of, lambdas);
+    fit_per_group(bake, s, targets, train, columns_of, X_of, lambdas);
   }
   std::vector<double> sorted = lambdas;
   std::sort(sorted.begin(), sorted.end());
   rep.ridge_relative = sorted[sorted.size() / 2];
   model.ridge = rep.ridge_relative;
-  if (s.sh_refine_iterations > 0) refine_model_sh(bake, s, rep.lobes, train, columns_of, rep.ridge_relative, X_of);
+  if (s.sh_refine_iterations > 0 && s.target == ModelTarget::lobes)
+    refine_model_sh(bake, s, rep.lobes, train, columns_of, rep.ridge_relative, X_of);
   model.feature_offsets.assign(nv + 1, 0);
   for (std::size_t p = 0; p < nv; ++p) model.feature_offsets[p + 1] = model.feature_offsets[p] + columns_of[p].size();
   model.feature_index.resize(model.feature_offsets[nv]);
@@ -395,6 +401,66 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   }
   rep.mean_features_per_vertex = double(model.feature_offsets[nv]) / double(nv);
   rep.model_seconds = seconds_since(t1);
+  return model;
+}
+
+// A character without moving joints: its visibility is the same in every pose, so the model
+// is the baked SH itself (the mean over the frames: one frame per clip), a constant.
+PoseModel constant_model(const Bake& bake, FitReport& rep) {
+  const std::size_t nv = bake.vertex_count(), nf = bake.frame_count();
+  PoseModel model;
+  model.character = bake.character;
+  model.feature_spec = bake.feature_spec;  // the constant alone
+  model.target = ModelTarget::sh;
+  model.lobes = 0;
+  model.params_per_vertex = kShCoeffs;
+  model.feature_offsets.resize(nv + 1);
+  for (std::size_t p = 0; p <= nv; ++p) model.feature_offsets[p] = std::uint32_t(p);
+  model.feature_index.assign(nv, 0);
+  model.coefficients.assign(nv * kShCoeffs, 0.0f);
+  for (std::size_t f = 0; f < nf; ++f)
+    for (std::size_t i = 0; i < nv * kShCoeffs; ++i) model.coefficients[i] += bake.visibility[f * nv * kShCoeffs + i] / float(nf);
+  model.joint_subsets = "constant";
+  rep.holdout = Holdout{HoldoutSpec::parse("none"), {}, {}, {}};
+  for (std::uint32_t f = 0; f < nf; ++f) rep.holdout.training.push_back(f), rep.holdout.clip_training.push_back(f);
+  rep.trained = rep.holdout.training;
+  rep.mean_features_per_vertex = 1;
+  rep.warning = "static character (no moving joints): the model is its baked visibility, the same in every pose; "
+                "no frames are held out";
+  return model;
+}
+
+}  // namespace
+
+ModelKind parse_model_kind(const std::string& name) {
+  if (name == "linear") return ModelKind::linear;
+  if (name == "pose-code") return ModelKind::pose_code;
+  throw Error("unknown model '" + name + "' (expected pose-code or linear)");
+}
+
+const char* model_kind_name(ModelKind k) { return k == ModelKind::pose_code ? "pose-code" : "linear"; }
+
+PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
+  if (s.model == ModelKind::linear && s.features && *s.features != bake.feature_spec.encoding) {
+    Bake encoded = bake;
+    encode_bake_features(encoded, *s.features);
+    return fit_model(encoded, s, report);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  FitReport local;
+  FitReport& rep = report ? *report : local;
+  PoseModel model;
+  if (bake.feature_spec.joints.empty()) {
+    model = constant_model(bake, rep);
+  } else {
+    rep.holdout = make_holdout(bake, s.holdout);
+    rep.trained = s.synthetic_poses ? rep.holdout.training : rep.holdout.clip_training;
+    if (rep.trained.size() < 2) throw Error("fit: fewer than 2 training frames");
+    model = s.model == ModelKind::pose_code ? fit_pose_code_model(bake, s, rep) : fit_linear_model(bake, s, rep);
+  }
+  model.holdout = rep.holdout.spec.str();
+  model.heldout_frames = rep.holdout.heldout;
+  model.training_frames = rep.trained;
   model.fit_seconds = seconds_since(t0);
   model.validate("fit");
   return model;
@@ -418,19 +484,20 @@ std::vector<float> model_sh(const PoseModel& model, const Bake& bake, const std:
   if (model.vertex_count() != bake.vertex_count())
     throw Error("model and bake are of different characters (" + std::to_string(model.vertex_count()) + " vs " +
                 std::to_string(bake.vertex_count()) + " vertices)");
-  if (model.feature_count() != bake.feature_spec.size() || model.feature_spec.encoding != bake.feature_spec.encoding)
-    throw Error(std::string("model and bake have different pose features (") +
-                feature_encoding_name(model.feature_spec.encoding) + ", " + std::to_string(model.feature_count()) +
-                " vs " + feature_encoding_name(bake.feature_spec.encoding) + ", " +
-                std::to_string(bake.feature_spec.size()) + "): encode_bake_features first");
+  if (model.feature_spec.joints != bake.feature_spec.joints)
+    throw Error("model and bake have different pose features (" + std::to_string(model.feature_spec.joints.size()) +
+                " vs " + std::to_string(bake.feature_spec.joints.size()) + " moving joints): not the same bake");
+  // The bake's own features when the encodings agree, else the model's from the stored poses.
+  const bool own = model.feature_spec.encoding == bake.feature_spec.encoding;
   const std::size_t nv = bake.vertex_count();
   std::vector<float> out(frames.size() * nv * kShCoeffs);
   tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
-    const double* f = bake.frame_features(frames[i]);
-    std::vector<double> feats(f, f + bake.feature_spec.size());
-    std::vector<ZhLobeF> lobes;
-    model.synthesize_lobes(feats, lobes);
-    for (std::size_t p = 0; p < nv; ++p) zh_to_sh(&lobes[p * model.lobes], model.lobes, &out[(i * nv + p) * kShCoeffs]);
+    std::vector<double> x;
+    if (own) x.assign(bake.frame_features(frames[i]), bake.frame_features(frames[i]) + bake.feature_spec.size());
+    else x = pose_features(model.character, model.feature_spec, bake.pose(frames[i]));
+    std::vector<float> sh;
+    model.synthesize_sh(x, sh);
+    std::copy(sh.begin(), sh.end(), out.begin() + i * nv * kShCoeffs);
   });
   return out;
 }

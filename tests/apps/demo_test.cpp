@@ -82,7 +82,7 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
   const nlohmann::json e = read_json(out + "/eval.json");
   const auto& m = e["methods"];
   for (const char* kernel : {"phong_1", "phong_32", "translucency"}) {
-    const double ours = m["zhC"]["shading_error"]["sh"][kernel]["mean"].get<double>();
+    const double ours = m["model"]["shading_error"]["sh"][kernel]["mean"].get<double>();
     const double flat = m["unshadowed"]["shading_error"]["sh"][kernel]["mean"].get<double>();
     EXPECT_TRUE(std::isfinite(ours)) << kernel;
     EXPECT_LT(ours, flat) << kernel;

@@ -210,16 +210,16 @@ TEST(ShadeCli, HeldOutFrameNearRayTracedTruth) {
               "%.4f, unshadowed %.4f\n",
               h, e_fast, e_baked, e_unshadowed);
   // The bound is the eval's own reported figure for this model: zhskin eval's diffuse shading
-  // error of zhC against ray-traced truth over its held-out frames (mean + 2 std, plus the
+  // error of the model against ray-traced truth over its held-out frames (mean + 2 std, plus the
   // truth's Monte Carlo noise at this ray count).
   EvalSettings es;
   es.rays = 1024;
   const EvalReport rep = evaluate(model, double(model_file_bytes(path)) / 1e6, bake, load_environment(env), es);
-  const auto zhc = std::find_if(rep.methods.begin(), rep.methods.end(), [](const MethodEval& m) { return m.name == "zhC"; });
+  const auto zhc = std::find_if(rep.methods.begin(), rep.methods.end(), [](const MethodEval& m) { return m.name == "model"; });
   ASSERT_NE(zhc, rep.methods.end());
   ASSERT_TRUE(zhc->shading_sh[0].has_value());  // kEvalKernelNames[0] = phong_1, the diffuse kernel
   const double reported = zhc->shading_sh[0]->mean + 2 * zhc->shading_sh[0]->std + 0.01;
-  std::printf("eval's reported zhC diffuse error: %.4f +- %.4f -> bound %.4f\n", zhc->shading_sh[0]->mean,
+  std::printf("eval's reported model diffuse error: %.4f +- %.4f -> bound %.4f\n", zhc->shading_sh[0]->mean,
               zhc->shading_sh[0]->std, reported);
   EXPECT_LT(e_fast, reported);
   EXPECT_LT(e_fast, 0.25 * e_unshadowed);  // the synthesized shadows remove most of the unshadowed error

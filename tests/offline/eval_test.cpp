@@ -168,7 +168,7 @@ TEST(Eval, JsonHasEveryKey) {
   EXPECT_TRUE(j.at("fit_seconds").is_number());
   EXPECT_EQ(j.at("holdout").get<std::string>(), "every:3");
   for (const char* name :
-       {"zhC", "zh1", "zh2", "zh3", "sh_linear", "cos_sh_linear", "mean", "unshadowed", "zh2_fullsphere"}) {
+       {"model", "paper_linear", "zh1", "zh3", "sh_linear", "cos_sh_linear", "mean", "unshadowed", "zh2_fullsphere"}) {
     SCOPED_TRACE(name);
     const auto& m = j.at("methods").at(name);
     EXPECT_TRUE(m.at("visibility_error").at("mean").is_number());

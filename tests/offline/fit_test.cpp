@@ -202,8 +202,8 @@ TEST(Fit, FeatureEncodingIsComputedFromTheStoredPoses) {
   EXPECT_LT(geo, 2e-3);  // ridge by CV leaves a little bias
   EXPECT_GT(aa, 10 * geo);
   EXPECT_GT(aa, 1e-3);
-  // The model's features and the bake's must agree for the measures.
-  EXPECT_NE(test::expect_error([&] { model_sh(m, b, held); }).find("pose features"), std::string::npos);
+  // Measured on a bake of other features, the model computes its own from the stored poses.
+  EXPECT_EQ(model_sh(m, b, held), model_sh(m, encoded, held));
 }
 
 TEST(Fit, ShRefinementReachesAStationaryPointOfItsObjective) {
