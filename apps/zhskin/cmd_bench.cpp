@@ -288,6 +288,7 @@ void run_bench(const BenchArgs& a) {
   }
   const std::string model_path = a.model.empty() ? cached_default_model() : a.model;
   const PoseModel model = load_model(model_path);
+  const EnvironmentMap env = load_environment(a.env);  // every input read before the machine is measured
   const int all = tbb::info::default_concurrency();
   nlohmann::json j;
   std::printf("machine: measuring STREAM triad and FMA throughput (%d threads)...\n", all);
@@ -306,7 +307,7 @@ void run_bench(const BenchArgs& a) {
 
   Scenario sc;
   sc.model = &model;
-  sc.base = project_environment(load_environment(a.env));
+  sc.base = project_environment(env);
   sc.box = bounding_box(model.character.rest_positions);
   ShadeEngine engine(model);
   const double n = double(model.vertex_count());

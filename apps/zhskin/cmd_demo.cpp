@@ -112,8 +112,8 @@ void run_demo(const DemoOptions& o) {
   std::error_code ec;
   fs::create_directories(o.out, ec);
   if (ec) fail(o.out, "cannot create the output directory: " + ec.message());
-  if (!fs::exists(o.character)) fail(o.character, "no such character file");
-  if (!fs::exists(o.env)) fail(o.env, "no such environment map");
+  check_input_file(o.character);  // missing, a directory, a pipe, ...: one line (io.hpp)
+  check_input_file(o.env);
   const std::string stem = fs::path(o.character).stem().string();
   DemoReport report;
   report.character = o.character;

@@ -18,8 +18,47 @@ namespace zhskin {
 // renamed over path. Throws Error (naming path) on any failure, full disk included.
 void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes);
 
-// Reads a whole file; throws Error naming path when it is missing or unreadable.
+// ---- reading: every reader opens its input through InputFile -------------------------
+//
+// InputFile refuses, before reading a byte, anything that is not a regular file, with one
+// line naming the path (docs/robustness.md, "Inputs that are not files"):
+//   <path>: does not exist
+//   <path>: does not exist (a dangling symbolic link)
+//   <path>: cannot open: a symbolic link loop (Too many levels of symbolic links)
+//   <path>: cannot open: Permission denied (any other open error: its strerror)
+//   <path>: not a regular file (a directory | a named pipe | a socket | a character device | a block device)
+// The path is stat()ed first (following symbolic links), so that a named pipe is never
+// opened (opening one blocks until a writer comes); the open itself is O_NONBLOCK and the
+// descriptor is fstat()ed again, so a path swapped for a pipe between the two is refused
+// too instead of blocking. No zhskin command reads standard input ("-" is a file name).
+class InputFile {
+ public:
+  explicit InputFile(const std::string& path);
+  InputFile(const InputFile&) = delete;
+  InputFile& operator=(const InputFile&) = delete;
+  ~InputFile();
+  const std::string& path() const { return path_; }
+  int fd() const { return fd_; }
+  std::uint64_t size() const { return size_; }  // at open
+  // Up to n bytes from the current position (fewer only at the end of the file).
+  std::size_t read_some(void* out, std::size_t n);
+  // Everything from the current position to the end of the file.
+  std::vector<std::uint8_t> read_all();
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::uint64_t size_ = 0;
+};
+
+// The same checks (the file is opened and closed) for libraries that open a file by its
+// name themselves (assimp, which also opens the files a model refers to).
+void check_input_file(const std::string& path);
+
+// Reads a whole file through InputFile; throws Error naming path.
 std::vector<std::uint8_t> read_file(const std::string& path);
+// Its first n bytes at most (a magic number to sniff).
+std::vector<std::uint8_t> read_file_prefix(const std::string& path, std::size_t n);
 
 // Appends plain little-endian values to a byte buffer.
 class BinaryWriter {

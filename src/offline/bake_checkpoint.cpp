@@ -1,6 +1,7 @@
 #include "bake_checkpoint.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -71,12 +72,12 @@ void BakeCheckpoint::start() {
 }
 
 std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path_, ec)) {
+  struct stat ls;
+  if (::lstat(path_.c_str(), &ls) != 0 && errno == ENOENT) {  // nothing there (a dangling link is something)
     start();
     return 0;
   }
-  const std::vector<std::uint8_t> bytes = read_file(path_);
+  const std::vector<std::uint8_t> bytes = read_file(path_);  // refuses what is not a regular file
   BinaryReader r(bytes, path_);
   const std::uint32_t version = r.expect_header(kCheckpointMagic, "zhskin bake checkpoint");
   r.expect_version(version, kCheckpointVersion, kCheckpointVersion, "checkpoint");

@@ -26,7 +26,6 @@
 #include <functional>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <numeric>
 #include <sstream>
@@ -610,14 +609,6 @@ struct Importer {
 
   // memory: the file's bytes (import_character_from_memory) instead of reading path.
   void run(const void* memory = nullptr, std::size_t memory_size = 0) {
-    if (!memory) {
-      std::error_code ec;
-      const auto st = std::filesystem::status(path, ec);
-      if (ec || !std::filesystem::exists(st)) fail(path, "cannot open: no such file");
-      if (!std::filesystem::is_regular_file(st)) fail(path, "cannot open: not a regular file");
-      std::ifstream probe(path, std::ios::binary);
-      if (!probe) fail(path, "cannot open: not readable");
-    }
     Assimp::Importer imp;
     imp.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
     const unsigned flags = aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
@@ -778,6 +769,10 @@ ImportedCharacter run_isolated(const std::string& path, int cpu_seconds, const s
 }  // namespace
 
 ImportedCharacter import_character(const std::string& path, const ImportOptions& options) {
+  // assimp opens the file by its name (and the files it refers to): check it here first, so
+  // that a directory or a named pipe is refused in one line instead of reaching assimp
+  // (which would wait forever on a pipe). InputFile (io.hpp) gives the messages.
+  check_input_file(path);
   auto work = [&] {
     Importer im;
     im.path = path;

@@ -5,12 +5,12 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <sstream>
 #include <vector>
 
 #include "zhskin/brdf.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/io.hpp"
 
 namespace zhskin {
 namespace {
@@ -99,8 +99,8 @@ KernelTable parse_kernel_table(std::istream& in, const std::string& name) {
 }
 
 KernelTable load_kernel_table(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) fail(path, "cannot open kernel table");
+  const std::vector<std::uint8_t> bytes = read_file(path);
+  std::istringstream in(std::string(bytes.begin(), bytes.end()));
   return parse_kernel_table(in, path);
 }
 

@@ -4,7 +4,6 @@
 // validates the whole character before returning it.
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 
 #include "zhskin/character.hpp"
 #include "zhskin/error.hpp"
@@ -217,10 +216,8 @@ Character load_character(const std::string& path) {
 }
 
 bool is_character_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  char magic[8];
-  if (!in.read(magic, 8)) return false;
-  return std::equal(magic, magic + 8, kCharacterMagic);
+  const std::vector<std::uint8_t> magic = read_file_prefix(path, 8);  // refuses what is not a regular file
+  return magic.size() == 8 && std::equal(magic.begin(), magic.end(), kCharacterMagic);
 }
 
 }  // namespace zhskin

@@ -1,12 +1,12 @@
 #include "zhskin/io.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 
 namespace zhskin {
 
@@ -49,15 +49,99 @@ void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>&
   }
 }
 
-std::vector<std::uint8_t> read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) fail(path, std::string("cannot open: ") + std::strerror(errno));
-  const auto end = in.tellg();
-  if (end < 0) fail(path, "cannot read (not a regular file?)");
-  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(end));
-  in.seekg(0);
-  if (!bytes.empty() && !in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size())))
-    fail(path, "read failed");
+namespace {
+
+const char* file_type_name(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a named pipe";
+  if (S_ISSOCK(mode)) return "a socket";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISLNK(mode)) return "a symbolic link";
+  return "not a file";
+}
+
+[[noreturn]] void not_regular(const std::string& path, mode_t mode) {
+  fail(path, std::string("not a regular file (") + file_type_name(mode) + ")");
+}
+
+// Why stat() failed, in the words of InputFile's contract.
+[[noreturn]] void cannot_stat(const std::string& path, int e) {
+  if (e == ELOOP) fail(path, std::string("cannot open: a symbolic link loop (") + std::strerror(e) + ")");
+  if (e == ENOENT || e == ENOTDIR) {
+    struct stat ls;
+    if (::lstat(path.c_str(), &ls) == 0 && S_ISLNK(ls.st_mode)) fail(path, "does not exist (a dangling symbolic link)");
+    fail(path, "does not exist");
+  }
+  fail(path, std::string("cannot open: ") + std::strerror(e));
+}
+
+}  // namespace
+
+InputFile::InputFile(const std::string& path) : path_(path) {
+  struct stat st;
+  if (path.empty()) fail(path, "no file name given (an empty path)");
+  if (::stat(path.c_str(), &st) != 0) cannot_stat(path, errno);
+  if (!S_ISREG(st.st_mode)) not_regular(path, st.st_mode);
+  // O_NONBLOCK: should the path have become a named pipe since the stat, open() returns at
+  // once instead of waiting for a writer, and the fstat below refuses it.
+  do fd_ = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+  while (fd_ < 0 && errno == EINTR);
+  if (fd_ < 0) {
+    const int e = errno;
+    if (e == ELOOP || e == ENOENT || e == ENOTDIR) cannot_stat(path, e);
+    fail(path, std::string("cannot open: ") + std::strerror(e));
+  }
+  if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+    const mode_t mode = st.st_mode;
+    ::close(fd_);
+    fd_ = -1;
+    not_regular(path, mode);
+  }
+  const int flags = ::fcntl(fd_, F_GETFL);
+  if (flags >= 0) (void)::fcntl(fd_, F_SETFL, flags & ~O_NONBLOCK);
+  size_ = static_cast<std::uint64_t>(st.st_size);
+}
+
+InputFile::~InputFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+std::size_t InputFile::read_some(void* out, std::size_t n) {
+  auto* p = static_cast<std::uint8_t*>(out);
+  std::size_t done = 0;
+  while (done < n) {
+    const ssize_t k = ::read(fd_, p + done, n - done);
+    if (k < 0 && errno == EINTR) continue;
+    if (k < 0) fail(path_, std::string("read failed: ") + std::strerror(errno));
+    if (k == 0) break;
+    done += static_cast<std::size_t>(k);
+  }
+  return done;
+}
+
+std::vector<std::uint8_t> InputFile::read_all() {
+  // The size from fstat; a file that grows meanwhile is read to its end all the same.
+  std::vector<std::uint8_t> bytes;
+  std::size_t used = 0;
+  bytes.resize(static_cast<std::size_t>(size_) + 1);
+  for (;;) {
+    used += read_some(bytes.data() + used, bytes.size() - used);
+    if (used < bytes.size()) break;
+    bytes.resize(bytes.size() * 2);
+  }
+  bytes.resize(used);
+  return bytes;
+}
+
+void check_input_file(const std::string& path) { InputFile f(path); }
+
+std::vector<std::uint8_t> read_file(const std::string& path) { return InputFile(path).read_all(); }
+
+std::vector<std::uint8_t> read_file_prefix(const std::string& path, std::size_t n) {
+  InputFile f(path);
+  std::vector<std::uint8_t> bytes(n);
+  bytes.resize(f.read_some(bytes.data(), n));
   return bytes;
 }
 

@@ -5,7 +5,7 @@
 #include <ImfRgbaFile.h>
 #include <ImfArray.h>
 #include <ImfHeader.h>
-#include <ImfStdIO.h>
+#include <ImfIO.h>
 #include <ImfVersion.h>
 #include <ImfXdr.h>
 
@@ -13,7 +13,6 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 
 #include "zhskin/error.hpp"
@@ -59,8 +58,7 @@ EnvironmentMap from_rgba_or_rgb(const std::string& path, const float* data, int 
 // fits in the file: OpenEXR allocates (and clears) whatever an unknown type's size or a
 // preview's width x height states, and reads typed values whatever the size says, so a
 // size that disagrees with the type puts its reading out of step with ours.
-void check_exr_attribute_sizes(const std::string& path) {
-  const std::vector<std::uint8_t> b = read_file(path);
+void check_exr_attribute_sizes(const std::string& path, const std::vector<std::uint8_t>& b) {
   std::size_t at = 8;
   if (b.size() < at) fail(path, "not an OpenEXR image (file too short)");
   const bool multipart = (b[5] & 0x10) != 0;  // version flag bit 12
@@ -116,15 +114,35 @@ void check_exr_attribute_sizes(const std::string& path) {
   }
 }
 
-EnvironmentMap load_exr(const std::string& path) {
+// OpenEXR reads the bytes read through InputFile (io.hpp), never the file by its name.
+class MemoryIStream : public Imf::IStream {
+ public:
+  MemoryIStream(const std::vector<std::uint8_t>& bytes, const std::string& path)
+      : Imf::IStream(path.c_str()), bytes_(bytes) {}
+  bool read(char c[], int n) override {
+    if (n < 0 || static_cast<std::uint64_t>(n) > bytes_.size() - at_)
+      throw std::runtime_error("Early end of file (the image is truncated)");
+    std::memcpy(c, bytes_.data() + at_, static_cast<std::size_t>(n));
+    at_ += static_cast<std::uint64_t>(n);
+    return at_ < bytes_.size();
+  }
+  std::uint64_t tellg() override { return at_; }
+  void seekg(std::uint64_t pos) override { at_ = std::min<std::uint64_t>(pos, bytes_.size()); }
+
+ private:
+  const std::vector<std::uint8_t>& bytes_;
+  std::uint64_t at_ = 0;
+};
+
+EnvironmentMap load_exr(const std::string& path, const std::vector<std::uint8_t>& bytes) {
   // OpenEXR (not tinyexr) reads EXR: Blender's maps are DWAB-compressed, which tinyexr
   // cannot decode. The header's data window is checked before any pixel is allocated.
   try {
     {
       // The header alone first: RgbaInputFile reads the chunk offset table, sized by the
       // data window, before we could refuse an absurd size.
-      check_exr_attribute_sizes(path);
-      Imf::StdIFStream is(path.c_str());
+      check_exr_attribute_sizes(path, bytes);
+      MemoryIStream is(bytes, path);
       int magic = 0, version = 0;
       Imf::Xdr::read<Imf::StreamIO>(is, magic);
       Imf::Xdr::read<Imf::StreamIO>(is, version);
@@ -135,7 +153,8 @@ EnvironmentMap load_exr(const std::string& path) {
       check_dimensions(path, static_cast<long long>(hw.max.x) - hw.min.x + 1,
                        static_cast<long long>(hw.max.y) - hw.min.y + 1);
     }
-    Imf::RgbaInputFile file(path.c_str());
+    MemoryIStream stream(bytes, path);
+    Imf::RgbaInputFile file(stream);
     const Imath::Box2i dw = file.dataWindow();
     const long long w = static_cast<long long>(dw.max.x) - dw.min.x + 1;
     const long long h = static_cast<long long>(dw.max.y) - dw.min.y + 1;
@@ -159,21 +178,17 @@ EnvironmentMap load_exr(const std::string& path) {
   }
 }
 
-EnvironmentMap load_hdr(const std::string& path) {
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) fail(path, std::string("cannot open: ") + std::strerror(errno));
-  if (!stbi_is_hdr_from_file(f)) {
-    std::fclose(f);
+EnvironmentMap load_hdr(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  if (bytes.size() > static_cast<std::size_t>(INT32_MAX)) fail(path, "Radiance image larger than 2 GB");
+  const auto* b = bytes.data();
+  const int n = static_cast<int>(bytes.size());
+  if (!stbi_is_hdr_from_memory(b, n))
     fail(path, "not a floating-point (Radiance .hdr) image; environment maps must be HDR (.exr or .hdr)");
-  }
   int w = 0, h = 0, comp = 0;
-  if (!stbi_info_from_file(f, &w, &h, &comp)) {
-    std::fclose(f);
+  if (!stbi_info_from_memory(b, n, &w, &h, &comp))
     fail(path, std::string("cannot read Radiance header: ") + stbi_failure_reason());
-  }
   check_dimensions(path, w, h);
-  float* data = stbi_loadf_from_file(f, &w, &h, &comp, 3);
-  std::fclose(f);
+  float* data = stbi_loadf_from_memory(b, n, &w, &h, &comp, 3);
   if (!data) fail(path, std::string("cannot decode Radiance image: ") + stbi_failure_reason());
   try {
     EnvironmentMap env = from_rgba_or_rgb(path, data, w, h, 3);
@@ -194,20 +209,15 @@ double legendre_tail_integral(int l, double c0) {
 }  // namespace
 
 EnvironmentMap load_environment(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) fail(path, "environment map does not exist");
-  if (std::filesystem::is_directory(path, ec)) fail(path, "is a directory, not an environment map");
+  // InputFile refuses a missing file, a directory, a named pipe, ... before reading.
+  const std::vector<std::uint8_t> bytes = read_file(path);
   const std::string ext = lower_extension(path);
-  if (ext == ".exr") return load_exr(path);
-  if (ext == ".hdr" || ext == ".pic") return load_hdr(path);
+  if (ext == ".exr") return load_exr(path, bytes);
+  if (ext == ".hdr" || ext == ".pic") return load_hdr(path, bytes);
   // Unknown extension: sniff the magic.
-  std::ifstream in(path, std::ios::binary);
-  char magic[4] = {};
-  in.read(magic, 4);
-  if (in.gcount() == 4 && static_cast<unsigned char>(magic[0]) == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 &&
-      magic[3] == 0x01)
-    return load_exr(path);
-  return load_hdr(path);
+  if (bytes.size() >= 4 && bytes[0] == 0x76 && bytes[1] == 0x2f && bytes[2] == 0x31 && bytes[3] == 0x01)
+    return load_exr(path, bytes);
+  return load_hdr(path, bytes);
 }
 
 Vec3 equirect_direction(double u, double v) {

@@ -6,7 +6,10 @@
 // allocating: run under a low address-space limit where the build allows it) and NaN
 // values behind a valid checksum.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -423,6 +426,148 @@ TEST_F(BadCharacter, NanPosition) {
   Bytes b = bytes;
   poke(b, 12 + 8 + name_len + 8 + 4, std::numeric_limits<float>::quiet_NaN());
   expect_refused(info(b, "nan.zhchar"), "nan.zhchar", "vertex 0 has a non-finite position");
+}
+
+// ---- inputs that are not files (issue 27) ---------------------------------------------------
+//
+// Every file argument of every command, given a directory, a named pipe, a dangling symbolic
+// link or a symbolic link loop: one line naming it and saying what it is, exit status 1,
+// within a second. Each run is killed after 10 s (`timeout`), so a command that waits on a
+// pipe for a writer fails the test instead of hanging it.
+
+namespace {
+
+struct NotAFile {
+  const char* kind;
+  const char* problem;  // what the error line must say
+};
+constexpr NotAFile kNotFiles[] = {
+    {"directory", "not a regular file (a directory)"},
+    {"pipe", "not a regular file (a named pipe)"},
+    {"dangling", "does not exist (a dangling symbolic link)"},
+    {"loop", "cannot open: a symbolic link loop"},
+};
+
+// Makes `path` a thing of that kind; returns path.
+std::string make_not_a_file(const std::string& kind, const std::string& path) {
+  std::error_code ec;
+  fs::remove_all(path, ec);
+  if (kind == std::string("directory")) fs::create_directories(path);
+  if (kind == std::string("pipe")) EXPECT_EQ(::mkfifo(path.c_str(), 0644), 0) << path;
+  if (kind == std::string("dangling")) fs::create_symlink(path + ".nowhere", path);
+  if (kind == std::string("loop")) {  // path -> path.2 -> path
+    fs::remove(path + ".2", ec);
+    fs::create_symlink(fs::path(path).filename().string() + ".2", path);
+    fs::create_symlink(fs::path(path).filename(), path + ".2");
+  }
+  return path;
+}
+
+struct Timed {
+  Outcome outcome;
+  double seconds;
+};
+Timed timed_cli(const std::string& args, const std::string& env = "") {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = zhskin::test::run_command(env + "timeout -k 2 10 " + zhskin::test::cli_path() + " " + args);
+  return {{r.status, r.output}, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
+}
+
+// One file argument of one command: `args` with {} where the file goes, `ext` the file's
+// extension (the readers dispatch on it: .exr, .fbx, ...), env: variables set for the run.
+struct FileArgument {
+  std::string args, ext, env;
+};
+
+std::vector<FileArgument> file_arguments() {
+  const Good& g = good();
+  const std::string out = tmp("notfile_out");
+  fs::create_directories(out);
+  // A display that is not there: `zhskin view` reads its files before it opens a window.
+  const std::string no_display = "DISPLAY=:4099 ";
+  return {
+      {"light {}", ".exr", ""},
+      {"info {}", ".fbx", ""},
+      {"info {}", ".zhchar", ""},
+      {"bake {} --frames 8 --rays 64 --threads 1 -o " + out + "/b.zhbake", ".fbx", ""},
+      {"bake --batch {}", ".json", ""},
+      {"ambient {} -o " + out + "/a.png", ".zhbake", ""},
+      {"fit {} --holdout every:4 -o " + out + "/m.zhmodel", ".zhbake", ""},
+      {"eval {} --bake " + g.bake, ".zhmodel", ""},
+      {"eval " + g.model + " --bake {}", ".zhbake", ""},
+      {"eval " + g.model + " --bake " + g.bake + " --env {}", ".exr", ""},
+      {"shade {} --time 0 -o " + out + "/s.csv", ".zhmodel", ""},
+      {"shade " + g.model + " --time 0 --env {} -o " + out + "/s.csv", ".exr", ""},
+      {"shade " + g.model + " --time 0 --brdf kernel:{} -o " + out + "/s.csv", ".txt", ""},
+      {"bench {} --seconds 0.01", ".zhmodel", ""},
+      {"bench " + g.model + " --seconds 0.01 --env {}", ".exr", ""},
+      {"render {} -o " + out + "/r.png", ".zhmodel", ""},
+      {"render " + g.model + " --env {} -o " + out + "/r.png", ".exr", ""},
+      {"render " + g.model + " --brdf kernel:{} -o " + out + "/r.png", ".txt", ""},
+      {"view {}", ".zhmodel", no_display},
+      {"view " + g.model + " --env {}", ".exr", no_display},
+      {"view " + g.model + " --brdf kernel:{}", ".txt", no_display},
+      {"demo --character {} --out " + out + "/demo", ".fbx", ""},
+      {"demo --character " + g.character + " --env {} --out " + out + "/demo", ".exr", ""},
+  };
+}
+
+std::string substitute(std::string args, const std::string& file) {
+  const auto at = args.find("{}");
+  return args.replace(at, 2, file);
+}
+
+}  // namespace
+
+TEST(NotAFile, EveryFileArgumentOfEveryCommand) {
+  const auto arguments = file_arguments();
+  double slowest = 0;
+  std::string slowest_case;
+  for (const auto& nf : kNotFiles)
+    for (std::size_t i = 0; i < arguments.size(); ++i) {
+      const FileArgument& a = arguments[i];
+      const std::string file = make_not_a_file(nf.kind, tmp(std::string("notfile_") + nf.kind + "_" +
+                                                            std::to_string(i) + a.ext));
+      const std::string args = substitute(a.args, file);
+      SCOPED_TRACE(std::string(nf.kind) + ": zhskin " + args);
+      Timed t = timed_cli(args, a.env);
+      // The limit is one second; a loaded machine (2 shared cores) can stall a run once, so
+      // a case over it runs again and fails only if it is slow twice.
+      if (t.seconds >= 1.0) t = timed_cli(args, a.env);
+      EXPECT_NE(t.outcome.status, 124) << "killed after 10 s: the command waited on the " << nf.kind;
+      expect_refused(t.outcome, file, nf.problem);
+      EXPECT_NE(t.outcome.output.find(file + ": " + nf.problem), std::string::npos) << t.outcome.output;
+      EXPECT_LT(t.seconds, kAddressSanitizer ? 10.0 : 1.0);
+      if (t.seconds > slowest) slowest = t.seconds, slowest_case = args;
+    }
+  std::printf("slowest refusal: %.3f s (zhskin %s)\n", slowest, slowest_case.c_str());
+}
+
+TEST(NotAFile, JobOfABatchFile) {
+  // A job whose character is not a file fails on its own line; the others still run.
+  for (const auto& nf : kNotFiles) {
+    const std::string file = make_not_a_file(nf.kind, tmp(std::string("notfile_job_") + nf.kind + ".fbx"));
+    const std::string jobs = tmp(std::string("notfile_jobs_") + nf.kind + ".json");
+    std::ofstream(jobs) << "{\"settings\": {\"frames\": 2, \"rays\": 32}, \"jobs\": [{\"character\": \"" << file
+                        << "\", \"output\": \"" << tmp("notfile_job.zhbake") << "\"}]}";
+    SCOPED_TRACE(nf.kind);
+    const Timed t = timed_cli("bake --batch " + jobs);
+    EXPECT_EQ(t.outcome.status, 1) << t.outcome.output;
+    EXPECT_NE(t.outcome.output.find("batch [1/1]: " + file + ": " + nf.problem), std::string::npos) << t.outcome.output;
+    EXPECT_LT(t.seconds, kAddressSanitizer ? 10.0 : 2.0);
+  }
+}
+
+TEST(NotAFile, CheckpointOfAResumedBake) {
+  // `bake --resume -o OUT` reads OUT.partial when there is one.
+  for (const auto& nf : kNotFiles) {
+    const std::string out = tmp(std::string("notfile_resume_") + nf.kind + ".zhbake");
+    const std::string partial = make_not_a_file(nf.kind, out + ".partial");
+    SCOPED_TRACE(nf.kind);
+    const Timed t = timed_cli("bake " + good().character + " --frames 8 --rays 64 --threads 1 --resume -o " + out);
+    expect_refused(t.outcome, partial, nf.problem);
+    EXPECT_FALSE(fs::exists(out));
+  }
 }
 
 // ---- failed writes: a full disk is reported, not ignored ---------------------------------

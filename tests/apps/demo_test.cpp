@@ -121,5 +121,5 @@ TEST(Demo, RefusesAMissingCharacterWithOneLine) {
   const std::string dir = test::temp_dir();
   const auto r = test::run_command(test::cli_path() + " demo --character " + dir + "/nope.fbx --out " + dir + "/d");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.output.find("nope.fbx: no such character file"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("nope.fbx: does not exist"), std::string::npos) << r.output;
 }
