@@ -65,9 +65,10 @@ class Stages {
   // Returns the figures, fresh or remembered.
   Json run(const std::string& name, const std::string& output, const std::string& stage_key,
            const std::function<Json()>& work) {
-    // The file-format versions join every key: a newer zhskin redoes what an older one made.
+    // The file-format versions join every key: a newer zhskin redoes what an older one made
+    // (the character's too: its version says how characters are imported).
     const std::string key = "v" + std::to_string(zhskin::kBakeVersion) + "." + std::to_string(zhskin::kModelVersion) +
-                            " " + stage_key;
+                            "." + std::to_string(zhskin::kCharacterVersion) + " " + stage_key;
     std::ifstream in(output + ".key");
     std::string k, figures;
     if (fs::exists(output) && std::getline(in, k) && k == key) {

@@ -5,15 +5,18 @@
 // procedural builders at the end of this header.
 //
 // Spaces and conventions (docs/characters.md has the long form):
-//   * "Character space" is the space of rest_positions: the bind-pose mesh with every
-//     mesh node's own global transform already applied (so it is the scene's world
-//     space at bind time). World = root_transform · character space.
+//   * "Character space" is the space of rest_positions, and rest_positions (with
+//     rest_normals, rest_tangents) are the bind-pose geometry: exactly what skinning at
+//     rest_pose(c) (every joint at bind_local) produces. World = root_transform ·
+//     character space. For an imported file that is the file's world space with each
+//     skinned mesh placed by its bones' bind matrices, which need not be its node's own
+//     transform (docs/characters.md, "Spaces and conventions").
 //   * Joints are stored parents-first (parent < own index; the root has parent -1).
 //     A joint's local transform is T·R·S (translate · rotate · scale, column vectors).
 //     Global joint matrix: G_j = root_transform · L_root · ... · L_j.
 //   * Skinning goes through "bones": a bone is a joint plus an inverse bind matrix
 //     (character space -> joint space at bind; assimp's aiBone::mOffsetMatrix composed
-//     with the inverse of the mesh node's global transform). Skinning matrix of bone k:
+//     with the inverse of the mesh's bind placement C). Skinning matrix of bone k:
 //     S_k = G_joint(k) · inverse_bind_k. Several bones may share a joint (when two meshes
 //     disagree on its bind matrix); vertices rigid on a node get a bone on that node.
 //   * Linear blend skinning with the per-vertex weights (sum 1 per vertex):
@@ -56,7 +59,8 @@ struct Transform {
 struct Joint {
   std::string name;
   std::int32_t parent = -1;  // index of the parent joint, < own index; -1 for a root
-  Transform bind_local;      // the node's local transform in the file (the rest pose)
+  Transform bind_local;      // the rest pose = the bind pose (the node's local transform in
+                             // the file, unless that is not the skin's bind: docs/characters.md)
 };
 
 struct Bone {
@@ -137,7 +141,11 @@ Box3 bounding_box(const std::vector<Vec3f>& points);
 
 // ---- the runtime character file (docs/formats.md) ---------------------------
 inline constexpr char kCharacterMagic[9] = "ZHSKCHAR";
-inline constexpr std::uint32_t kCharacterVersion = 1;
+// Version 2 (issue 24): the same layout as 1; what changed is the meaning of the rest
+// geometry: it is the bind pose (skinning at rest_pose gives it back). Version 1 files are
+// read as they are: their rest positions may carry a transform that their inverse binds fold
+// back out (the importer's old convention), which skinning gets right at every pose.
+inline constexpr std::uint32_t kCharacterVersion = 2;
 
 // Embeddable form: writes / reads the header and the whole character; read_character
 // validates everything and throws one-line Errors naming reader.path().

@@ -3,7 +3,11 @@
 //
 // What the importer does (docs/characters.md has the details and the measured counts):
 //   * every triangle mesh of the scene is merged into one vertex array in character
-//     space (each mesh's vertices times its node's global bind transform), then welded:
+//     space at the bind pose (a skinned mesh's vertices placed by its bones' bind
+//     matrices, C = G_bone · offset at the rest pose, an unskinned one by its node's
+//     global transform), so that skinning at the rest pose gives the stored rest geometry
+//     back; joints whose file transform is not the skin's bind take the bind as their rest
+//     transform, the clips keeping the file's value as keys (warning). Then welded:
 //     two split vertices become one when their positions agree within
 //     weld_position_tolerance · (bounding-box diagonal), their normals within
 //     weld_normal_degrees and every bone weight within weld_weight_tolerance;

@@ -3,9 +3,10 @@
 //
 // Steps: read the scene (triangulate, drop points and lines, validate); order the node
 // tree parents-first and keep the nodes that matter (bone nodes, mesh nodes and their
-// ancestors) as joints; expand every mesh instance into split vertices in character
-// space (the mesh node's global transform applied) with merged, renormalised weights;
-// compute missing normals; weld; drop degenerate triangles; convert the animations.
+// ancestors) as joints; find each skinned mesh's bind placement and repair joints that are
+// not at the bind pose in the file; expand every mesh instance into split vertices in
+// character space at the bind pose with merged, renormalised weights; compute missing
+// normals; weld; drop degenerate triangles; convert the animations.
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -241,6 +242,155 @@ struct Importer {
     }
   }
 
+  // ---- the bind pose (docs/characters.md, "Spaces and conventions") ----------------------
+  //
+  // Skinning in assimp's convention puts a vertex v of a mesh at Σ_b w_b G_b O_b v (G_b the
+  // bone's node global, O_b its offset matrix). At the rest pose (every joint at bind_local)
+  // the bones of one mesh agree on C = G_b O_b, the mesh's placement at bind, whenever the
+  // file's node transforms are the pose the skin was bound in. The stored rest positions
+  // are then C v, and the inverse binds O_b C⁻¹, so that skinning at the rest pose gives
+  // the rest positions back (S_b = G_b O_b C⁻¹ = I) and every other pose is assimp's.
+  // C is not the mesh node's own transform in general (X/BCN_Epileptic.X: a quarter turn).
+  // A joint whose file transform disagrees with its bones' C (the file holds another pose,
+  // FBX/animation_with_skeleton.fbx) gets the transform the bind matrices state as its
+  // bind_local; the clips keep the file's values as keys where they have none.
+  struct MeshBind {
+    bool skinned = false;                  // some bone of the mesh names a node
+    Mat4 placement = Mat4::Identity();     // C: mesh space -> character space at bind
+    Eigen::Matrix<double, 4, 8> corners;   // the mesh-space bounding box, homogeneous
+    double size = 1;                       // diagonal of C · box
+  };
+  std::vector<MeshBind> mesh_bind;         // per scene mesh
+  std::vector<Mat4> joint_global;          // at the rest pose, after the repairs below
+  struct Repair {
+    int joint;
+    Transform file;      // the file's local transform, kept by the clips
+    double deviation;    // of the file's transform from the bind, × the mesh's size
+  };
+  std::vector<Repair> repairs;
+  // Below this (relative to a mesh's size) bones agree: float noise in the file's matrices.
+  static constexpr double kBindTolerance = 1e-6;
+  // Repairs larger than this are reported (the file's node transforms hold another pose).
+  static constexpr double kBindWarning = 1e-4;
+
+  double bind_deviation(const MeshBind& mb, const Mat4& c) const {
+    return ((c - mb.placement) * mb.corners).colwise().norm().maxCoeff() / mb.size;
+  }
+
+  void bind_pose() {
+    const std::size_t nj = ch.joints.size();
+    std::vector<int> depth(nj, 0);
+    for (std::size_t j = 0; j < nj; ++j) depth[j] = ch.joints[j].parent < 0 ? 0 : depth[ch.joints[j].parent] + 1;
+    joint_global.assign(nj, Mat4::Identity());
+    for (std::size_t j = 0; j < nj; ++j)
+      joint_global[j] = (ch.joints[j].parent < 0 ? Mat4::Identity() : joint_global[ch.joints[j].parent]) *
+                        ch.joints[j].bind_local.matrix();
+    // Each mesh's C from its shallowest bone (the most weight among equals): a child that
+    // disagrees with its parent is the one repaired, so a chain is repaired once.
+    struct Use {
+      unsigned mesh;
+      Mat4 offset;
+      double weight;
+    };
+    std::vector<std::vector<Use>> uses(nj);
+    mesh_bind.assign(scene->mNumMeshes, {});
+    for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+      const aiMesh* mesh = scene->mMeshes[m];
+      MeshBind& mb = mesh_bind[m];
+      int best = -1;
+      double best_weight = -1;
+      for (unsigned b = 0; b < mesh->mNumBones; ++b) {
+        const aiBone* bone = mesh->mBones[b];
+        const int nd = node_named(bone->mName.C_Str());
+        if (nd < 0 || node_joint[nd] < 0) continue;
+        const Mat4 off = to_mat4(bone->mOffsetMatrix);
+        if (!off.allFinite()) error("bone '" + std::string(bone->mName.C_Str()) + "' has a non-finite offset matrix");
+        double w = 0;
+        for (unsigned k = 0; k < bone->mNumWeights; ++k)
+          if (std::isfinite(bone->mWeights[k].mWeight) && bone->mWeights[k].mWeight > 0) w += bone->mWeights[k].mWeight;
+        const int j = node_joint[nd];
+        uses[j].push_back({m, off, w});
+        if (best < 0 || depth[j] < depth[best] || (depth[j] == depth[best] && w > best_weight)) {
+          best = j;
+          best_weight = w;
+          mb.placement = joint_global[j] * off;
+        }
+      }
+      if (best < 0 || !mesh->mVertices || mesh->mNumVertices == 0) continue;
+      mb.skinned = true;
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+      for (unsigned i = 0; i < mesh->mNumVertices; ++i) {
+        const aiVector3D& v = mesh->mVertices[i];
+        const Eigen::Vector3d p(v.x, v.y, v.z);
+        if (!p.allFinite()) continue;  // refused when the mesh is expanded
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+      if (!(lo.array() <= hi.array()).all()) lo = hi = Eigen::Vector3d::Zero();
+      for (int c = 0; c < 8; ++c)
+        mb.corners.col(c) << (c & 1 ? hi.x() : lo.x()), (c & 2 ? hi.y() : lo.y()), (c & 4 ? hi.z() : lo.z()), 1.0;
+      const Eigen::Matrix<double, 3, 8> placed = (mb.placement * mb.corners).topRows<3>();
+      const double size = (placed.rowwise().maxCoeff() - placed.rowwise().minCoeff()).norm();
+      mb.size = size > 0 && std::isfinite(size) ? size : 1.0;
+      if (!mb.placement.allFinite() || std::abs(mb.placement.topLeftCorner<3, 3>().determinant()) < 1e-300)
+        error("mesh '" + std::string(mesh->mName.C_Str()) + "': its bones' bind matrices are singular");
+    }
+    // Parents first: a joint none of whose bones agrees with its mesh's C takes the
+    // transform that the bone with the most weight states.
+    for (std::size_t j = 0; j < nj; ++j) {
+      const int parent = ch.joints[j].parent;
+      const Mat4 pg = parent < 0 ? Mat4::Identity() : joint_global[parent];
+      joint_global[j] = pg * ch.joints[j].bind_local.matrix();
+      if (uses[j].empty()) continue;
+      double agree = 1e300;
+      const Use* heaviest = &uses[j][0];
+      for (const Use& u : uses[j]) {
+        if (!mesh_bind[u.mesh].skinned) continue;
+        agree = std::min(agree, bind_deviation(mesh_bind[u.mesh], joint_global[j] * u.offset));
+        if (u.weight > heaviest->weight) heaviest = &u;
+      }
+      if (agree <= kBindTolerance || !mesh_bind[heaviest->mesh].skinned) continue;
+      const Mat4 target = mesh_bind[heaviest->mesh].placement * heaviest->offset.inverse();
+      const Mat4 local = pg.inverse() * target;
+      if (!local.allFinite()) continue;
+      repairs.push_back({int(j), ch.joints[j].bind_local, agree});
+      ch.joints[j].bind_local = Transform::from_matrix(local);
+      joint_global[j] = pg * ch.joints[j].bind_local.matrix();
+    }
+    std::size_t reported = 0;
+    const Repair* worst = nullptr;
+    for (const Repair& r : repairs)
+      if (r.deviation > kBindWarning) {
+        ++reported;
+        if (!worst || r.deviation > worst->deviation) worst = &r;
+      }
+    if (worst)
+      warn(std::to_string(reported) + (reported == 1 ? " joint is" : " joints are") +
+           " not at the skin's bind pose in the file (worst '" +
+           ch.joints[worst->joint].name + "', off by " + fmt(worst->deviation) +
+           " of the mesh's size): their rest transforms are the bind pose; the clips keep the file's values");
+  }
+
+  // The clips sample the file's transform where they have no keys (assimp's convention):
+  // after a repair that is no longer bind_local, so it becomes a key.
+  void keep_file_transforms_in_clips() {
+    for (Clip& clip : ch.clips) {
+      for (const Repair& r : repairs) {
+        auto it = std::find_if(clip.tracks.begin(), clip.tracks.end(), [&](const JointTrack& t) { return t.joint == r.joint; });
+        if (it == clip.tracks.end()) {
+          JointTrack t;
+          t.joint = r.joint;
+          clip.tracks.push_back(std::move(t));
+          it = std::prev(clip.tracks.end());
+        }
+        if (it->translations.empty()) it->translation_times = {0.0}, it->translations = {r.file.translation};
+        if (it->rotations.empty()) it->rotation_times = {0.0}, it->rotations = {r.file.rotation};
+        if (it->scales.empty()) it->scale_times = {0.0}, it->scales = {r.file.scale};
+      }
+      std::sort(clip.tracks.begin(), clip.tracks.end(), [](const auto& x, const auto& y) { return x.joint < y.joint; });
+    }
+  }
+
   std::map<std::pair<int, std::uint64_t>, std::vector<std::uint32_t>> bone_lookup;
   std::uint32_t bone_for(int joint, const Mat4& ib) {
     // Bones with the same joint and (to 1e-6 relative) the same inverse bind are one bone.
@@ -261,35 +411,24 @@ struct Importer {
   std::size_t missing_normal_meshes = 0, renormalised = 0, unweighted = 0, orphan_bones = 0;
   double worst_sum_error = 0;
 
-  void expand_mesh(const aiMesh* mesh, int node) {
+  void expand_mesh(unsigned mesh_index, int node) {
+    const aiMesh* mesh = scene->mMeshes[mesh_index];
     const std::string mname = mesh->mName.length ? mesh->mName.C_Str() : "#" + std::to_string(rep.meshes);
-    const Mat4& g = node_global[node];
-    const Eigen::Matrix3d a = g.topLeftCorner<3, 3>();
-    const Eigen::Matrix3d nmat = a.inverse().transpose();
     const int joint = node_joint[node];
+    // Vertices with weights are placed by the mesh's bind placement C; those without ride
+    // rigidly on the mesh node, placed by its transform g.
+    const Mat4& g = joint_global[joint];
+    const MeshBind& mb = mesh_bind[mesh_index];
+    const Mat4& c_bind = mb.skinned ? mb.placement : g;
+    const Eigen::Matrix3d a = c_bind.topLeftCorner<3, 3>();
     const std::uint32_t base = static_cast<std::uint32_t>(split.size());
     const unsigned nv = mesh->mNumVertices;
     if (!mesh->mVertices || nv == 0) return;
     ++rep.meshes;
     rep.raw_vertices += nv;
-    bool normals_ok = mesh->mNormals != nullptr;
-    for (unsigned i = 0; i < nv; ++i) {
-      const aiVector3D& v = mesh->mVertices[i];
-      if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
-        error("mesh '" + mname + "' vertex " + std::to_string(i) + " has a non-finite position");
-      SplitVertex s;
-      s.p = (g * Eigen::Vector4d(v.x, v.y, v.z, 1)).head<3>();
-      if (normals_ok) {
-        const aiVector3D& n = mesh->mNormals[i];
-        const Eigen::Vector3d nn = nmat * Eigen::Vector3d(n.x, n.y, n.z);
-        if (!nn.allFinite() || nn.norm() < 1e-12) normals_ok = false;
-        else s.n = nn.normalized();
-      }
-      split.push_back(std::move(s));
-    }
     // Weights: aiBone per joint; mOffsetMatrix maps mesh space to bone space, so in
-    // character space the inverse bind is offset · G_node⁻¹.
-    const Mat4 g_inv = g.inverse();
+    // character space the inverse bind is offset · C⁻¹.
+    const Mat4 c_inv = c_bind.inverse(), g_inv = g.inverse();
     std::vector<std::vector<std::pair<std::uint32_t, double>>> w(nv);
     for (unsigned b = 0; b < mesh->mNumBones; ++b) {
       const aiBone* bone = mesh->mBones[b];
@@ -303,7 +442,7 @@ struct Importer {
       }
       const Mat4 off = to_mat4(bone->mOffsetMatrix);
       if (!off.allFinite()) error("bone '" + std::string(bone->mName.C_Str()) + "' has a non-finite offset matrix");
-      const std::uint32_t bi = bone_for(node_joint[bn], off * g_inv);
+      const std::uint32_t bi = bone_for(node_joint[bn], off * c_inv);
       for (unsigned k = 0; k < bone->mNumWeights; ++k) {
         const auto& vw = bone->mWeights[k];
         if (vw.mVertexId >= nv) error("bone '" + std::string(bone->mName.C_Str()) + "' weights vertex " +
@@ -311,6 +450,23 @@ struct Importer {
         if (!std::isfinite(vw.mWeight) || vw.mWeight <= 0) continue;
         w[vw.mVertexId].push_back({bi, vw.mWeight});
       }
+    }
+    bool normals_ok = mesh->mNormals != nullptr;
+    const Eigen::Matrix3d n_bind = a.inverse().transpose(), n_rigid = g.topLeftCorner<3, 3>().inverse().transpose();
+    for (unsigned i = 0; i < nv; ++i) {
+      const aiVector3D& v = mesh->mVertices[i];
+      if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+        error("mesh '" + mname + "' vertex " + std::to_string(i) + " has a non-finite position");
+      const bool rigid = w[i].empty();
+      SplitVertex s;
+      s.p = ((rigid ? g : c_bind) * Eigen::Vector4d(v.x, v.y, v.z, 1)).head<3>();
+      if (normals_ok) {
+        const aiVector3D& n = mesh->mNormals[i];
+        const Eigen::Vector3d nn = (rigid ? n_rigid : n_bind) * Eigen::Vector3d(n.x, n.y, n.z);
+        if (!nn.allFinite() || nn.norm() < 1e-12) normals_ok = false;
+        else s.n = nn.normalized();
+      }
+      split.push_back(std::move(s));
     }
     std::uint32_t rigid_bone = UINT32_MAX;
     for (unsigned i = 0; i < nv; ++i) {
@@ -635,11 +791,12 @@ struct Importer {
     ch.name = std::filesystem::path(path).stem().string();
     read_nodes();
     make_joints();
+    bind_pose();
     for (std::size_t i = 0; i < nodes.size(); ++i)
       for (unsigned k = 0; k < nodes[i]->mNumMeshes; ++k) {
         const unsigned m = nodes[i]->mMeshes[k];
         if (m >= scene->mNumMeshes) error("node '" + std::string(nodes[i]->mName.C_Str()) + "' names a missing mesh");
-        expand_mesh(scene->mMeshes[m], static_cast<int>(i));
+        expand_mesh(m, static_cast<int>(i));
       }
     if (split.empty() || split_tris.empty()) error("no triangles");
     if (missing_normal_meshes)
@@ -660,6 +817,7 @@ struct Importer {
     weld();
     compute_rest_tangents(ch);
     read_animations();
+    keep_file_transforms_in_clips();
     try {
       ch.validate("imported character");
     } catch (const Error& e) {

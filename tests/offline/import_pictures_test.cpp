@@ -30,13 +30,13 @@ TEST(PosePictures, DefaultCharacterThreeFrames) {
     all.min = f == 0 ? b.min : all.min.cwiseMin(b.min);
     all.max = f == 0 ? b.max : all.max.cwiseMax(b.max);
   }
-  // The character stands along +z in its bind pose (its longest rest extent); in
+  // The character's bind pose (t = 0) lies along +y (its longest rest extent, issue 24): in
   // `Epileptisch` it lies on the floor (z up) and convulses, so look from the side and
   // above. ZHSKIN_POSE_VIEW="x,y,z" tries another view direction.
   const Box3 rest = bounding_box(c.rest_positions);
   int up_axis = 0;
   (rest.max - rest.min).maxCoeff(&up_axis);
-  EXPECT_EQ(up_axis, 2);
+  EXPECT_EQ(up_axis, 1);
   const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
   Eigen::Vector3d view(1.0, -0.35, 0.75);
   if (const char* v = std::getenv("ZHSKIN_POSE_VIEW")) std::sscanf(v, "%lf,%lf,%lf", &view.x(), &view.y(), &view.z());

@@ -13,6 +13,7 @@
 #include <functional>
 #include <map>
 
+#include "bind_pose_check.hpp"
 #include "test_support.hpp"
 #include "zhskin/character.hpp"
 #include "zhskin/character_import.hpp"
@@ -173,7 +174,9 @@ double worst_pose_error(const std::string& rel, const std::string& clip_name, do
   const aiAnimation* anim = nullptr;
   double tps = 25;
   for (unsigned a = 0; a < s->mNumAnimations; ++a)
-    if (clip_name == s->mAnimations[a]->mName.C_Str()) {
+    // An unnamed clip is called animation<a> by the importer.
+    if (clip_name == s->mAnimations[a]->mName.C_Str() ||
+        (s->mAnimations[a]->mName.length == 0 && clip_name == "animation" + std::to_string(a))) {
       anim = s->mAnimations[a];
       tps = anim->mTicksPerSecond > 0 ? anim->mTicksPerSecond : 25;
     }
@@ -226,20 +229,100 @@ TEST(Import, DefaultCharacterCountsAndClip) {
 }
 
 TEST(Import, WeldKeepsSplitPositionsAndNormals) {
-  const auto imp = import_character(model(kDefault));
-  AssimpScene ai(model(kDefault), aiProcess_Triangulate | aiProcess_SortByPType);
-  const aiScene* s = ai.get();
-  ASSERT_NE(s, nullptr);
-  // At bind (the nodes' own transforms, no animation) every split vertex lies where its
-  // welded vertex lies, to the weld tolerance.
-  const Reference ref = assimp_reference(s, nullptr, 0, 1);
-  const double diag = bounding_box(imp.character.rest_positions).diagonal();
-  const auto skinned = skin_reference(imp.character, pose_skinning_matrices(imp.character, rest_pose(imp.character)));
-  double worst = 0;
-  for (std::size_t i = 0; i < ref.positions.size(); ++i)
-    worst = std::max(worst, (skinned.positions[imp.report.split_to_welded[i]] - ref.positions[i]).norm());
-  std::printf("bind pose: worst |ours - assimp| = %.3g (diagonal %.3g)\n", worst, diag);
-  EXPECT_LT(worst, 1e-4 * diag);
+  // At bind (the nodes' own transforms, no animation; in these files they are the pose the
+  // skin was bound in) every split vertex lies where its welded vertex lies, to the weld
+  // tolerance, both skinned at the rest pose and as stored.
+  for (const char* rel : {kDefault, "X/Testwuson.X", "glTF2/simple_skin/simple_skin.gltf"}) {
+    SCOPED_TRACE(rel);
+    const auto imp = import_character(model(rel));
+    AssimpScene ai(model(rel), aiProcess_Triangulate | aiProcess_SortByPType);
+    const aiScene* s = ai.get();
+    ASSERT_NE(s, nullptr);
+    const Reference ref = assimp_reference(s, nullptr, 0, 1);
+    const double diag = bounding_box(imp.character.rest_positions).diagonal();
+    const auto skinned = skin_reference(imp.character, pose_skinning_matrices(imp.character, rest_pose(imp.character)));
+    double worst = 0, worst_stored = 0;
+    for (std::size_t i = 0; i < ref.positions.size(); ++i) {
+      const auto w = imp.report.split_to_welded[i];
+      if (w == UINT32_MAX) continue;
+      worst = std::max(worst, (skinned.positions[w] - ref.positions[i]).norm());
+      worst_stored = std::max(worst_stored, (imp.character.rest_positions[w].cast<double>() - ref.positions[i]).norm());
+    }
+    std::printf("%s bind pose: worst |ours - assimp| = %.3g skinned, %.3g stored (diagonal %.3g)\n", rel, worst,
+                worst_stored, diag);
+    EXPECT_LT(worst, 1e-4 * diag);
+    EXPECT_LT(worst_stored, 1e-4 * diag);
+  }
+}
+
+// Issue 24: every character the tests use, skinned at its rest pose, gives back its stored
+// rest positions, normals and tangents (tests/support/bind_pose_check.hpp).
+TEST(Import, StoredRestGeometryIsTheBindPose) {
+  for (const char* rel : {kDefault, "X/Testwuson.X", "FBX/animation_with_skeleton.fbx", "X/anim_test.x",
+                          "glTF2/simple_skin/simple_skin.gltf"}) {
+    SCOPED_TRACE(rel);
+    const Character c = import_character(model(rel)).character;
+    const test::BindPoseError e = test::bind_pose_error(c);
+    std::printf("%s: bind pose vs stored rest: position %.3g of the diagonal %.4g, normal %.3g rad, tangent %.3g rad\n",
+                rel, e.position, e.diagonal, e.normal, e.tangent);
+    EXPECT_LT(e.position, test::kBindPositionTolerance);
+    EXPECT_LT(e.normal, test::kBindAngleTolerance);
+    EXPECT_LT(e.tangent, test::kBindAngleTolerance);
+  }
+}
+
+TEST(Import, DefaultCharacterStandsAlongY) {
+  // The box issue 24 measured from zhskin's own skinning at the bind pose:
+  // [-0.309 -1.024 -0.297]..[0.277 0.790 0.081], diagonal 1.9438.
+  const Box3 box = bounding_box(import_character(model(kDefault)).character.rest_positions);
+  const Eigen::Vector3d size = box.max - box.min;
+  EXPECT_NEAR(box.diagonal(), 1.9438, 1e-3);
+  EXPECT_GT(size.y(), 2 * size.x());
+  EXPECT_GT(size.y(), 2 * size.z());
+  EXPECT_NEAR(box.min.y(), -1.024, 1e-3);
+  EXPECT_NEAR(box.max.y(), 0.790, 1e-3);
+}
+
+TEST(Import, JointsNotAtTheBindPoseInTheFileAreRepaired) {
+  // In these two files the node transforms of some joints hold another pose than the one
+  // the skin was bound in (their bones disagree with the rest about the mesh's placement):
+  // FBX/animation_with_skeleton.fbx's Bone.005 by 44 % of the mesh's size, X/anim_test.x's
+  // joint2 by 1.7 %. The bones' bind places the mesh where its node puts it, so the stored
+  // rest geometry must be the mesh node's transform times the file's vertices (assimp's
+  // scene, no weld), and a warning names the joint.
+  struct Case {
+    const char* file;
+    const char* joint;
+  };
+  for (const Case& k : {Case{"FBX/animation_with_skeleton.fbx", "'Bone.005'"}, Case{"X/anim_test.x", "'joint2'"}}) {
+    SCOPED_TRACE(k.file);
+    const auto imp = import_character(model(k.file));
+    EXPECT_TRUE(has_warning(imp.report, "not at the skin's bind pose in the file (worst " + std::string(k.joint)));
+    AssimpScene ai(model(k.file), aiProcess_Triangulate | aiProcess_SortByPType);
+    const aiScene* s = ai.get();
+    ASSERT_NE(s, nullptr);
+    std::vector<Eigen::Vector3d> placed;  // G_node · v, meshes in node order
+    std::function<void(const aiNode*, const Eigen::Matrix4d&)> walk = [&](const aiNode* n, const Eigen::Matrix4d& parent) {
+      const Eigen::Matrix4d g = parent * ai_mat(n->mTransformation);
+      for (unsigned m = 0; m < n->mNumMeshes; ++m) {
+        const aiMesh* mesh = s->mMeshes[n->mMeshes[m]];
+        for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
+          const aiVector3D p = mesh->mVertices[v];
+          placed.push_back((g * Eigen::Vector4d(p.x, p.y, p.z, 1)).head<3>());
+        }
+      }
+      for (unsigned c = 0; c < n->mNumChildren; ++c) walk(n->mChildren[c], g);
+    };
+    walk(s->mRootNode, Eigen::Matrix4d::Identity());
+    ASSERT_EQ(placed.size(), imp.report.split_to_welded.size());
+    const double diag = bounding_box(imp.character.rest_positions).diagonal();
+    double worst = 0;
+    for (std::size_t i = 0; i < placed.size(); ++i)
+      if (imp.report.split_to_welded[i] != UINT32_MAX)
+        worst = std::max(worst, (imp.character.rest_positions[imp.report.split_to_welded[i]].cast<double>() - placed[i]).norm());
+    std::printf("%s: stored rest vs the mesh node's placement: worst %.3g (diagonal %.4g)\n", k.file, worst, diag);
+    EXPECT_LT(worst, 1e-5 * diag);
+  }
 }
 
 TEST(Import, AnimatedPosesMatchAssimpSkinning) {
@@ -249,8 +332,11 @@ TEST(Import, AnimatedPosesMatchAssimpSkinning) {
     const char* file;
     const char* clip;
   };
+  // The last three have joints repaired to the bind pose (or a mesh placed by its bones,
+  // not its node): their clips must still play as assimp plays them.
   for (const Case& k : {Case{kDefault, "Epileptisch"}, Case{"X/Testwuson.X", "Wuson_Run"},
-                        Case{"X/Testwuson.X", "Wuson_Walk"}}) {
+                        Case{"X/Testwuson.X", "Wuson_Walk"}, Case{"FBX/animation_with_skeleton.fbx", "Armature|ArmatureAction"},
+                        Case{"X/anim_test.x", "cylinder_test"}, Case{"glTF2/simple_skin/simple_skin.gltf", "animation0"}}) {
     const auto c = import_character(model(k.file)).character;
     const double dur = c.clip(k.clip).duration;
     for (double u : {0.0, 0.137, 0.5, 0.81, 1.0}) {

@@ -8,6 +8,7 @@
 #include <functional>
 #include <map>
 
+#include "bind_pose_check.hpp"
 #include "test_support.hpp"
 #include "zhskin/character.hpp"
 #include "zhskin/error.hpp"
@@ -296,6 +297,32 @@ TEST(CharacterFile, RoundTripsBitExactly) {
   EXPECT_EQ(w.bytes(), bytes);
 }
 
+TEST(CharacterFile, VersionOneFilesAreStillRead) {
+  // Version 2 changed what the rest geometry means (the bind pose), not the layout: a file
+  // written as version 1 reads to the same character.
+  const Character c = two_joint_character();
+  BinaryWriter w;
+  write_character(w, c);
+  std::uint32_t version;
+  std::memcpy(&version, w.bytes().data() + 8, 4);
+  EXPECT_EQ(version, 2u);
+  version = 1;
+  std::memcpy(w.bytes().data() + 8, &version, 4);
+  const std::string p = test::temp_dir() + "/v1.zhchar";
+  write_file_atomic(p, w.bytes());
+  const Character d = load_character(p);
+  BinaryWriter again;
+  write_character(again, d);
+  std::memcpy(again.bytes().data() + 8, &version, 4);
+  EXPECT_EQ(again.bytes(), w.bytes());
+  // Version 3 is not.
+  version = 3;
+  std::memcpy(w.bytes().data() + 8, &version, 4);
+  write_file_atomic(p, w.bytes());
+  EXPECT_NE(expect_error([&] { load_character(p); }).find("character file version 3 is not supported (this zhskin reads 1..2)"),
+            std::string::npos);
+}
+
 TEST(CharacterFile, EmbedsInALargerFile) {
   const Character c = make_cavity_box().character;
   BinaryWriter w;
@@ -332,9 +359,9 @@ TEST(CharacterFile, BadFilesAreOneLineErrors) {
   std::vector<std::uint8_t> garbage(500);
   for (std::size_t i = 0; i < garbage.size(); ++i) garbage[i] = std::uint8_t(i * 31 + 7);
   EXPECT_NE(load_bytes(garbage, "garbage.zhchar").find("not a zhskin character"), std::string::npos);
-  auto v2 = good;
-  v2[8] = 2;
-  EXPECT_NE(load_bytes(v2, "v2.zhchar").find("version 2"), std::string::npos);
+  auto v3 = good;
+  v3[8] = 3;
+  EXPECT_NE(load_bytes(v3, "v3.zhchar").find("version 3"), std::string::npos);
   auto trailing = good;
   trailing.push_back(0);
   load_bytes(trailing, "trailing.zhchar");
@@ -517,4 +544,42 @@ TEST(Features, InvariantToGlobalPlacement) {
     const Eigen::Vector3d expect = r * (r0 * s0.positions[i] + Eigen::Vector3d(0.5, 0.25, -2)) + Eigen::Vector3d(3, -1, 8);
     EXPECT_LT((s1.positions[i] - expect).norm(), 1e-12);
   }
+}
+
+// ---- the stored rest geometry is the bind pose (issue 24) -----------------------------
+
+TEST(BindPose, ProceduralCharactersSkinToTheirRestGeometry) {
+  struct Case {
+    const char* name;
+    Character c;
+  };
+  const Case cases[] = {{"tube", make_bending_tube().character},
+                        {"tube without plane", make_bending_tube({.with_plane = false}).character},
+                        {"small tube", make_bending_tube({.segments = 6, .rings = 5, .with_plane = false}).character},
+                        {"cavity box", make_cavity_box().character},
+                        {"two-joint character", two_joint_character()}};
+  for (const Case& k : cases) {
+    const test::BindPoseError e = test::bind_pose_error(k.c);
+    std::printf("%s: bind pose vs stored rest: position %.3g of the diagonal %.3g, normal %.3g rad, tangent %.3g rad\n",
+                k.name, e.position, e.diagonal, e.normal, e.tangent);
+    EXPECT_LT(e.position, test::kBindPositionTolerance) << k.name;
+    EXPECT_LT(e.normal, test::kBindAngleTolerance) << k.name;
+    EXPECT_LT(e.tangent, test::kBindAngleTolerance) << k.name;
+  }
+}
+
+TEST(BindPose, TheCheckSeesRestGeometryThatIsNotTheBindPose) {
+  // What issue 24 found in the import: rest positions carrying a transform (here a quarter
+  // turn about x) that the inverse binds fold back out. Skinning is the same at every pose,
+  // but the stored geometry is not what the rest pose shows: the check must say so.
+  Character c = make_bending_tube({.with_plane = false}).character;
+  Mat4 turn = Mat4::Identity();
+  turn.topLeftCorner<3, 3>() = rodrigues(Eigen::Vector3d::UnitX(), kPi / 2);
+  for (auto& p : c.rest_positions) p = (turn.topLeftCorner<3, 3>() * p.cast<double>()).cast<float>();
+  for (auto& n : c.rest_normals) n = (turn.topLeftCorner<3, 3>() * n.cast<double>()).cast<float>();
+  compute_rest_tangents(c);
+  for (auto& b : c.bones) b.inverse_bind = b.inverse_bind * turn.inverse();
+  const test::BindPoseError e = test::bind_pose_error(c);
+  EXPECT_GT(e.position, 0.1);
+  EXPECT_GT(e.normal, 1.0);
 }
