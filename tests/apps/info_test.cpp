@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <set>
 
 #include "test_support.hpp"
@@ -22,6 +23,24 @@ TEST(InfoCli, DefaultCharacter) {
   EXPECT_NE(r.output.find("bones:       54"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("Epileptisch"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("15378 raw"), std::string::npos) << r.output;
+}
+
+TEST(InfoCli, DefaultCharacterBoxIsTheBindPose) {
+  // Issue 24: the box is the bind pose's, standing along +y (diagonal 1.9438 from skinning
+  // at the bind pose), not the mesh frames' (along z, diagonal 2.1355).
+  const auto r = run_command(quoted(cli_path()) + " info --json " + quoted(zhskin::test::assimp_model("X/BCN_Epileptic.X")));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  double size[3], d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    size[k] = j["bbox_max"][k].get<double>() - j["bbox_min"][k].get<double>();
+    d2 += size[k] * size[k];
+  }
+  EXPECT_NEAR(std::sqrt(d2), 1.9438, 1e-3);
+  EXPECT_GT(size[1], 2 * size[0]);
+  EXPECT_GT(size[1], 2 * size[2]);
+  const auto t = run_command(quoted(cli_path()) + " info " + quoted(zhskin::test::assimp_model("X/BCN_Epileptic.X")));
+  EXPECT_NE(t.output.find("(diagonal 1.94379)"), std::string::npos) << t.output;
 }
 
 TEST(InfoCli, TestwusonJson) {
