@@ -57,6 +57,29 @@ std::string short_message(std::string why) {
   return why;
 }
 
+// An error from assimp as one line that says it is assimp's, and what to try where there is
+// something to try (docs/characters.md, "When the importer refuses a file").
+std::string importer_message(const std::string& what, const std::string& ext) {
+  const std::string why = short_message(what);
+  if (why.empty()) return "the importer (assimp) read nothing (an unknown format or a corrupt file)";
+  std::string tip;
+  auto has = [&](const char* s) { return why.find(s) != std::string::npos; };
+  if (has("No suitable reader found"))
+    tip = "assimp has no reader for " + (ext.empty() ? std::string("this file") : "'" + ext + "' files") +
+          " or does not recognise its content: export it as glTF 2 (.glb), FBX or Collada (.dae)";
+  else if (has("could not open referenced file") || has("Unable to open file"))
+    tip = "the file refers to another file that is missing: keep the files it refers to beside it";
+  else if (has("MDL sequence file"))
+    tip = "this is a sequence file of a Half-Life model: give the model's main .mdl";
+  else if (has("No meshes remaining"))
+    tip = "the file holds no triangles; points and lines are dropped";
+  else if (has("Validation failed"))
+    tip = "the scene assimp built breaks its own rules: re-export the file, or try another format";
+  else if (has("XML parse error") || has("malformed XML"))
+    tip = "assimp 5.2 cannot parse this XML file: re-export it, or try another format";
+  return "the importer (assimp) says: " + why + (tip.empty() ? "" : " (" + tip + ")");
+}
+
 // Runs f on a thread with a kImportStackBytes stack; rethrows what it throws.
 void run_with_large_stack(const std::function<void()>& f) {
   struct Job {
@@ -366,9 +389,8 @@ struct Importer {
       }
     if (worst)
       warn(std::to_string(reported) + (reported == 1 ? " joint is" : " joints are") +
-           " not at the skin's bind pose in the file (worst '" +
-           ch.joints[worst->joint].name + "', off by " + fmt(worst->deviation) +
-           " of the mesh's size): their rest transforms are the bind pose; the clips keep the file's values");
+           " not at the skin's bind pose in the file (worst '" + ch.joints[worst->joint].name + "', off by " +
+           fmt(worst->deviation) + " of the mesh's size): rest pose set to the bind pose; the clips keep the file's values");
   }
 
   // The clips sample the file's transform where they have no keys (assimp's convention):
@@ -688,6 +710,38 @@ struct Importer {
     if (dropped) warn(where + ": " + std::to_string(dropped) + " keys with repeated or non-finite times/values dropped");
   }
 
+  // The clip durations as the file states them (ticks), before keep_stated_durations
+  // extends the scene's for assimp's validation.
+  std::vector<double> stated_ticks;
+
+  // assimp's validation refuses a key more than 0.001 tick past the stated duration ("is
+  // larger than aiAnimation::mDuration"), a common exporter quirk (a key one tick past the
+  // end). zhskin's own rule extends such a clip, with a warning (read_animations): so the
+  // stated durations are kept here and the scene's extended to its last key before the
+  // validation runs; every other check of the validation stays. Null arrays are left for
+  // the validation to refuse.
+  void keep_stated_durations(aiScene* s) {
+    if (!s->mAnimations) return;
+    for (unsigned a = 0; a < s->mNumAnimations; ++a) {
+      aiAnimation* an = s->mAnimations[a];
+      stated_ticks.push_back(an ? an->mDuration : 0.0);
+      if (!an || !an->mChannels || !(an->mDuration > 0)) continue;
+      double last = an->mDuration;
+      auto scan = [&](const auto* keys, unsigned n) {
+        if (keys)
+          for (unsigned k = 0; k < n; ++k)
+            if (std::isfinite(keys[k].mTime)) last = std::max(last, keys[k].mTime);
+      };
+      for (unsigned c = 0; c < an->mNumChannels; ++c)
+        if (const aiNodeAnim* na = an->mChannels[c]) {
+          scan(na->mPositionKeys, na->mNumPositionKeys);
+          scan(na->mRotationKeys, na->mNumRotationKeys);
+          scan(na->mScalingKeys, na->mNumScalingKeys);
+        }
+      an->mDuration = last;
+    }
+  }
+
   void read_animations() {
     for (unsigned a = 0; a < scene->mNumAnimations; ++a) {
       const aiAnimation* an = scene->mAnimations[a];
@@ -709,7 +763,8 @@ struct Importer {
         tps = opt.default_ticks_per_second;
       }
       clip.ticks_per_second = tps;
-      const double stated = std::isfinite(an->mDuration) && an->mDuration > 0 ? an->mDuration / tps : 0.0;
+      const double stated_tick = a < stated_ticks.size() ? stated_ticks[a] : an->mDuration;
+      const double stated = std::isfinite(stated_tick) && stated_tick > 0 ? stated_tick / tps : 0.0;
       double last = 0;
       if (an->mNumMeshChannels || an->mNumMorphMeshChannels)
         warn("animation '" + clip.name + "': mesh / morph channels are not supported and were ignored");
@@ -767,21 +822,25 @@ struct Importer {
   void run(const void* memory = nullptr, std::size_t memory_size = 0) {
     Assimp::Importer imp;
     imp.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    const unsigned flags = aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
+    // Read without post-processing, keep the stated clip durations, then validate and
+    // post-process (assimp's validation refuses keys past the stated duration, which
+    // zhskin's own rule turns into a longer clip: keep_stated_durations).
+    const std::string ext = std::filesystem::path(path).extension().string();
     if (memory) {
       if (memory_size == 0) fail(path, "cannot import: empty file");
-      std::string hint = std::filesystem::path(path).extension().string();
-      if (!hint.empty()) hint.erase(0, 1);
-      scene = imp.ReadFileFromMemory(memory, memory_size, flags, hint.c_str());
+      scene = imp.ReadFileFromMemory(memory, memory_size, 0, ext.empty() ? "" : ext.c_str() + 1);
     } else {
-      scene = imp.ReadFile(path, flags);
+      scene = imp.ReadFile(path, 0);
     }
-    if (!scene) {
-      const std::string why = short_message(imp.GetErrorString());
-      fail(path, "cannot import: " + (why.empty() ? std::string("unknown format or corrupt file") : why));
+    if (scene) {
+      keep_stated_durations(const_cast<aiScene*>(scene));
+      scene = imp.ApplyPostProcessing(aiProcess_ValidateDataStructure | aiProcess_Triangulate | aiProcess_SortByPType);
     }
+    if (!scene) fail(path, "cannot import: " + importer_message(imp.GetErrorString(), ext));
     if (!scene->mRootNode) fail(path, "cannot import: the scene has no nodes");
-    if (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) fail(path, "cannot import: incomplete scene (no meshes)");
+    if (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE)
+      fail(path, "cannot import: the importer (assimp) found no meshes in the file (an incomplete scene: a skeleton, "
+                 "animation or camera file?)");
     if (scene->mMetaData) {
       double unit = 0;
       float unitf = 0;
@@ -913,9 +972,10 @@ ImportedCharacter run_isolated(const std::string& path, int cpu_seconds, const s
   }
   if (WIFSIGNALED(st) && (WTERMSIG(st) == SIGXCPU || WTERMSIG(st) == SIGKILL))
     fail(path, "cannot import: the importer (assimp) ran past its CPU-time limit (" + std::to_string(cpu_seconds) +
-                   " s) on this file");
+                   " s) on this file (try another format: export it as glTF 2 (.glb) or FBX)");
   if (WIFSIGNALED(st))
-    fail(path, std::string("cannot import: the importer (assimp) crashed on this file (") + ::strsignal(WTERMSIG(st)) + ")");
+    fail(path, std::string("cannot import: the importer (assimp) crashed on this file (") + ::strsignal(WTERMSIG(st)) +
+                   "; try another format: export it as glTF 2 (.glb) or FBX)");
   if (!WIFEXITED(st) || WEXITSTATUS(st) != 0 || bytes.empty())
     fail(path, "cannot import: the importer (assimp) failed on this file (exit status " +
                    std::to_string(WIFEXITED(st) ? WEXITSTATUS(st) : -1) + ")");

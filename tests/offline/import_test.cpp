@@ -469,6 +469,77 @@ TEST(Import, BadInputIsAOneLineError) {
   EXPECT_NE(e.find("no triangles"), std::string::npos) << e;
 }
 
+namespace {
+
+// X/anim_test.x as assimp reads it (no post-processing), edited by `edit`, written in
+// assimp's own binary format (.assbin), which stores a clip's duration as it is.
+std::string edited_assbin(const std::string& name, const std::function<void(aiScene*)>& edit) {
+  AssimpScene ai(model("X/anim_test.x"), 0);
+  EXPECT_NE(ai.get(), nullptr);
+  static void* lib = ::dlopen("libassimp.so.5", RTLD_NOW | RTLD_LOCAL);
+  auto export_scene = reinterpret_cast<aiReturn (*)(const aiScene*, const char*, const char*, unsigned)>(
+      ::dlsym(lib, "aiExportScene"));
+  EXPECT_NE(export_scene, nullptr);
+  edit(const_cast<aiScene*>(ai.get()));
+  const std::string p = test::temp_dir() + "/" + name;
+  EXPECT_EQ(export_scene(ai.get(), "assbin", p.c_str(), 0), aiReturn_SUCCESS);
+  return p;
+}
+
+}  // namespace
+
+TEST(Import, KeysPastTheStatedDurationExtendTheClip) {
+  // Issue 20: a common exporter quirk, keys running a tick past the stated duration, was
+  // refused by assimp's validation ("... is larger than aiAnimation::mDuration") before
+  // zhskin's documented fix could run. The clip's keys run to 24 ticks (1 s); state 23.
+  const std::string p = edited_assbin("past_duration.assbin", [](aiScene* s) {
+    ASSERT_EQ(s->mNumAnimations, 1u);
+    ASSERT_DOUBLE_EQ(s->mAnimations[0]->mDuration, 24.0);
+    ASSERT_DOUBLE_EQ(s->mAnimations[0]->mTicksPerSecond, 24.0);
+    s->mAnimations[0]->mDuration = 23.0;
+  });
+  {
+    // assimp itself refuses it.
+    AssimpScene ai(p, aiProcess_ValidateDataStructure);
+    EXPECT_EQ(ai.get(), nullptr);
+  }
+  const auto imp = import_character(model("X/anim_test.x"));
+  const auto past = import_character(p);
+  ASSERT_EQ(past.character.clips.size(), 1u);
+  EXPECT_DOUBLE_EQ(past.character.clips[0].duration, 1.0);
+  EXPECT_TRUE(has_warning(past.report, "keys run to 1 s, past the stated duration 0.958333 s; duration extended"));
+  EXPECT_FALSE(has_warning(imp.report, "past the stated duration"));
+  // Everything else is the same character (the .x import differs only in that warning).
+  EXPECT_EQ(past.character.rest_positions, imp.character.rest_positions);
+  EXPECT_EQ(past.character.clips[0].key_count(), imp.character.clips[0].key_count());
+  // From the CLI: exit 0, the warning on one line.
+  const auto r = test::run_command(test::cli_path() + " info " + p);
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("\n  animation 'cylinder_test': keys run to 1 s, past the stated duration 0.958333 s; duration "
+                          "extended\n"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("cylinder_test: 1 s,"), std::string::npos) << r.output;
+}
+
+TEST(Import, OtherValidationFailuresAreStillRefusedAsTheImportersMessage) {
+  // Only the duration check is relaxed: a bone weighting a vertex that does not exist is
+  // still refused by assimp's validation, and the error says so (issue 20, item 5).
+  const std::string p = edited_assbin("bad_weight.assbin", [](aiScene* s) {
+    ASSERT_GT(s->mMeshes[0]->mNumBones, 0u);
+    s->mMeshes[0]->mBones[0]->mWeights[0].mVertexId = 1000000;
+  });
+  const std::string e = expect_error([&] { import_character(p); });
+  EXPECT_NE(e.find(p + ": cannot import: the importer (assimp) says: Validation failed"), std::string::npos) << e;
+  EXPECT_NE(e.find("re-export the file, or try another format"), std::string::npos) << e;
+  // A format assimp has no reader for: the error says which and what to try.
+  const std::string unknown = test::temp_dir() + "/notes.xyz";
+  std::ofstream(unknown) << "not a model\n";
+  const std::string u = expect_error([&] { import_character(unknown); });
+  EXPECT_NE(u.find("cannot import: the importer (assimp) says: No suitable reader found"), std::string::npos) << u;
+  EXPECT_NE(u.find("export it as glTF 2 (.glb), FBX or Collada (.dae)"), std::string::npos) << u;
+}
+
 TEST(Import, UnknownAnimationNameListsTheClips) {
   const auto c = import_character(model("X/Testwuson.X")).character;
   const std::string e = expect_error([&] { c.clip("Wuson_Dance"); });
