@@ -13,13 +13,17 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/sub_clip.hpp"
 
 namespace zhskin::cli {
 
-BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int threads, bool resume,
-                     const std::string& output, bool quiet) {
+BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, int threads, bool resume,
+                     const std::string& output, bool quiet, const std::vector<std::string>& clips) {
   const auto t0 = std::chrono::steady_clock::now();
-  const Character character = load_any_character(input);
+  Character character = load_any_character(input);
+  add_sub_clips(character, clips);
+  BakeSettings settings = settings_in;
+  if (settings.animations.empty()) settings.animations = sub_clip_names(clips);  // not their source again
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
   BakeRun run;
@@ -59,6 +63,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     std::string input, output;
     zhskin::BakeSettings settings;
     std::string augment = zhskin::kDefaultBakeAugment;
+    std::vector<std::string> clips;
     int threads = 0;
     bool resume = false;
   };
@@ -78,12 +83,17 @@ ZHSKIN_COMMAND([](CLI::App& app) {
                   "Extra training poses: none, or a comma list of blend:N, mix:N[:E], perturb:N[:S] (docs/bake.md)")
       ->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue a stopped bake from OUTPUT.partial (same settings only)");
+  cmd->add_option("--clip", a->clips, "Named sub-clip NAME=CLIP:START-END (seconds, or ticks with a t suffix); "
+                                      "repeatable; without --animation only the sub-clips are baked")
+      ->allow_extra_args(false);
   auto distributed = zhskin::cli::add_distributed_bake_options(cmd);
   cmd->callback([a, distributed] {
     a->settings.augment = zhskin::parse_bake_augment(a->augment);
+    if (!a->clips.empty() && (distributed->mpi || !distributed->batch.empty()))
+      throw zhskin::Error("bake: --clip works on a plain bake, not with --mpi or --batch");
     if (zhskin::cli::run_distributed_bake(*distributed, {a->input, a->output, a->settings, a->threads, a->resume}))
       return;
-    zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false);
+    zhskin::cli::run_bake(a->input, a->settings, a->threads, a->resume, a->output, false, a->clips);
   });
 });
 

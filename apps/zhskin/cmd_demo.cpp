@@ -46,7 +46,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 struct DemoOptions {
   std::string out = "out/demo", character = kDefaultCharacter, env = kDefaultEnv;
-  std::vector<std::string> animations;
+  std::vector<std::string> animations, clips;
   int frames = 120, rays = 1024, lobes = 2;
   std::string holdout = "blocks:20";
   int eval_rays = 512, eval_frames = 6;
@@ -123,7 +123,7 @@ void run_demo(const DemoOptions& o) {
   std::printf("== zhskin demo: %s under %s, outputs in %s\n\n", o.character.c_str(), o.env.c_str(), o.out.c_str());
 
   std::printf("== 1/8 character: %s\n", o.character.c_str());
-  run_info(o.character);
+  run_info(o.character, o.clips);
 
   std::printf("\n== 2/8 lighting: %s\n", o.env.c_str());
   const std::string light_png = o.out + "/lighting_sh.png";
@@ -142,8 +142,9 @@ void run_demo(const DemoOptions& o) {
   bake_key << "bake " << file_hash(o.character) << " frames " << bs.frames << " rays " << bs.rays << " seed "
            << bs.seed << " offset " << bs.offset_fraction;
   for (const auto& a : bs.animations) bake_key << " anim " << a;
+  for (const auto& c : o.clips) bake_key << " clip " << c;
   const Json bake = stages.run("bake", bake_path, bake_key.str(), [&] {
-    const BakeSummary s = run_bake(o.character, bs, 0, false, bake_path, false);
+    const BakeSummary s = run_bake(o.character, bs, 0, false, bake_path, false, o.clips);
     return Json{{"seconds", s.seconds}, {"frames", s.frames}, {"vertices", s.vertices},
                 {"mrays_per_second", s.rays_per_second / 1e6}};
   });
@@ -232,6 +233,7 @@ void run_demo(const DemoOptions& o) {
                  ra.model = model_path;
                  ra.env = o.env;
                  ra.brdf = "phong:16";
+                 ra.animation = b.settings.animations.front();  // what was baked (a sub-clip, say)
                  ra.frames = o.animation_frames;
                  ra.compare = true;
                  ra.rays = o.animation_rays;
@@ -268,7 +270,7 @@ void run_demo(const DemoOptions& o) {
   const Json& zhc = eval["methods"]["zhC"];
   report.settings = {{"character", o.character},
                      {"environment", o.env},
-                     {"animations", o.animations.empty() ? std::string("all") : o.animations.front()},
+                     {"animations", o.animations.empty() ? std::string(o.clips.empty() ? "all" : "the --clip sub-clips") : o.animations.front()},
                      {"bake", std::to_string(o.frames) + " frames per clip x " + std::to_string(o.rays) + " rays"},
                      {"fit", std::to_string(o.lobes) + " lobes, hold-out " + o.holdout},
                      {"ground truth", std::to_string(o.eval_frames) + " held-out frames x " +
@@ -340,7 +342,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   auto o = std::make_shared<DemoOptions>();
   cmd->add_option("--out", o->out, "Output directory")->capture_default_str();
   cmd->add_option("--character", o->character, "Character file (any assimp-readable skinned mesh)")->capture_default_str();
-  cmd->add_option("--animation", o->animations, "Clip(s) to use (default: all)");
+  cmd->add_option("--animation", o->animations, "Clip(s) to use (default: all; with --clip, the sub-clips)");
+  cmd->add_option("--clip", o->clips, "Named sub-clip NAME=CLIP:START-END (seconds, or ticks with a t suffix); repeatable")
+      ->allow_extra_args(false);
   cmd->add_option("--env", o->env, "Environment map (.exr or .hdr)")->capture_default_str();
   cmd->add_option("--frames", o->frames, "Frames per animation")->capture_default_str();
   cmd->add_option("--rays", o->rays, "Rays per vertex")->capture_default_str();

@@ -11,8 +11,8 @@
 
 namespace zhskin::cli {
 
-// zhskin info: what a character file holds (text form).
-void run_info(const std::string& file);
+// zhskin info: what a character file holds (text form), with the --clip sub-clips added.
+void run_info(const std::string& file, const std::vector<std::string>& clips = {});
 
 // zhskin light: prints the 16 RGB SH coefficients of MAP; writes map | reconstruction PNG.
 void run_light(const std::string& map_path, const std::string& png, int width);
@@ -22,10 +22,12 @@ struct BakeSummary {
   std::size_t frames = 0, vertices = 0, resumed_frames = 0;
   double rays_per_second = 0;
 };
-// zhskin bake: loads the character, bakes (threads = 0: all cores), writes output
-// atomically (checkpointing to output.partial, resuming from it when asked).
+// zhskin bake: loads the character, adds the --clip sub-clips (zhskin/sub_clip.hpp; with
+// sub-clips and no animations named, the sub-clips alone are baked), bakes (threads = 0: all
+// cores), writes output atomically (checkpointing to output.partial, resuming from it when
+// asked).
 BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int threads, bool resume,
-                     const std::string& output, bool quiet);
+                     const std::string& output, bool quiet, const std::vector<std::string>& clips = {});
 
 struct FitSummary {
   double seconds = 0, model_mb = 0;
