@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "test_support.hpp"
+#include "two_motions.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/character.hpp"
 #include "zhskin/model.hpp"
@@ -22,29 +23,11 @@ namespace {
 std::string cli() { return test::cli_path(); }
 std::string tmp(const std::string& name) { return test::temp_dir() + "/" + name; }
 
-// The tube (no plane) with clip "timeline", 30 ticks per second, 3 s: joint 1 bends about
-// +x from 0 to 90° over 0-1 s, then about +y from 0 to 90° over 2-3 s, keyed every 0.1 s.
+// The tube with clip "timeline" holding two motions (tests/support/two_motions.hpp).
 const std::string& timeline_character() {
   static const std::string path = [] {
-    Character c = make_bending_tube({.segments = 12, .rings = 9, .with_plane = false}).character;
-    Clip clip;
-    clip.name = "timeline";
-    clip.duration = 3;
-    clip.ticks_per_second = 30;
-    JointTrack tr;
-    tr.joint = 1;
-    for (int k = 0; k <= 10; ++k) {
-      tr.rotation_times.push_back(0.1 * k);
-      tr.rotations.push_back(Quat(Eigen::AngleAxisd(0.15708 * k, Eigen::Vector3d::UnitX())));
-    }
-    for (int k = 0; k <= 10; ++k) {
-      tr.rotation_times.push_back(2 + 0.1 * k);
-      tr.rotations.push_back(Quat(Eigen::AngleAxisd(0.15708 * k, Eigen::Vector3d::UnitY())));
-    }
-    clip.tracks.push_back(tr);
-    c.clips = {clip};
     const std::string p = tmp("timeline.zhchar");
-    save_character(p, c);
+    save_character(p, test::two_motion_tube());
     return p;
   }();
   return path;

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "test_support.hpp"
+#include "two_motions.hpp"
 #include "zhskin/character.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/sub_clip.hpp"
@@ -20,12 +21,9 @@ namespace {
 // rotation and scale, each on its own times; 30 ticks per second, 3 s.
 Character timeline_character() {
   Character c = make_bending_tube({.segments = 6, .rings = 5, .with_plane = false}).character;
-  Clip clip;
-  clip.name = "all";
-  clip.duration = 3.0;
-  clip.ticks_per_second = 30;
-  JointTrack tr;
-  tr.joint = 1;
+  Clip clip = test::two_motion_clip("all");  // 3 s, 30 ticks/s; its one track's keys replaced
+  JointTrack& tr = clip.tracks.at(0);
+  tr.rotations.clear();
   tr.translation_times = {0.0, 0.7, 1.9, 3.0};
   tr.translations = {Eigen::Vector3d(0, 0, 0.55), Eigen::Vector3d(0.1, 0, 0.6), Eigen::Vector3d(-0.2, 0.3, 0.5),
                      Eigen::Vector3d(0, 0, 0.55)};
@@ -35,7 +33,6 @@ Character timeline_character() {
   tr.rotations[2].coeffs() = -tr.rotations[2].coeffs();  // a sign flip: slerp takes the short way
   tr.scale_times = {1.1, 2.2};
   tr.scales = {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(1.5, 0.5, 2)};
-  clip.tracks.push_back(tr);
   c.clips.push_back(clip);
   c.validate();
   return c;
@@ -143,17 +140,8 @@ TEST(SubClip, RefusesWhatIsNotARangeOfAClip) {
 
 TEST(SubClip, KeyedRangesFindTheMotions) {
   // Two motions keyed every 0.1 s, 0-1 s and 2-3 s, nothing between: two ranges.
-  Character c = make_bending_tube({.segments = 6, .rings = 5, .with_plane = false}).character;
-  Clip clip;
-  clip.name = "timeline";
-  clip.duration = 3;
-  JointTrack tr;
-  tr.joint = 1;
-  for (int k = 0; k <= 10; ++k) tr.rotation_times.push_back(0.1 * k);
-  for (int k = 0; k <= 10; ++k) tr.rotation_times.push_back(2 + 0.1 * k);
-  for (std::size_t k = 0; k < tr.rotation_times.size(); ++k)
-    tr.rotations.push_back(Quat(Eigen::AngleAxisd(0.1 * double(k), Eigen::Vector3d::UnitX())));
-  clip.tracks.push_back(tr);
+  const Character c = make_bending_tube({.segments = 6, .rings = 5, .with_plane = false}).character;
+  const Clip clip = test::two_motion_clip();
   const ClipKeys k = clip_keys(clip);
   EXPECT_EQ(k.distinct_times, 22u);
   EXPECT_DOUBLE_EQ(k.first, 0);
