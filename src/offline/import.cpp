@@ -333,13 +333,23 @@ struct Importer {
           if (std::isfinite(bone->mWeights[k].mWeight) && bone->mWeights[k].mWeight > 0) w += bone->mWeights[k].mWeight;
         const int j = node_joint[nd];
         uses[j].push_back({m, off, w});
-        if (best < 0 || depth[j] < depth[best] || (depth[j] == depth[best] && w > best_weight)) {
+        // Bones that weight something first, then the shallowest, then the heaviest.
+        const bool better = best < 0 || (w > 0 && !(best_weight > 0)) ||
+                            ((w > 0) == (best_weight > 0) &&
+                             (depth[j] < depth[best] || (depth[j] == depth[best] && w > best_weight)));
+        if (better) {
           best = j;
           best_weight = w;
           mb.placement = joint_global[j] * off;
         }
       }
       if (best < 0 || !mesh->mVertices || mesh->mNumVertices == 0) continue;
+      // A singular bind placement (a zero-scale offset matrix) places nothing: the mesh
+      // keeps its node's transform, as for a mesh without bones.
+      if (!mb.placement.allFinite() || !(std::abs(mb.placement.topLeftCorner<3, 3>().determinant()) > 1e-300)) {
+        mb.placement = Mat4::Identity();
+        continue;
+      }
       mb.skinned = true;
       Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
       for (unsigned i = 0; i < mesh->mNumVertices; ++i) {
@@ -355,8 +365,6 @@ struct Importer {
       const Eigen::Matrix<double, 3, 8> placed = (mb.placement * mb.corners).topRows<3>();
       const double size = (placed.rowwise().maxCoeff() - placed.rowwise().minCoeff()).norm();
       mb.size = size > 0 && std::isfinite(size) ? size : 1.0;
-      if (!mb.placement.allFinite() || std::abs(mb.placement.topLeftCorner<3, 3>().determinant()) < 1e-300)
-        error("mesh '" + std::string(mesh->mName.C_Str()) + "': its bones' bind matrices are singular");
     }
     // Parents first: a joint none of whose bones agrees with its mesh's C takes the
     // transform that the bone with the most weight states.
@@ -366,13 +374,13 @@ struct Importer {
       joint_global[j] = pg * ch.joints[j].bind_local.matrix();
       if (uses[j].empty()) continue;
       double agree = 1e300;
-      const Use* heaviest = &uses[j][0];
+      const Use* heaviest = nullptr;
       for (const Use& u : uses[j]) {
-        if (!mesh_bind[u.mesh].skinned) continue;
+        if (!mesh_bind[u.mesh].skinned || !(u.weight > 0)) continue;  // a bone that weights nothing moves nothing
         agree = std::min(agree, bind_deviation(mesh_bind[u.mesh], joint_global[j] * u.offset));
-        if (u.weight > heaviest->weight) heaviest = &u;
+        if (!heaviest || u.weight > heaviest->weight) heaviest = &u;
       }
-      if (agree <= kBindTolerance || !mesh_bind[heaviest->mesh].skinned) continue;
+      if (!heaviest || agree <= kBindTolerance) continue;
       const Mat4 target = mesh_bind[heaviest->mesh].placement * heaviest->offset.inverse();
       const Mat4 local = pg.inverse() * target;
       if (!local.allFinite()) continue;
