@@ -11,7 +11,8 @@ set(ZHSKIN_FUZZ_READER_SOURCES
   src/runtime/brdf_table_io.cpp src/runtime/character.cpp src/runtime/character_features.cpp
   src/runtime/character_io.cpp src/runtime/image.cpp src/runtime/io.cpp src/runtime/lighting.cpp
   src/runtime/model.cpp src/runtime/sh.cpp src/runtime/zh.cpp
-  src/offline/bake_file.cpp src/offline/bake_augment_spec.cpp src/offline/bake_checkpoint.cpp src/offline/import.cpp)
+  src/offline/bake_file.cpp src/offline/bake_augment_spec.cpp src/offline/bake_checkpoint.cpp src/offline/import.cpp
+  src/offline/import_isolated.cpp)
 list(TRANSFORM ZHSKIN_FUZZ_READER_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/)
 add_library(zhskin_fuzz_readers STATIC ${ZHSKIN_FUZZ_READER_SOURCES})
 target_include_directories(zhskin_fuzz_readers PUBLIC ${PROJECT_SOURCE_DIR}/include)
