@@ -1,42 +1,41 @@
 // Import of skinned, animated meshes through assimp into the runtime Character
 // (zhskin/character_import.hpp; docs/characters.md, "Import").
 //
+// The isolation of the import from hostile files (a forked child, a large stack) is in
+// import_isolated.cpp.
+//
 // Steps: read the scene (triangulate, drop points and lines, validate); order the node
 // tree parents-first and keep the nodes that matter (bone nodes, mesh nodes and their
-// ancestors) as joints; expand every mesh instance into split vertices in character
-// space (the mesh node's global transform applied) with merged, renormalised weights;
-// compute missing normals; weld; drop degenerate triangles; convert the animations.
+// ancestors) as joints; find each skinned mesh's bind placement and repair joints that are
+// not at the bind pose in the file; expand every mesh instance into split vertices in
+// character space at the bind pose with merged, renormalised weights; compute missing
+// normals; weld; drop degenerate triangles; convert the animations.
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
-#include <pthread.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <Eigen/LU>
 #include <algorithm>
-#include <fcntl.h>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <cerrno>
-#include <csignal>
-#include <exception>
-#include <functional>
-#include <cmath>
 #include <filesystem>
-#include <fstream>
+#include <functional>
 #include <map>
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
 
+#include "import_isolated.hpp"
 #include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/io.hpp"
 
 namespace zhskin {
+
+using import_detail::run_isolated;
+using import_detail::run_with_large_stack;
+using import_detail::short_message;
 
 namespace {
 
@@ -44,46 +43,31 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Node hierarchies deeper than this are refused (real skeletons are < 100 deep). assimp's
 // parsers and its scene validation recurse once per level, so the import runs on a thread
-// with a large stack (kImportStackBytes, reserved lazily) that survives far deeper files
-// than the limit instead of overflowing (docs/robustness.md).
+// with a large stack (import_isolated.hpp) that survives far deeper files than the limit
+// instead of overflowing (docs/robustness.md).
 constexpr int kMaxNodeDepth = 1000;
-constexpr std::size_t kImportStackBytes = std::size_t(1) << 30;
 
-// assimp's messages can quote the rest of the file; keep the one line short.
-std::string short_message(std::string why) {
-  std::replace(why.begin(), why.end(), '\n', ' ');
-  std::replace(why.begin(), why.end(), '\r', ' ');
-  if (why.size() > 240) why = why.substr(0, 240) + "...";
-  return why;
-}
-
-// Runs f on a thread with a kImportStackBytes stack; rethrows what it throws.
-void run_with_large_stack(const std::function<void()>& f) {
-  struct Job {
-    const std::function<void()>* f;
-    std::exception_ptr error;
-  } job{&f, nullptr};
-  pthread_attr_t attr;
-  pthread_attr_init(&attr);
-  pthread_attr_setstacksize(&attr, kImportStackBytes);
-  pthread_t thread;
-  auto body = [](void* p) -> void* {
-    auto* j = static_cast<Job*>(p);
-    try {
-      (*j->f)();
-    } catch (...) {
-      j->error = std::current_exception();
-    }
-    return nullptr;
-  };
-  const int rc = pthread_create(&thread, &attr, body, &job);
-  pthread_attr_destroy(&attr);
-  if (rc != 0) {
-    f();  // no thread (resource limits): import on this one
-    return;
-  }
-  pthread_join(thread, nullptr);
-  if (job.error) std::rethrow_exception(job.error);
+// An error from assimp as one line that says it is assimp's, and what to try where there is
+// something to try (docs/characters.md, "When the importer refuses a file").
+std::string importer_message(const std::string& what, const std::string& ext) {
+  const std::string why = short_message(what);
+  if (why.empty()) return "the importer (assimp) read nothing (an unknown format or a corrupt file)";
+  std::string tip;
+  auto has = [&](const char* s) { return why.find(s) != std::string::npos; };
+  if (has("No suitable reader found"))
+    tip = "assimp has no reader for " + (ext.empty() ? std::string("this file") : "'" + ext + "' files") +
+          " or does not recognise its content: export it as glTF 2 (.glb), FBX or Collada (.dae)";
+  else if (has("could not open referenced file") || has("Unable to open file"))
+    tip = "the file refers to another file that is missing: keep the files it refers to beside it";
+  else if (has("MDL sequence file"))
+    tip = "this is a sequence file of a Half-Life model: give the model's main .mdl";
+  else if (has("No meshes remaining"))
+    tip = "the file holds no triangles; points and lines are dropped";
+  else if (has("Validation failed"))
+    tip = "the scene assimp built breaks its own rules: re-export the file, or try another format";
+  else if (has("XML parse error") || has("malformed XML"))
+    tip = "assimp 5.2 cannot parse this XML file: re-export it, or try another format";
+  return "the importer (assimp) says: " + why + (tip.empty() ? "" : " (" + tip + ")");
 }
 
 Mat4 to_mat4(const aiMatrix4x4& a) {
@@ -242,6 +226,162 @@ struct Importer {
     }
   }
 
+  // ---- the bind pose (docs/characters.md, "Spaces and conventions") ----------------------
+  //
+  // Skinning in assimp's convention puts a vertex v of a mesh at Σ_b w_b G_b O_b v (G_b the
+  // bone's node global, O_b its offset matrix). At the rest pose (every joint at bind_local)
+  // the bones of one mesh agree on C = G_b O_b, the mesh's placement at bind, whenever the
+  // file's node transforms are the pose the skin was bound in. The stored rest positions
+  // are then C v, and the inverse binds O_b C⁻¹, so that skinning at the rest pose gives
+  // the rest positions back (S_b = G_b O_b C⁻¹ = I) and every other pose is assimp's.
+  // C is not the mesh node's own transform in general (X/BCN_Epileptic.X: a quarter turn).
+  // A joint whose file transform disagrees with its bones' C (the file holds another pose,
+  // FBX/animation_with_skeleton.fbx) gets the transform the bind matrices state as its
+  // bind_local; the clips keep the file's values as keys where they have none.
+  struct MeshBind {
+    bool skinned = false;                  // some bone of the mesh names a node
+    Mat4 placement = Mat4::Identity();     // C: mesh space -> character space at bind
+    Eigen::Matrix<double, 4, 8> corners;   // the mesh-space bounding box, homogeneous
+    double size = 1;                       // diagonal of C · box
+  };
+  std::vector<MeshBind> mesh_bind;         // per scene mesh
+  std::vector<Mat4> joint_global;          // at the rest pose, after the repairs below
+  struct Repair {
+    int joint;
+    Transform file;      // the file's local transform, kept by the clips
+    double deviation;    // of the file's transform from the bind, × the mesh's size
+  };
+  std::vector<Repair> repairs;
+  // Below this (relative to a mesh's size) bones agree: float noise in the file's matrices.
+  static constexpr double kBindTolerance = 1e-6;
+  // Repairs larger than this are reported (the file's node transforms hold another pose).
+  static constexpr double kBindWarning = 1e-4;
+
+  double bind_deviation(const MeshBind& mb, const Mat4& c) const {
+    return ((c - mb.placement) * mb.corners).colwise().norm().maxCoeff() / mb.size;
+  }
+
+  void bind_pose() {
+    const std::size_t nj = ch.joints.size();
+    std::vector<int> depth(nj, 0);
+    for (std::size_t j = 0; j < nj; ++j) depth[j] = ch.joints[j].parent < 0 ? 0 : depth[ch.joints[j].parent] + 1;
+    joint_global.assign(nj, Mat4::Identity());
+    for (std::size_t j = 0; j < nj; ++j)
+      joint_global[j] = (ch.joints[j].parent < 0 ? Mat4::Identity() : joint_global[ch.joints[j].parent]) *
+                        ch.joints[j].bind_local.matrix();
+    // Each mesh's C from its shallowest bone (the most weight among equals): a child that
+    // disagrees with its parent is the one repaired, so a chain is repaired once.
+    struct Use {
+      unsigned mesh;
+      Mat4 offset;
+      double weight;
+    };
+    std::vector<std::vector<Use>> uses(nj);
+    mesh_bind.assign(scene->mNumMeshes, {});
+    for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+      const aiMesh* mesh = scene->mMeshes[m];
+      MeshBind& mb = mesh_bind[m];
+      int best = -1;
+      double best_weight = -1;
+      for (unsigned b = 0; b < mesh->mNumBones; ++b) {
+        const aiBone* bone = mesh->mBones[b];
+        const int nd = node_named(bone->mName.C_Str());
+        if (nd < 0 || node_joint[nd] < 0) continue;
+        const Mat4 off = to_mat4(bone->mOffsetMatrix);
+        if (!off.allFinite()) error("bone '" + std::string(bone->mName.C_Str()) + "' has a non-finite offset matrix");
+        double w = 0;
+        for (unsigned k = 0; k < bone->mNumWeights; ++k)
+          if (std::isfinite(bone->mWeights[k].mWeight) && bone->mWeights[k].mWeight > 0) w += bone->mWeights[k].mWeight;
+        const int j = node_joint[nd];
+        uses[j].push_back({m, off, w});
+        // Bones that weight something first, then the shallowest, then the heaviest.
+        const bool better = best < 0 || (w > 0 && !(best_weight > 0)) ||
+                            ((w > 0) == (best_weight > 0) &&
+                             (depth[j] < depth[best] || (depth[j] == depth[best] && w > best_weight)));
+        if (better) {
+          best = j;
+          best_weight = w;
+          mb.placement = joint_global[j] * off;
+        }
+      }
+      if (best < 0 || !mesh->mVertices || mesh->mNumVertices == 0) continue;
+      // A singular bind placement (a zero-scale offset matrix) places nothing: the mesh
+      // keeps its node's transform, as for a mesh without bones.
+      if (!mb.placement.allFinite() || !(std::abs(mb.placement.topLeftCorner<3, 3>().determinant()) > 1e-300)) {
+        mb.placement = Mat4::Identity();
+        continue;
+      }
+      mb.skinned = true;
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+      for (unsigned i = 0; i < mesh->mNumVertices; ++i) {
+        const aiVector3D& v = mesh->mVertices[i];
+        const Eigen::Vector3d p(v.x, v.y, v.z);
+        if (!p.allFinite()) continue;  // refused when the mesh is expanded
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+      if (!(lo.array() <= hi.array()).all()) lo = hi = Eigen::Vector3d::Zero();
+      for (int c = 0; c < 8; ++c)
+        mb.corners.col(c) << (c & 1 ? hi.x() : lo.x()), (c & 2 ? hi.y() : lo.y()), (c & 4 ? hi.z() : lo.z()), 1.0;
+      const Eigen::Matrix<double, 3, 8> placed = (mb.placement * mb.corners).topRows<3>();
+      const double size = (placed.rowwise().maxCoeff() - placed.rowwise().minCoeff()).norm();
+      mb.size = size > 0 && std::isfinite(size) ? size : 1.0;
+    }
+    // Parents first: a joint none of whose bones agrees with its mesh's C takes the
+    // transform that the bone with the most weight states.
+    for (std::size_t j = 0; j < nj; ++j) {
+      const int parent = ch.joints[j].parent;
+      const Mat4 pg = parent < 0 ? Mat4::Identity() : joint_global[parent];
+      joint_global[j] = pg * ch.joints[j].bind_local.matrix();
+      if (uses[j].empty()) continue;
+      double agree = 1e300;
+      const Use* heaviest = nullptr;
+      for (const Use& u : uses[j]) {
+        if (!mesh_bind[u.mesh].skinned || !(u.weight > 0)) continue;  // a bone that weights nothing moves nothing
+        agree = std::min(agree, bind_deviation(mesh_bind[u.mesh], joint_global[j] * u.offset));
+        if (!heaviest || u.weight > heaviest->weight) heaviest = &u;
+      }
+      if (!heaviest || agree <= kBindTolerance) continue;
+      const Mat4 target = mesh_bind[heaviest->mesh].placement * heaviest->offset.inverse();
+      const Mat4 local = pg.inverse() * target;
+      if (!local.allFinite()) continue;
+      repairs.push_back({int(j), ch.joints[j].bind_local, agree});
+      ch.joints[j].bind_local = Transform::from_matrix(local);
+      joint_global[j] = pg * ch.joints[j].bind_local.matrix();
+    }
+    std::size_t reported = 0;
+    const Repair* worst = nullptr;
+    for (const Repair& r : repairs)
+      if (r.deviation > kBindWarning) {
+        ++reported;
+        if (!worst || r.deviation > worst->deviation) worst = &r;
+      }
+    if (worst)
+      warn(std::to_string(reported) + (reported == 1 ? " joint is" : " joints are") +
+           " not at the skin's bind pose in the file (worst '" + ch.joints[worst->joint].name + "', off by " +
+           fmt(worst->deviation) + " of the mesh's size): rest pose set to the bind pose; the clips keep the file's values");
+  }
+
+  // The clips sample the file's transform where they have no keys (assimp's convention):
+  // after a repair that is no longer bind_local, so it becomes a key.
+  void keep_file_transforms_in_clips() {
+    for (Clip& clip : ch.clips) {
+      for (const Repair& r : repairs) {
+        auto it = std::find_if(clip.tracks.begin(), clip.tracks.end(), [&](const JointTrack& t) { return t.joint == r.joint; });
+        if (it == clip.tracks.end()) {
+          JointTrack t;
+          t.joint = r.joint;
+          clip.tracks.push_back(std::move(t));
+          it = std::prev(clip.tracks.end());
+        }
+        if (it->translations.empty()) it->translation_times = {0.0}, it->translations = {r.file.translation};
+        if (it->rotations.empty()) it->rotation_times = {0.0}, it->rotations = {r.file.rotation};
+        if (it->scales.empty()) it->scale_times = {0.0}, it->scales = {r.file.scale};
+      }
+      std::sort(clip.tracks.begin(), clip.tracks.end(), [](const auto& x, const auto& y) { return x.joint < y.joint; });
+    }
+  }
+
   std::map<std::pair<int, std::uint64_t>, std::vector<std::uint32_t>> bone_lookup;
   std::uint32_t bone_for(int joint, const Mat4& ib) {
     // Bones with the same joint and (to 1e-6 relative) the same inverse bind are one bone.
@@ -262,35 +402,24 @@ struct Importer {
   std::size_t missing_normal_meshes = 0, renormalised = 0, unweighted = 0, orphan_bones = 0;
   double worst_sum_error = 0;
 
-  void expand_mesh(const aiMesh* mesh, int node) {
+  void expand_mesh(unsigned mesh_index, int node) {
+    const aiMesh* mesh = scene->mMeshes[mesh_index];
     const std::string mname = mesh->mName.length ? mesh->mName.C_Str() : "#" + std::to_string(rep.meshes);
-    const Mat4& g = node_global[node];
-    const Eigen::Matrix3d a = g.topLeftCorner<3, 3>();
-    const Eigen::Matrix3d nmat = a.inverse().transpose();
     const int joint = node_joint[node];
+    // Vertices with weights are placed by the mesh's bind placement C; those without ride
+    // rigidly on the mesh node, placed by its transform g.
+    const Mat4& g = joint_global[joint];
+    const MeshBind& mb = mesh_bind[mesh_index];
+    const Mat4& c_bind = mb.skinned ? mb.placement : g;
+    const Eigen::Matrix3d a = c_bind.topLeftCorner<3, 3>();
     const std::uint32_t base = static_cast<std::uint32_t>(split.size());
     const unsigned nv = mesh->mNumVertices;
     if (!mesh->mVertices || nv == 0) return;
     ++rep.meshes;
     rep.raw_vertices += nv;
-    bool normals_ok = mesh->mNormals != nullptr;
-    for (unsigned i = 0; i < nv; ++i) {
-      const aiVector3D& v = mesh->mVertices[i];
-      if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
-        error("mesh '" + mname + "' vertex " + std::to_string(i) + " has a non-finite position");
-      SplitVertex s;
-      s.p = (g * Eigen::Vector4d(v.x, v.y, v.z, 1)).head<3>();
-      if (normals_ok) {
-        const aiVector3D& n = mesh->mNormals[i];
-        const Eigen::Vector3d nn = nmat * Eigen::Vector3d(n.x, n.y, n.z);
-        if (!nn.allFinite() || nn.norm() < 1e-12) normals_ok = false;
-        else s.n = nn.normalized();
-      }
-      split.push_back(std::move(s));
-    }
     // Weights: aiBone per joint; mOffsetMatrix maps mesh space to bone space, so in
-    // character space the inverse bind is offset · G_node⁻¹.
-    const Mat4 g_inv = g.inverse();
+    // character space the inverse bind is offset · C⁻¹.
+    const Mat4 c_inv = c_bind.inverse(), g_inv = g.inverse();
     std::vector<std::vector<std::pair<std::uint32_t, double>>> w(nv);
     for (unsigned b = 0; b < mesh->mNumBones; ++b) {
       const aiBone* bone = mesh->mBones[b];
@@ -304,7 +433,7 @@ struct Importer {
       }
       const Mat4 off = to_mat4(bone->mOffsetMatrix);
       if (!off.allFinite()) error("bone '" + std::string(bone->mName.C_Str()) + "' has a non-finite offset matrix");
-      const std::uint32_t bi = bone_for(node_joint[bn], off * g_inv);
+      const std::uint32_t bi = bone_for(node_joint[bn], off * c_inv);
       for (unsigned k = 0; k < bone->mNumWeights; ++k) {
         const auto& vw = bone->mWeights[k];
         if (vw.mVertexId >= nv) error("bone '" + std::string(bone->mName.C_Str()) + "' weights vertex " +
@@ -312,6 +441,23 @@ struct Importer {
         if (!std::isfinite(vw.mWeight) || vw.mWeight <= 0) continue;
         w[vw.mVertexId].push_back({bi, vw.mWeight});
       }
+    }
+    bool normals_ok = mesh->mNormals != nullptr;
+    const Eigen::Matrix3d n_bind = a.inverse().transpose(), n_rigid = g.topLeftCorner<3, 3>().inverse().transpose();
+    for (unsigned i = 0; i < nv; ++i) {
+      const aiVector3D& v = mesh->mVertices[i];
+      if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+        error("mesh '" + mname + "' vertex " + std::to_string(i) + " has a non-finite position");
+      const bool rigid = w[i].empty();
+      SplitVertex s;
+      s.p = ((rigid ? g : c_bind) * Eigen::Vector4d(v.x, v.y, v.z, 1)).head<3>();
+      if (normals_ok) {
+        const aiVector3D& n = mesh->mNormals[i];
+        const Eigen::Vector3d nn = (rigid ? n_rigid : n_bind) * Eigen::Vector3d(n.x, n.y, n.z);
+        if (!nn.allFinite() || nn.norm() < 1e-12) normals_ok = false;
+        else s.n = nn.normalized();
+      }
+      split.push_back(std::move(s));
     }
     std::uint32_t rigid_bone = UINT32_MAX;
     for (unsigned i = 0; i < nv; ++i) {
@@ -533,6 +679,38 @@ struct Importer {
     if (dropped) warn(where + ": " + std::to_string(dropped) + " keys with repeated or non-finite times/values dropped");
   }
 
+  // The clip durations as the file states them (ticks), before keep_stated_durations
+  // extends the scene's for assimp's validation.
+  std::vector<double> stated_ticks;
+
+  // assimp's validation refuses a key more than 0.001 tick past the stated duration ("is
+  // larger than aiAnimation::mDuration"), a common exporter quirk (a key one tick past the
+  // end). zhskin's own rule extends such a clip, with a warning (read_animations): so the
+  // stated durations are kept here and the scene's extended to its last key before the
+  // validation runs; every other check of the validation stays. Null arrays are left for
+  // the validation to refuse.
+  void keep_stated_durations(aiScene* s) {
+    if (!s->mAnimations) return;
+    for (unsigned a = 0; a < s->mNumAnimations; ++a) {
+      aiAnimation* an = s->mAnimations[a];
+      stated_ticks.push_back(an ? an->mDuration : 0.0);
+      if (!an || !an->mChannels || !(an->mDuration > 0)) continue;
+      double last = an->mDuration;
+      auto scan = [&](const auto* keys, unsigned n) {
+        if (keys)
+          for (unsigned k = 0; k < n; ++k)
+            if (std::isfinite(keys[k].mTime)) last = std::max(last, keys[k].mTime);
+      };
+      for (unsigned c = 0; c < an->mNumChannels; ++c)
+        if (const aiNodeAnim* na = an->mChannels[c]) {
+          scan(na->mPositionKeys, na->mNumPositionKeys);
+          scan(na->mRotationKeys, na->mNumRotationKeys);
+          scan(na->mScalingKeys, na->mNumScalingKeys);
+        }
+      an->mDuration = last;
+    }
+  }
+
   void read_animations() {
     for (unsigned a = 0; a < scene->mNumAnimations; ++a) {
       const aiAnimation* an = scene->mAnimations[a];
@@ -554,7 +732,8 @@ struct Importer {
         tps = opt.default_ticks_per_second;
       }
       clip.ticks_per_second = tps;
-      const double stated = std::isfinite(an->mDuration) && an->mDuration > 0 ? an->mDuration / tps : 0.0;
+      const double stated_tick = a < stated_ticks.size() ? stated_ticks[a] : an->mDuration;
+      const double stated = std::isfinite(stated_tick) && stated_tick > 0 ? stated_tick / tps : 0.0;
       double last = 0;
       if (an->mNumMeshChannels || an->mNumMorphMeshChannels)
         warn("animation '" + clip.name + "': mesh / morph channels are not supported and were ignored");
@@ -610,31 +789,27 @@ struct Importer {
 
   // memory: the file's bytes (import_character_from_memory) instead of reading path.
   void run(const void* memory = nullptr, std::size_t memory_size = 0) {
-    if (!memory) {
-      std::error_code ec;
-      const auto st = std::filesystem::status(path, ec);
-      if (ec || !std::filesystem::exists(st)) fail(path, "cannot open: no such file");
-      if (!std::filesystem::is_regular_file(st)) fail(path, "cannot open: not a regular file");
-      std::ifstream probe(path, std::ios::binary);
-      if (!probe) fail(path, "cannot open: not readable");
-    }
     Assimp::Importer imp;
     imp.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    const unsigned flags = aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
+    // Read without post-processing, keep the stated clip durations, then validate and
+    // post-process (assimp's validation refuses keys past the stated duration, which
+    // zhskin's own rule turns into a longer clip: keep_stated_durations).
+    const std::string ext = std::filesystem::path(path).extension().string();
     if (memory) {
       if (memory_size == 0) fail(path, "cannot import: empty file");
-      std::string hint = std::filesystem::path(path).extension().string();
-      if (!hint.empty()) hint.erase(0, 1);
-      scene = imp.ReadFileFromMemory(memory, memory_size, flags, hint.c_str());
+      scene = imp.ReadFileFromMemory(memory, memory_size, 0, ext.empty() ? "" : ext.c_str() + 1);
     } else {
-      scene = imp.ReadFile(path, flags);
+      scene = imp.ReadFile(path, 0);
     }
-    if (!scene) {
-      const std::string why = short_message(imp.GetErrorString());
-      fail(path, "cannot import: " + (why.empty() ? std::string("unknown format or corrupt file") : why));
+    if (scene) {
+      keep_stated_durations(const_cast<aiScene*>(scene));
+      scene = imp.ApplyPostProcessing(aiProcess_ValidateDataStructure | aiProcess_Triangulate | aiProcess_SortByPType);
     }
+    if (!scene) fail(path, "cannot import: " + importer_message(imp.GetErrorString(), ext));
     if (!scene->mRootNode) fail(path, "cannot import: the scene has no nodes");
-    if (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) fail(path, "cannot import: incomplete scene (no meshes)");
+    if (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE)
+      fail(path, "cannot import: the importer (assimp) found no meshes in the file (an incomplete scene: a skeleton, "
+                 "animation or camera file?)");
     if (scene->mMetaData) {
       double unit = 0;
       float unitf = 0;
@@ -644,11 +819,12 @@ struct Importer {
     ch.name = std::filesystem::path(path).stem().string();
     read_nodes();
     make_joints();
+    bind_pose();
     for (std::size_t i = 0; i < nodes.size(); ++i)
       for (unsigned k = 0; k < nodes[i]->mNumMeshes; ++k) {
         const unsigned m = nodes[i]->mMeshes[k];
         if (m >= scene->mNumMeshes) error("node '" + std::string(nodes[i]->mName.C_Str()) + "' names a missing mesh");
-        expand_mesh(scene->mMeshes[m], static_cast<int>(i));
+        expand_mesh(m, static_cast<int>(i));
       }
     if (split.empty() || split_tris.empty()) error("no triangles");
     if (missing_normal_meshes)
@@ -669,6 +845,7 @@ struct Importer {
     weld();
     compute_rest_tangents(ch);
     read_animations();
+    keep_file_transforms_in_clips();
     try {
       ch.validate("imported character");
     } catch (const Error& e) {
@@ -679,105 +856,11 @@ struct Importer {
 
 }  // namespace
 
-namespace {
-
-// The import's result as bytes, for the trip from the isolated child to the caller.
-void put_import(BinaryWriter& w, const ImportedCharacter& r) {
-  write_character(w, r.character);
-  const ImportReport& p = r.report;
-  for (std::size_t v : {p.meshes, p.raw_vertices, p.welded_vertices, p.raw_triangles, p.triangles, p.skin_bones,
-                        p.bone_joints})
-    w.put<std::uint64_t>(v);
-  w.put_vector(p.split_to_welded);
-  w.put<std::uint64_t>(p.warnings.size());
-  for (const auto& s : p.warnings) w.put_string(s);
-}
-
-ImportedCharacter get_import(BinaryReader& r) {
-  ImportedCharacter out;
-  out.character = read_character(r);
-  ImportReport& p = out.report;
-  for (std::size_t* v : {&p.meshes, &p.raw_vertices, &p.welded_vertices, &p.raw_triangles, &p.triangles,
-                         &p.skin_bones, &p.bone_joints})
-    *v = r.get<std::uint64_t>();
-  p.split_to_welded = r.get_vector<std::uint32_t>();
-  const auto n = r.get<std::uint64_t>();
-  if (n > r.remaining() / 8) r.truncated();
-  for (std::uint64_t i = 0; i < n; ++i) p.warnings.push_back(r.get_string());
-  return out;
-}
-
-// Runs work in a forked child and returns its result; the child's Error comes back as the
-// same Error, a child killed by a signal (a crash inside assimp) as "the importer crashed".
-ImportedCharacter run_isolated(const std::string& path, int cpu_seconds, const std::function<ImportedCharacter()>& work) {
-  int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0) return work();
-  std::fflush(stdout);
-  std::fflush(stderr);
-  const pid_t pid = ::fork();
-  if (pid < 0) {
-    ::close(fds[0]);
-    ::close(fds[1]);
-    return work();
-  }
-  if (pid == 0) {
-    ::close(fds[0]);
-    if (cpu_seconds > 0) {
-      const rlimit cpu{rlim_t(cpu_seconds), rlim_t(cpu_seconds) + 5};
-      (void)::setrlimit(RLIMIT_CPU, &cpu);
-    }
-    BinaryWriter w;
-    try {
-      const ImportedCharacter r = work();
-      w.put<std::uint8_t>(1);
-      put_import(w, r);
-    } catch (const Error& e) {
-      w.put<std::uint8_t>(0);
-      w.put_string(e.what());
-    } catch (const std::exception& e) {
-      w.put<std::uint8_t>(0);
-      w.put_string(path + ": cannot import: " + short_message(e.what()));
-    }
-    const std::uint8_t* p = w.bytes().data();
-    std::size_t left = w.bytes().size();
-    while (left > 0) {
-      const ssize_t k = ::write(fds[1], p, left);
-      if (k < 0 && errno == EINTR) continue;
-      if (k <= 0) ::_exit(3);
-      p += k;
-      left -= static_cast<std::size_t>(k);
-    }
-    ::_exit(0);  // no atexit handlers or static destructors of the parent's state
-  }
-  ::close(fds[1]);
-  std::vector<std::uint8_t> bytes;
-  std::uint8_t buf[65536];
-  for (;;) {
-    const ssize_t k = ::read(fds[0], buf, sizeof buf);
-    if (k < 0 && errno == EINTR) continue;
-    if (k <= 0) break;
-    bytes.insert(bytes.end(), buf, buf + k);
-  }
-  ::close(fds[0]);
-  int st = 0;
-  while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
-  }
-  if (WIFSIGNALED(st) && (WTERMSIG(st) == SIGXCPU || WTERMSIG(st) == SIGKILL))
-    fail(path, "cannot import: the importer (assimp) ran past its CPU-time limit (" + std::to_string(cpu_seconds) +
-                   " s) on this file");
-  if (WIFSIGNALED(st))
-    fail(path, std::string("cannot import: the importer (assimp) crashed on this file (") + ::strsignal(WTERMSIG(st)) + ")");
-  if (!WIFEXITED(st) || WEXITSTATUS(st) != 0 || bytes.empty())
-    fail(path, "cannot import: the importer (assimp) failed on this file (exit status " +
-                   std::to_string(WIFEXITED(st) ? WEXITSTATUS(st) : -1) + ")");
-  BinaryReader r(bytes, path);
-  if (r.get<std::uint8_t>() == 0) throw Error(r.get_string());
-  return get_import(r);
-}
-
-}  // namespace
-
 ImportedCharacter import_character(const std::string& path, const ImportOptions& options) {
+  // assimp opens the file by its name (and the files it refers to): check it here first, so
+  // that a directory or a named pipe is refused in one line instead of reaching assimp
+  // (which would wait forever on a pipe). InputFile (io.hpp) gives the messages.
+  check_input_file(path);
   auto work = [&] {
     Importer im;
     im.path = path;
