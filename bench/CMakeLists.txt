@@ -25,3 +25,8 @@ if(TARGET zhskin_offline)
   add_executable(zhskin_sh_objective_experiment sh_objective_experiment.cpp)
   target_link_libraries(zhskin_sh_objective_experiment PRIVATE zhskin_offline zhskin_runtime)
 endif()
+if(TARGET zhskin_offline)
+  # The pose code's settings and synthetic-pose counts against held-out frames (docs/generalisation.md).
+  add_executable(zhskin_pose_code_experiment pose_code_experiment.cpp)
+  target_link_libraries(zhskin_pose_code_experiment PRIVATE zhskin_offline zhskin_runtime)
+endif()

@@ -121,7 +121,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     std::string ridge = zhskin::FitSettings{}.ridge_per_vertex ? "vertex" : "group";
     zhskin::FitSettings settings;
     std::string holdout;  // empty: the bake's
-    std::string model = "pose-code", targets, code = "mlp", hidden = "256,256";
+    std::string model = "pose-code", targets, code = "mlp", hidden = "256,256", storage = "f16";
     int threads = 0;
   };
   auto a = std::make_shared<Args>();
@@ -154,6 +154,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--synthetic", a->settings.synthetic_poses,
                   "Train on the bake's synthetic poses too (true), or on its clip frames only (false)")
       ->capture_default_str();
+  cmd->add_option("--storage", a->storage, "Coefficients in the model file: f16 (half the size) or f32")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"f16", "f32"}));
   cmd->add_option("--lobes", a->settings.lobes, "ZH lobes per vertex (1..3)")->capture_default_str()->check(CLI::Range(1, 3));
   cmd->add_option("--holdout", a->holdout,
                   "blocks:N | half | animation:NAME | every:K | perturb:S | none (default: the bake's own, "
@@ -198,6 +201,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     a->settings.ridge_per_vertex = a->ridge == "vertex";
     a->settings.holdout = a->holdout;
     a->settings.model = zhskin::parse_model_kind(a->model);
+    a->settings.storage = a->storage == "f16" ? zhskin::CoefficientStorage::f16 : zhskin::CoefficientStorage::f32;
     const bool code = a->settings.model == zhskin::ModelKind::pose_code;
     a->settings.target = (a->targets.empty() ? code : a->targets == "sh") ? zhskin::ModelTarget::sh : zhskin::ModelTarget::lobes;
     a->settings.code = a->code == "kernel" ? zhskin::PoseCode::Kind::kernel : zhskin::PoseCode::Kind::mlp;

@@ -49,6 +49,7 @@ struct FitSettings {
   MlpSettings mlp;
   KernelSettings kernel;
   bool refine_basis = true;
+  CoefficientStorage storage = CoefficientStorage::f32;  // of the model file's coefficients
   int lobes = 2;
   // band1 (w = g_1 a) measured best on held-out frames: no sign seam at the equator.
   ZhAxisEncoding encoding = ZhAxisEncoding::kBand1Vector;

@@ -29,6 +29,12 @@ enum class ModelTarget : std::int32_t {
 };
 const char* model_target_name(ModelTarget t);
 
+// How the coefficients are stored in the model file: float32, or IEEE float16 (half the
+// bytes; every coefficient rounded to the nearest half, about 5e-4 relative; the shading
+// tests bound the effect at 1e-3). In memory they are floats either way: with f16 storage they
+// are exactly the stored halves, so an engine reading them as float16 loses nothing more.
+enum class CoefficientStorage : std::int32_t { f32 = 0, f16 = 1 };
+
 struct PoseModel {
   Character character;
   PoseFeatureSpec feature_spec;                         // x
@@ -37,6 +43,7 @@ struct PoseModel {
   ZhAxisEncoding encoding = ZhAxisEncoding::kHemisphereXY;
   int params_per_vertex = 0;                            // d = zh_param_count(lobes, encoding), or 16
   PoseCode code;                                        // empty: u = x (the paper's linear model)
+  CoefficientStorage storage = CoefficientStorage::f32;
 
   // CSR over vertices: vertex p uses inputs feature_index[feature_offsets[p] ..
   // feature_offsets[p+1]), and coefficient row r of p (r-th used input) holds d floats
@@ -69,6 +76,8 @@ struct PoseModel {
   // Step 1 of METHOD.md §5: params (vertex_count × d floats) for one feature vector.
   // Throws Error for a wrong length or a non-finite feature.
   void synthesize(const std::vector<double>& features, std::vector<float>& params) const;
+  // Rounds every coefficient to the storage's precision (f16: the nearest half).
+  void round_coefficients_to_storage();
   // Clamps feature_count() values into [feature_lo, feature_hi] (no-op without a range).
   void clamp_features(float* features) const;
   // The step-1 inputs u (input_count() values) of clamped features x: x itself, or [g(x); 1].
@@ -86,7 +95,7 @@ struct PoseModel {
 inline constexpr char kModelMagic[9] = "ZHSKMODL";
 // Version 2 adds the feature range; version 1 files are read without one (no clamp).
 // Version 3 (same layout) admits the geometric feature encoding.
-// Version 4 adds the target (lobes or SH) and the pose code.
+// Version 4 adds the target (lobes or SH), the pose code and the coefficient storage.
 inline constexpr std::uint32_t kModelVersion = 4;
 void save_model(const std::string& path, const PoseModel& model);  // atomic
 PoseModel load_model(const std::string& path);                     // fully validated

@@ -53,10 +53,8 @@ struct FastShadeFrame {
 // skinner, the BRDF-independent tables and per-frame workspaces. shade() allocates nothing
 // once warmed up (same vertex count). Not thread-safe for concurrent calls on one engine
 // (it owns its workspaces); use one engine per thread, or the parallel mode.
-// How step 1 stores the model's coefficients: float32, or float16 (IEEE half, converted with
-// F16C in the block loop): half the bytes read per frame, about 1e-3 relative rounding of each
-// coefficient (docs/runtime.md has the measured effect).
-enum class CoefficientStorage { f32, f16 };
+// Step 1 reads the coefficients as float32 or float16 (CoefficientStorage, model.hpp; F16C
+// in the block loop): half the bytes per frame (docs/runtime.md has the measured effect).
 
 class ShadeEngine {
  public:

@@ -458,6 +458,8 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
     if (rep.trained.size() < 2) throw Error("fit: fewer than 2 training frames");
     model = s.model == ModelKind::pose_code ? fit_pose_code_model(bake, s, rep) : fit_linear_model(bake, s, rep);
   }
+  model.storage = s.storage;
+  model.round_coefficients_to_storage();
   model.holdout = rep.holdout.spec.str();
   model.heldout_frames = rep.holdout.heldout;
   model.training_frames = rep.trained;

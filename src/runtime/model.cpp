@@ -1,6 +1,8 @@
 // The pose model: synthesis (METHOD.md §5 step 1) and the model file.
 #include "zhskin/model.hpp"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -46,6 +48,18 @@ void PoseModel::validate(const std::string& what) const {
   for (std::size_t j = 0; j < feature_lo.size(); ++j)
     if (!(feature_lo[j] <= feature_hi[j]) || !std::isfinite(feature_lo[j]) || !std::isfinite(feature_hi[j]))
       fail(what, "feature range " + std::to_string(j) + " is empty or not finite");
+}
+
+namespace {
+
+std::uint16_t to_half(float v) { return static_cast<std::uint16_t>(_cvtss_sh(v, _MM_FROUND_TO_NEAREST_INT)); }
+float from_half(std::uint16_t h) { return _cvtsh_ss(h); }
+
+}  // namespace
+
+void PoseModel::round_coefficients_to_storage() {
+  if (storage == CoefficientStorage::f16)
+    for (float& c : coefficients) c = from_half(to_half(c));
 }
 
 void PoseModel::clamp_features(float* f) const {
@@ -122,7 +136,14 @@ void save_model(const std::string& path, const PoseModel& m) {
   w.put<std::int32_t>(m.params_per_vertex);
   w.put_vector(m.feature_offsets);
   w.put_vector(m.feature_index);
-  w.put_vector(m.coefficients);
+  w.put<std::int32_t>(static_cast<std::int32_t>(m.storage));  // version 4
+  if (m.storage == CoefficientStorage::f16) {  // version 4: the halves in place of the floats
+    std::vector<std::uint16_t> halves(m.coefficients.size());
+    for (std::size_t i = 0; i < halves.size(); ++i) halves[i] = to_half(m.coefficients[i]);
+    w.put_vector(halves);
+  } else {
+    w.put_vector(m.coefficients);
+  }
   w.put_string(m.holdout);
   w.put_vector(m.heldout_frames);
   w.put_vector(m.training_frames);
@@ -156,7 +177,18 @@ PoseModel load_model(const std::string& path) {
   if (m.lobes < 0 || m.lobes > kZhMaxLobes || (version < 4 && m.lobes < 1)) b.corrupt("lobe count is not 1..3");
   m.feature_offsets = b.get_vector<std::uint32_t>(m.character.vertex_count() + 1);
   m.feature_index = b.get_vector<std::uint16_t>();
-  m.coefficients = b.get_vector<float>();
+  if (version >= 4) {
+    const auto storage = b.get<std::int32_t>();
+    if (storage != 0 && storage != 1) b.corrupt("unknown coefficient storage " + std::to_string(storage));
+    m.storage = static_cast<CoefficientStorage>(storage);
+  }
+  if (m.storage == CoefficientStorage::f16) {
+    const std::vector<std::uint16_t> halves = b.get_vector<std::uint16_t>();
+    m.coefficients.resize(halves.size());
+    for (std::size_t i = 0; i < halves.size(); ++i) m.coefficients[i] = from_half(halves[i]);
+  } else {
+    m.coefficients = b.get_vector<float>();
+  }
   m.holdout = b.get_string(4096);
   m.heldout_frames = b.get_vector<std::uint32_t>();
   m.training_frames = b.get_vector<std::uint32_t>();
