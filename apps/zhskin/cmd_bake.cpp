@@ -31,6 +31,7 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, 
   run.resume = resume;
   run.progress = !quiet && interactive_terminal();
   BakeResult result = bake_visibility(character, settings, run);
+  if (!result.warning.empty()) std::fprintf(stderr, "zhskin: warning: %s\n", result.warning.c_str());
   save_bake(output, result.bake);
   std::error_code ec;
   std::filesystem::remove(run.checkpoint, ec);

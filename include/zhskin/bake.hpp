@@ -187,6 +187,7 @@ struct BakeResult {
   Bake bake;
   bool complete = true;
   std::size_t resumed_frames = 0;  // frames taken from the checkpoint
+  std::string warning;             // one line, or empty
 };
 BakeResult bake_visibility(const Character& c, const BakeSettings& settings, const BakeRun& run = {});
 

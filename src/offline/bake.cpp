@@ -199,6 +199,10 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
 
   bake.feature_spec.joints = moving_joints(bake.character, s.animations);
   bake.feature_spec.encoding = s.encoding;
+  if (bake.feature_spec.joints.empty() && !s.augment.empty()) {  // nothing to recombine
+    bake.settings.augment = BakeAugment{};
+    result.warning = "no moving joints (a static character): synthetic poses skipped, its visibility is one pose's";
+  }
   plan_bake_poses(bake);  // the clip frames, then the augmented poses
   const std::size_t nf = bake.frames.size(), nv = c.vertex_count(), fw = bake.feature_spec.size();
   bake.features.assign(nf * fw, 0.0);

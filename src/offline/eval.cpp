@@ -324,8 +324,12 @@ EvalReport evaluate(const PoseModel& model, double model_mb, const Bake& bake, c
                     const EvalSettings& settings) {
   const auto t0 = Clock::now();
   check_compatible(model, bake);
-  const Holdout split = make_holdout(bake, model.holdout);
-  check_split(model, split);
+  // A static character's visibility does not depend on the pose: its truth is the one pose it
+  // has, so every frame is measured (and "trains" the comparison models' constant).
+  const bool is_static = model.feature_spec.joints.empty();
+  Holdout split = make_holdout(bake, is_static ? "none" : model.holdout);
+  if (is_static) split.heldout = split.training;
+  else check_split(model, split);
   if (settings.rays < 16) throw Error("eval: --rays must be >= 16");
   auto log = [&](const char* what) {
     if (settings.progress) std::fprintf(stderr, "eval: %s (%.1f s)\n", what, since(t0));
