@@ -85,6 +85,7 @@ struct ShShadeOp {
 };
 // METHOD.md §5 steps 2-5 with an SH visibility v (frame F) instead of lobes: v* = D(R_r) v,
 // t = M v*, shade = t · D(R_r Fᵀ) L (+ §6 back term). Every vertex: vis is vertices × 16.
+// The runtime's shade_sh_mesh_reference (runtime.hpp) with op's operator: one implementation.
 std::vector<Eigen::Vector3f> shade_sh_mesh(const SkinnedMesh& mesh, const float* vis, const ShLighting& lighting,
                                            const Vec3& eye, const ShShadeOp& op);
 

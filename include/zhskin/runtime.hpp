@@ -122,6 +122,15 @@ Eigen::Vector3d shade_vertex(const Mat3& frame, const Vec3& position, const Vec3
                              std::span<const ZhLobe> lobes, const ShLighting& lighting, const Brdf& brdf,
                              double twist = 0.0);
 
+// The same for a visibility given as 16 SH coefficients v in frame F (an SH-target model's
+// prediction, or a baked visibility): step 2 as above, then v* = D(R) v by the exact SH rotation
+// of sh.hpp (sh_rotation), t = M v*, shade = t · D(Q) L (+ the §6 back term). Throws Error as
+// above, and for a non-finite v.
+VertexShade shade_vertex_sh_detail(const Mat3& frame, const Vec3& position, const Vec3& eye, const ShVector& v,
+                                   const ShLighting& lighting, const Brdf& brdf, double twist = 0.0);
+Eigen::Vector3d shade_vertex_sh(const Mat3& frame, const Vec3& position, const Vec3& eye, const ShVector& v,
+                                const ShLighting& lighting, const Brdf& brdf, double twist = 0.0);
+
 // ---- whole mesh ----------------------------------------------------------------------
 
 struct ShadeInput {
@@ -136,8 +145,9 @@ struct ShadeInput {
 };
 
 // Every vertex's RGB shade (not clamped), steps 0-5 of METHOD.md §5: skin for the pose
-// (Skinner, frames F = [t b n] in world space), synthesize the lobes (model->synthesize_lobes),
-// then shade_vertex per vertex in double. Parallel over vertices (oneTBB), deterministic.
+// (Skinner, frames F = [t b n] in world space), step 1 (lobe targets: model->synthesize_lobes,
+// then shade_vertex; SH targets: model->synthesize_sh, then shade_vertex_sh) per vertex in
+// double. Parallel over vertices (oneTBB), deterministic.
 // Throws Error for a null or invalid model, a pose with the wrong joint count or a
 // non-finite value, features of the wrong length or non-finite, non-finite lighting or eye,
 // or an eye on a vertex (view-dependent modes).
@@ -149,5 +159,14 @@ std::vector<Eigen::Vector3f> shade_reference(const ShadeInput& input);
 std::vector<Eigen::Vector3f> shade_mesh_reference(const SkinnedMesh& mesh, std::span<const ZhLobeF> lobes,
                                                   int lobes_per_vertex, const ShLighting& lighting,
                                                   const Vec3& eye, const Brdf& brdf, bool shadows = true);
+
+// Steps 2-5 on an already skinned mesh with an SH visibility per vertex (vertex_count × 16 floats
+// in the vertex frames, PoseModel::synthesize_sh's layout): shade_vertex_sh per vertex. With
+// shadows off the visibility is the unoccluded hemisphere and sh is ignored (may be empty). The
+// one implementation of this math: eval's SH baselines (eval.hpp, shade_sh_mesh) call it too.
+// Same errors as above (a vertex's error names it).
+std::vector<Eigen::Vector3f> shade_sh_mesh_reference(const SkinnedMesh& mesh, std::span<const float> sh,
+                                                     const ShLighting& lighting, const Vec3& eye, const Brdf& brdf,
+                                                     bool shadows = true);
 
 }  // namespace zhskin

@@ -579,6 +579,154 @@ TEST(ShadeReference, FeaturesOverrideDrivesTheLobes) {
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(s(k), 0.37, 1e-6);
 }
 
+// ---- SH visibility (SH-target models, METHOD.md §4 last bullet) -----------------------------
+
+namespace {
+
+// A random SH visibility of plausible shape: the hemisphere's coefficients, perturbed.
+ShVector random_sh_visibility(std::mt19937& rng) {
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShVector v = hemisphere_closed_form();
+  for (int i = 0; i < 16; ++i) v(i) = v(i) * (0.6 + 0.3 * U(rng)) + 0.4 * U(rng);
+  return v;
+}
+
+// ∫ ρ(s·axis) ṽ(Fᵀ s) L̃(s) ds, ṽ and L̃ the order-4 reconstructions (sh_eval_unit, written here).
+Integral brute_force_sh(const Scene& s, const ShVector& v, const Vec3& axis, const Rule& rule) {
+  return integrate_about(axis, rule, [&](const Vec3& d) -> Eigen::Vector3d {
+    return eval_sh(v, s.F.transpose() * d) * eval_L(s.L, d);
+  });
+}
+
+}  // namespace
+
+// The SH primitive (v* = D(R) v, t = M v*, t · D(Q) L) against direct world-space quadrature, for
+// every mode: Phong about r at several α (the rotation R_r matters), diffuse and a kernel about n
+// (R = I), a sphere kernel about r, translucency's front and back.
+TEST(ShadeReference, ShVisibilityMatchesWorldSpaceQuadrature) {
+  std::mt19937 rng(31);
+  const auto rho = [](double z) { return 0.4 * std::exp(8 * (z - 1)); };
+  const BrdfOperator op = kernel_operator(rho, KernelDomain::kSphere, 64);
+  const Rule diffuse_rule = hemisphere_rule([](double z) { return z / kPi; }, 40);
+  double worst = 0;
+  for (int trial = 0; trial < 6; ++trial) {
+    const Scene s = random_scene(rng);
+    const ShVector v = random_sh_visibility(rng);
+    const Vec3 r = reflection(s), n = s.F.col(2);
+    const auto check = [&](const Eigen::Vector3d& got, const Integral& want, const std::string& what) {
+      expect_close(got, want, 1e-9, what);
+      worst = std::max(worst, (got - want.value).cwiseAbs().maxCoeff() / std::max(1.0, want.magnitude));
+    };
+    for (double alpha : {0.0, 1.0, 8.0, 32.0, 128.0})
+      check(shade_vertex_sh(s.F, s.p, s.eye, v, s.L, phong_brdf(alpha)), brute_force_sh(s, v, r, phong_rule(alpha)),
+            "phong " + std::to_string(alpha));
+    check(shade_vertex_sh(s.F, s.p, s.eye, v, s.L, diffuse_brdf()), brute_force_sh(s, v, n, diffuse_rule), "diffuse");
+    check(shade_vertex_sh(s.F, s.p, s.eye, v, s.L, kernel_brdf(op, BrdfAxis::kReflection)),
+          brute_force_sh(s, v, r, sphere_rule(rho)), "kernel about r");
+    check(shade_vertex_sh(s.F, s.p, s.eye, v, s.L, kernel_brdf(op, BrdfAxis::kNormal)),
+          brute_force_sh(s, v, n, sphere_rule(rho)), "kernel about n");
+    const VertexShade t = shade_vertex_sh_detail(s.F, s.p, s.eye, v, s.L, translucency_brdf(0.4));
+    Integral back = integrate_about(-n, diffuse_rule, [&](const Vec3& d) -> Eigen::Vector3d { return eval_L(s.L, d); });
+    back.value *= 0.4;
+    check(t.front, brute_force_sh(s, v, n, diffuse_rule), "translucency front");
+    check(t.back, back, "translucency back");
+  }
+  std::printf("SH visibility: worst |shade - quadrature| / max(1, ∫ρ|vL|) = %.3g\n", worst);
+}
+
+// Near r = -n (the minimal rotation to +z degenerates) and under a twist about the axis.
+TEST(ShadeReference, ShVisibilityNearMinusZAndUnderTwist) {
+  std::mt19937 rng(32);
+  for (int trial = 0; trial < 4; ++trial) {
+    Scene s = random_scene(rng);
+    const ShVector v = random_sh_visibility(rng);
+    const Vec3 n = s.F.col(2);
+    for (double eps : {0.0, 1e-9, 1e-5, 0.3}) {
+      Vec3 e1, e2;
+      perpendiculars(n, e1, e2);
+      s.eye = s.p + 3.0 * (-n + eps * e1).normalized();
+      expect_close(shade_vertex_sh(s.F, s.p, s.eye, v, s.L, phong_brdf(8)),
+                   brute_force_sh(s, v, reflection(s), phong_rule(8)), 1e-9, "r near -n");
+    }
+    const VertexShade v0 = shade_vertex_sh_detail(s.F, s.p, s.eye, v, s.L, phong_brdf(20));
+    const VertexShade v1 = shade_vertex_sh_detail(s.F, s.p, s.eye, v, s.L, phong_brdf(20), 1.1);
+    EXPECT_LT((v0.rgb - v1.rgb).cwiseAbs().maxCoeff(), 1e-12 * (1 + v0.rgb.norm()));
+    EXPECT_GT((v0.v - v1.v).norm(), 1e-3 * v0.v.norm());  // v* really did turn
+  }
+}
+
+// Lobes shaded as lobes (their axes rotated, zh_to_sh) and as their SH (rotated by sh_rotation):
+// two independent step 3s, one shade.
+TEST(ShadeReference, ShOfLobesShadesLikeTheLobes) {
+  std::mt19937 rng(33);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Scene s = random_scene(rng);
+    ShVector v = ShVector::Zero();
+    for (const ZhLobe& lobe : s.lobes) v += zh_to_sh(lobe);
+    for (const Brdf& b : {phong_brdf(12), diffuse_brdf(), translucency_brdf(0.5)}) {
+      const Eigen::Vector3d a = shade_vertex(s.F, s.p, s.eye, s.lobes, s.L, b);
+      const Eigen::Vector3d c = shade_vertex_sh(s.F, s.p, s.eye, v, s.L, b);
+      EXPECT_LT((a - c).cwiseAbs().maxCoeff(), 1e-12 * (1 + a.norm())) << b.spec;
+    }
+  }
+}
+
+// The mesh path of SH models: a lobe model's SH (PoseModel::synthesize_sh) through
+// shade_sh_mesh_reference equals shade_reference of the lobe model; an SH-target model goes
+// through it in shade_reference; shadows off is the hemisphere either way.
+TEST(ShadeReference, ShMeshPathMatchesLobeMeshPath) {
+  const TubeModel tm = make_tube_model();
+  const Character& c = tm.model.character;
+  ShadeInput in;
+  in.model = &tm.model;
+  in.pose = sample_clip(c, c.clip("bend"), 0.45);
+  in.lighting = random_lighting(8);
+  in.camera.eye = Vec3(0.4, -2.5, 1.1);
+  SkinnedMesh mesh;
+  Skinner(c).skin_pose(in.pose, mesh);
+  std::vector<float> sh;
+  tm.model.synthesize_sh(pose_features(c, tm.model.feature_spec, in.pose), sh);
+  PoseModel sh_model = tm.model;  // the same visibility as an SH-target model (constant row = SH)
+  sh_model.target = ModelTarget::sh;
+  sh_model.lobes = 0;
+  sh_model.params_per_vertex = kShCoeffs;
+  sh_model.coefficients = sh;
+  sh_model.validate("sh model");
+  for (const Brdf& b : {phong_brdf(16), diffuse_brdf(), translucency_brdf(0.3)})
+    for (bool shadows : {true, false}) {
+      in.brdf = b;
+      in.shadows = shadows;
+      in.model = &tm.model;
+      const std::vector<Eigen::Vector3f> want = shade_reference(in);
+      const std::vector<Eigen::Vector3f> got = shade_sh_mesh_reference(mesh, sh, in.lighting, in.camera.eye, b, shadows);
+      in.model = &sh_model;
+      const std::vector<Eigen::Vector3f> via_model = shade_reference(in);
+      for (std::size_t p = 0; p < mesh.count; ++p) {
+        EXPECT_LT((got[p] - want[p]).cwiseAbs().maxCoeff(), 1e-5f * (1 + want[p].norm())) << b.spec << " " << p;
+        EXPECT_EQ(via_model[p], got[p]) << b.spec << " " << p;
+      }
+    }
+}
+
+TEST(ShadeReference, ShBadInputsThrow) {
+  std::mt19937 rng(34);
+  const Scene s = random_scene(rng);
+  ShVector v = random_sh_visibility(rng);
+  v(5) = std::nan("");
+  EXPECT_NE(expect_error([&] { shade_vertex_sh(s.F, s.p, s.eye, v, s.L, diffuse_brdf()); }).find("not finite"),
+            std::string::npos);
+  const TubeModel tm = make_tube_model();
+  SkinnedMesh mesh;
+  Skinner(tm.model.character).skin_pose(rest_pose(tm.model.character), mesh);
+  const std::vector<float> short_sh(mesh.count * kShCoeffs - 1, 0.0f);
+  EXPECT_NE(expect_error([&] { shade_sh_mesh_reference(mesh, short_sh, s.L, s.eye, diffuse_brdf()); }).find("SH values"),
+            std::string::npos);
+  std::vector<float> bad(mesh.count * kShCoeffs, 0.0f);
+  bad[7 * kShCoeffs + 3] = INFINITY;
+  EXPECT_NE(expect_error([&] { shade_sh_mesh_reference(mesh, bad, s.L, s.eye, diffuse_brdf()); }).find("vertex 7"),
+            std::string::npos);
+}
+
 // ---- parsing and errors ---------------------------------------------------------------------
 
 TEST(ShadeReference, ParseBrdfForms) {
