@@ -66,6 +66,9 @@ target_compile_definitions(zhskin_runtime PUBLIC EIGEN_MAX_STATIC_ALIGN_BYTES=16
 target_link_libraries(zhskin_runtime PUBLIC Eigen3::Eigen TBB::tbb
   PRIVATE OpenEXR::OpenEXR PkgConfig::STB)
 set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
+# The fast shading's lane loops call sqrt: without errno it vectorises (#pragma GCC optimize
+# does not reach the builtin; nothing in zhskin reads errno).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/runtime/shade_fast_block.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 
 set(ZHSKIN_EXPORT_TARGETS zhskin_runtime)
 

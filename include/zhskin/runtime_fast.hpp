@@ -4,10 +4,15 @@
 // threaded with oneTBB over blocks. docs/runtime.md states the method and the measured figures.
 //
 // Per vertex (F = [t b n], Q = R Fᵀ the world -> lobe-frame rotation of runtime.hpp):
-//   step 1  params = Σ_{j ∈ J_p} f_j X_p[j]  (fused into the block loop: CSR rows of the model)
+//   step 1  params = Σ_{j ∈ J_p} u_j X_p[j] over the step-1 inputs u (the clamped features x, or
+//           [g(x); 1] for a pose-code model; fused into the block loop: the model's rows re-laid)
 //   step 2  R = R_r (Phong, kernel about r: minimal rotation taking Fᵀr to +z; for (Fᵀr)_z < 0
 //           a half turn about x first) or I (diffuse, translucency, kernel about n)
-//   step 3  v*_i = Σ_x sqrt(4π/(2l+1)) g^x_l y_i(R a_x)          (zh.hpp, paper eq. 1)
+//   step 3  lobe targets: v*_i = Σ_x sqrt(4π/(2l+1)) g^x_l y_i(R a_x)   (zh.hpp, paper eq. 1)
+//           SH targets (METHOD.md §4 last bullet): R = I: v* = v; else v* = D(R) v by the fixed
+//           zonal axes of sh_axes.hpp, per band v*_l = Σ_k w_lk y_l(R u_k), w_l = Y_l(U)⁻¹ v_l (band 1
+//           as the 3-vector it is). The engine stores an SH model's rows as (v_0, v_1, w_2, w_3), so
+//           step 1 yields the w of the rotation directly (docs/runtime.md has the measurement).
 //   step 4  t = M v*                                              (44 FMAs, brdf.hpp blocks)
 //   step 5  shade_c = t · D(Q) L_c, computed WITHOUT building D(Q): per band l the lighting is
 //           written once per frame as 2l+1 "zonal" pieces, L_l,c = Σ_k w^c_lk y_l(u_k) with fixed
@@ -40,6 +45,24 @@ struct InputScratch {
   std::vector<float> features, inputs, code;
 };
 const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s);
+
+// Step 1's rows re-laid per block of `block` consecutive vertices (the CPU and GPU engines'
+// coefficient tables): block b uses the inputs inputs[rows[b] .. rows[b+1]) (the sorted union of
+// its vertices' J_p; all inputs for a global model), and model row r (CSR, model.hpp) is block
+// row row_of[r] (an index into inputs).
+struct BlockRowLayout {
+  std::vector<std::uint32_t> rows;    // blocks + 1
+  std::vector<std::uint16_t> inputs;  // per block row: the input index j
+  std::vector<std::uint32_t> row_of;  // per model row
+};
+BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block);
+
+// Floating-point work of steps 2-5 per vertex (counted multiply-adds as 2; hand counts of
+// shade_fast_block.cpp, which the GPU shader mirrors) for a model's target and a BRDF.
+double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool shadows = true);
+// Floating-point work of step 1 per character: the mat-vec over every model row, plus the pose
+// code g(x) (pose_code.hpp) when the model has one.
+double synthesis_flops(const PoseModel& model);
 
 // What changes per frame besides the pose.
 struct FastShadeFrame {
@@ -99,29 +122,47 @@ class ShadeEngine {
                         Threading threading = Threading::parallel) const;
 
   // Floating-point work per frame (counted multiply-adds as 2), for the bench: step 1 per
-  // character and steps 2-5 per vertex for this BRDF.
-  double synthesis_flops() const;
-  double shading_flops_per_vertex(const Brdf& brdf, bool shadows = true) const;
-  // Model coefficient bytes read per frame (step 1) plus skinned-mesh and output traffic.
-  double bytes_per_frame() const;
+  // character and steps 2-5 per vertex for this BRDF (the free functions above).
+  double synthesis_flops() const { return zhskin::synthesis_flops(*model_); }
+  double shading_flops_per_vertex(const Brdf& brdf, bool shadows = true) const {
+    return zhskin::shading_flops_per_vertex(*model_, brdf, shadows);
+  }
+  // Bytes moved per frame of shade(): step 1's coefficient tables as stored (float32 or float16)
+  // plus the per-character traffic (skinned mesh written and read, shades written).
+  double bytes_per_frame() const { return model_bytes_per_frame() + character_bytes_per_frame(); }
+  double model_bytes_per_frame() const;
+  double character_bytes_per_frame() const;
+  // Bytes moved per frame of shade_crowd() for K characters: the model's CSR rows read once by
+  // the mat-mat, and per character the mesh, the parameters (written, then read) and the shades.
+  double crowd_bytes_per_frame(std::size_t K) const;
 
  private:
+  // Step 0 into mesh, with the engine's scratch matrices (no allocation once warmed up).
+  void skin(const Pose& pose, SkinnedMesh& mesh, Threading threading);
+  // Steps 1-5 for K = meshes.size() characters (inputs_km: K × input_count(), rgb: K outputs).
+  void shade_blocks(std::span<const SkinnedMesh> meshes, std::span<const float> inputs_km, const FastShadeFrame& frame,
+                    std::vector<Eigen::Vector3f>* rgb, Threading threading);
+
   const PoseModel* model_;
   std::size_t n_ = 0;
   Skinner skinner_;
+  Pose rest_pose_;                           // for an empty pose
+  std::vector<Mat4> globals_, skinning_;     // step 0 scratch
   SkinnedMesh mesh_;
   std::vector<double> pose_features_;
   InputScratch inputs_;
-  std::vector<float> params_;
-  // Step 1 coefficients re-laid once for the block loop: block b uses the rows
-  // [block_rows_[b], block_rows_[b+1]) (the union of its vertices' features, feature
-  // block_features_[row]); row r holds d × kShadeLanes floats, lane-contiguous (zero for a lane
-  // whose vertex does not use that feature).
+  // Step 1 coefficients re-laid once for the block loop (block_row_layout with kShadeLanes):
+  // block b uses the rows [block_rows_[b], block_rows_[b+1]) (input block_features_[row]); each
+  // row holds d × kShadeLanes values, lane-contiguous (zero for a lane whose vertex does not use
+  // that input), grouped by parameter quads within the block (shade_fast.cpp).
   std::vector<std::uint32_t> block_rows_;
   std::vector<std::uint16_t> block_features_;
-  std::vector<float> block_coeffs_;
   CoefficientStorage storage_ = CoefficientStorage::f32;
-  std::vector<std::uint16_t> block_coeffs16_;  // the same, as float16 (storage_ == f16)
+  std::vector<float> block_coeffs_;            // storage_ == f32
+  std::vector<std::uint16_t> block_coeffs16_;  // storage_ == f16 (IEEE half)
+  // SH targets: rows stored as (v_0, v_1, w_2, w_3), the zonal weights that step 3's rotation
+  // consumes (shade_fast_block.hpp, ShRows::zonal).
+  bool zonal_rows_ = false;
   std::vector<SkinnedMesh> crowd_meshes_;
   std::vector<float> crowd_inputs_;
 };

@@ -48,12 +48,24 @@ const ShZonalAxes& sh_zonal_axes() {
     b.u1 = {Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ()};
     b.cond2 = best_axes<2>(b.u2);
     b.cond3 = best_axes<3>(b.u3);
-    b.inv1 = band_matrix<1>(b.u1.data()).inverse();
-    b.inv2 = band_matrix<2>(b.u2.data()).inverse();
-    b.inv3 = band_matrix<3>(b.u3.data()).inverse();
+    b.band1 = band_matrix<1>(b.u1.data());
+    b.band2 = band_matrix<2>(b.u2.data());
+    b.band3 = band_matrix<3>(b.u3.data());
+    b.inv1 = b.band1.inverse();
+    b.inv2 = b.band2.inverse();
+    b.inv3 = b.band3.inverse();
     return b;
   }();
   return axes;
+}
+
+std::array<double, kZonalWeights> sh_zonal_weights(const ShVector& f) {
+  const ShZonalAxes& B = sh_zonal_axes();
+  std::array<double, kZonalWeights> w;
+  Eigen::Map<Eigen::Vector3d>(w.data()) = B.inv1 * f.segment<3>(1);
+  Eigen::Map<Eigen::Matrix<double, 5, 1>>(w.data() + 3) = B.inv2 * f.segment<5>(4);
+  Eigen::Map<Eigen::Matrix<double, 7, 1>>(w.data() + 8) = B.inv3 * f.segment<7>(9);
+  return w;
 }
 
 }  // namespace zhskin

@@ -97,7 +97,7 @@ void ShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const std::
   crowd_inputs_.resize(K * F);
   crowd_meshes_.resize(K);
   for (std::size_t k = 0; k < K; ++k) {
-    const Pose pose = poses[k].empty() ? rest_pose(c) : poses[k];
+    const Pose& pose = poses[k].empty() ? rest_pose_ : poses[k];
     if (pose.size() != c.joints.size()) fail("", "shade: crowd pose " + std::to_string(k) + " has the wrong joint count");
     std::span<const double> x;
     if (features.empty() || features[k].empty()) {
@@ -112,37 +112,50 @@ void ShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const std::
     for (const Transform& t : pose)
       if (!t.translation.allFinite() || !t.rotation.coeffs().allFinite() || !t.scale.allFinite())
         fail("", "shade: crowd pose " + std::to_string(k) + " is not finite");
-    skinner_.skin_pose(pose, crowd_meshes_[k], threading);
+    skin(pose, crowd_meshes_[k], threading);
   }
-  synthesize_crowd(crowd_inputs_, K, params_, threading);
   rgb.resize(K);
-  const std::size_t d = std::size_t(model_->params_per_vertex);
-  for (std::size_t k = 0; k < K; ++k)
-    shade_params(crowd_meshes_[k], std::span<const float>(params_.data() + k * n_ * d, n_ * d), frame, rgb[k],
-                 threading);
+  shade_blocks(crowd_meshes_, crowd_inputs_, frame, rgb.data(), threading);
 }
 
-double ShadeEngine::synthesis_flops() const {
-  return 2.0 * double(model_->feature_index.size()) * double(model_->params_per_vertex);
+double synthesis_flops(const PoseModel& model) {
+  return 2.0 * double(model.feature_index.size()) * double(model.params_per_vertex) + 2.0 * model.code.multiply_adds();
 }
 
-double ShadeEngine::shading_flops_per_vertex(const Brdf& brdf, bool shadows) const {
-  // Counted from shade_block (multiply-add = 2): reflection frame ~70, per lobe decode ~12 +
-  // rotation 18 + SH/ZH ~60, M v 2·44, Q 54, 15 axes × (18 + band eval/dot ~ 10-30 + 6).
-  const int lobes = shadows ? model_->lobes : 1;
-  double f = (brdf.view_dependent() ? 70.0 : 0.0) + lobes * 90.0 + 88.0 + 54.0 + 3 * (18 + 8 + 6) +
-             5 * (18 + 22 + 6) + 7 * (18 + 40 + 6) + 6;
-  if (brdf.mode == BrdfMode::kTranslucency) f += 30 + 96;
-  return f;
+double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool shadows) {
+  // Hand counts of shade_fast_block.cpp (multiply-add = 2).
+  const bool view = brdf.view_dependent();
+  const double reflection_frame = view ? 70.0 : 0.0;                  // ω_o, r, u = Fᵀr, R
+  const double lobe = 12 + 18 + 30 + 32;                              // decode, R a, y(a), v* += h y
+  const double zonal_band2 = 5 * (18 + 12 + 10), zonal_band3 = 7 * (18 + 26 + 14);  // R u_k, y_l, Σ w y_l
+  double visibility;                                                  // step 3
+  if (!shadows) visibility = lobe;                                    // the hemisphere lobe
+  else if (model.target == ModelTarget::lobes) visibility = model.lobes * lobe;
+  else if (view) visibility = 15 + zonal_band2 + zonal_band3;         // band 1 as a 3-vector
+  else visibility = 2 * (25 + 49);                                    // v_l = Y_l(U) w_l
+  const double op = 2 * 44, q = 54;                                   // step 4; Q = R Fᵀ
+  const double light = 6 + 3 * (18 + 8 + 6) + 5 * (18 + 22 + 6) + 7 * (18 + 40 + 6);  // step 5, 15 axes
+  const double back = brdf.mode == BrdfMode::kTranslucency ? 30 + 96 : 0;              // §6: y(n), 3 dots
+  return reflection_frame + visibility + op + q + light + back;
 }
 
-double ShadeEngine::bytes_per_frame() const {
-  const double coeff = double(model_->coefficients.size()) * (storage_ == CoefficientStorage::f16 ? 2 : 4) +
-                       double(model_->feature_index.size()) * 2 +
-                       double(model_->feature_offsets.size()) * 4;
+double ShadeEngine::model_bytes_per_frame() const {
+  const double value = storage_ == CoefficientStorage::f16 ? 2 : 4;
+  return double(block_features_.size()) * (model_->params_per_vertex * kShadeLanes * value + 2) +
+         double(block_rows_.size()) * 4;
+}
+
+double ShadeEngine::character_bytes_per_frame() const {
   const double mesh = double(n_) * 12 * 4 * 2;  // skinner writes, shader reads
   const double out = double(n_) * 12;
-  return coeff + mesh + out;
+  return mesh + out;
+}
+
+double ShadeEngine::crowd_bytes_per_frame(std::size_t K) const {
+  const double rows = double(model_->coefficients.size()) * 4 + double(model_->feature_index.size()) * 2 +
+                      double(model_->feature_offsets.size()) * 4;
+  const double params = double(n_) * model_->params_per_vertex * 4 * 2;  // synthesized, then gathered
+  return rows + double(K) * (character_bytes_per_frame() + params);
 }
 
 }  // namespace zhskin

@@ -15,6 +15,7 @@
 
 #include "zhskin/error.hpp"
 #include "zhskin/runtime_fast.hpp"
+#include "zhskin/synthetic_model.hpp"
 
 using namespace zhskin;
 
@@ -113,6 +114,35 @@ Eigen::Vector3d integrate_phong(const Vec3& w, double alpha, const std::function
     }
   }
   return acc;
+}
+
+// SH-target models on the tube (synthetic_model.hpp): the paper's linear form (u = x), or a
+// pose code g, a tiny random MLP, so that step 1 runs over u = [g(x); 1].
+PoseModel make_sh_model(int code_outputs, std::uint32_t seed = 5) {
+  SyntheticModelOptions o;
+  o.target = ModelTarget::sh;
+  o.code_outputs = code_outputs;
+  o.code_hidden = 5;
+  o.slope = 0.2;
+  o.seed = seed;
+  return synthetic_model(make_bending_tube({.segments = 12, .rings = 9}).character, o);
+}
+
+struct BrdfCase {
+  Brdf brdf;
+  bool shadows;
+};
+
+// Every shading mode, with and without shadows.
+std::vector<BrdfCase> brdf_cases() {
+  const Brdf kern_r = kernel_brdf(
+      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
+  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
+                                  BrdfAxis::kNormal, "exp");
+  return {{phong_brdf(1), true},         {phong_brdf(8), true},    {phong_brdf(40.5), true},
+          {phong_brdf(0), true},         {diffuse_brdf(), true},   {translucency_brdf(0.3), true},
+          {translucency_brdf(1), false}, {phong_brdf(12), false},  {diffuse_brdf(), false},
+          {kern_r, true},                {kern_n, true}};
 }
 
 Eigen::Vector3d eval_sh_lighting(const ShLighting& L, const Vec3& s) {
@@ -361,4 +391,168 @@ TEST(ShadeFast, EveryEncodingMatchesReference) {
       }
     }
   }
+}
+
+// ---- SH-target models (METHOD.md §4 last bullet: v* = D(R) v by fixed zonal axes) ------------
+
+// The fast path against the double reference (whose D(R) is sh.hpp's exact rotation) for an SH
+// model and a pose-code SH model: every mode, shadows on and off, three poses and views, rotated
+// lightings.
+TEST(ShadeFast, ShModelsMatchReferenceAcrossModesViewsAndLightings) {
+  std::mt19937 rng(12);
+  const std::vector<Vec3> eyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
+  for (int code : {0, 7}) {
+    const PoseModel model = make_sh_model(code);
+    ASSERT_EQ(model.input_count(), code == 0 ? model.feature_count() : std::size_t(code) + 1);
+    const Character& c = model.character;
+    ShadeEngine engine(model);
+    double worst = 0;
+    for (const BrdfCase& cs : brdf_cases()) {
+      for (int view = 0; view < 3; ++view) {
+        ShadeInput in;
+        in.model = &model;
+        in.pose = sample_clip(c, c.clip("bend"), 0.2 + 0.3 * view);
+        in.lighting = rotate_lighting(random_lighting(100 + view), random_rotation(rng));
+        in.camera.eye = eyes[view];
+        in.brdf = cs.brdf;
+        in.shadows = cs.shadows;
+        const std::vector<Eigen::Vector3f> ref = shade_reference(in);
+        std::vector<Eigen::Vector3f> fast;
+        engine.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &cs.brdf, .shadows = cs.shadows},
+                     fast);
+        const double e = relative_error(fast, ref);
+        EXPECT_LT(e, 1e-5) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " code " << code;
+        worst = std::max(worst, e);
+      }
+    }
+    std::printf("SH model (pose code K = %d): worst relative error fast vs reference %.3g\n", code, worst);
+  }
+}
+
+// Given features drive step 1 through the pose code (u = [g(x); 1]) while the pose skins.
+TEST(ShadeFast, ShPoseCodeUsesTheGivenFeatures) {
+  const PoseModel model = make_sh_model(6);
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const Brdf brdf = phong_brdf(5);
+  ShadeInput in;
+  in.model = &model;
+  in.pose = sample_clip(c, c.clip("bend"), 0.3);
+  in.features = pose_features(c, model.feature_spec, sample_clip(c, c.clip("bend"), 0.9));
+  in.lighting = random_lighting(21);
+  in.camera.eye = Vec3(0.5, -2, 1);
+  in.brdf = brdf;
+  const FastShadeFrame frame{.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf};
+  std::vector<Eigen::Vector3f> given, plain;
+  engine.shade(in.pose, in.features, frame, given);
+  engine.shade(in.pose, {}, frame, plain);
+  EXPECT_LT(relative_error(given, shade_reference(in)), 1e-5);
+  EXPECT_GT(relative_error(given, plain), 1e-3);  // the code's inputs really matter
+}
+
+TEST(ShadeFast, ShSerialEqualsParallelBitForBit) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  for (const Brdf& brdf : {phong_brdf(17), diffuse_brdf()}) {
+    const FastShadeFrame frame{.lighting = random_lighting(9), .eye = Vec3(1, -2, 1), .brdf = &brdf};
+    std::vector<Eigen::Vector3f> a, b;
+    engine.shade(sample_clip(c, c.clip("bend"), 0.45), {}, frame, a, Threading::serial);
+    engine.shade(sample_clip(c, c.clip("bend"), 0.45), {}, frame, b, Threading::parallel);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]) << brdf.spec << " " << i;
+  }
+}
+
+// float16 rows of an SH model (stored as zonal weights) against the double reference.
+TEST(ShadeFast, ShFloat16StaysWithinAThousandth) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  ShadeEngine e16(model, CoefficientStorage::f16), e32(model);
+  EXPECT_LT(e16.bytes_per_frame(), e32.bytes_per_frame());
+  for (const Brdf& brdf : {phong_brdf(8), diffuse_brdf(), translucency_brdf(0.5)}) {
+    ShadeInput in;
+    in.model = &model;
+    in.pose = sample_clip(c, c.clip("bend"), 0.6);
+    in.lighting = random_lighting(11);
+    in.camera.eye = Vec3(1, -2, 1);
+    in.brdf = brdf;
+    const FastShadeFrame frame{.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf};
+    std::vector<Eigen::Vector3f> a, b;
+    e16.shade(in.pose, {}, frame, a);
+    e32.shade(in.pose, {}, frame, b);
+    const double e = relative_error(a, shade_reference(in));
+    EXPECT_LT(e, 1e-3) << brdf.spec;
+    EXPECT_GT(relative_error(a, b), 0.0) << brdf.spec;  // it really is a different storage
+    std::printf("float16 %s: relative error %.3g\n", brdf.spec.c_str(), e);
+  }
+}
+
+// A crowd of K different poses equals K single shades bit for bit (the crowd's step 1 shares each
+// coefficient load among several characters, in the same order of sums), for every target and
+// for crowds that are not a multiple of the engine's character chunk.
+TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
+  const std::vector<PoseModel> models = {make_tube_model(), make_sh_model(0), make_sh_model(7)};
+  for (const PoseModel& model : models) {
+    const Character& c = model.character;
+    for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16}) {
+      ShadeEngine engine(model, storage);
+      for (const Brdf& brdf : {phong_brdf(6), diffuse_brdf()}) {
+        const FastShadeFrame frame{.lighting = random_lighting(4), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
+        std::vector<Pose> poses;
+        for (int k = 0; k < 8; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 7.0));
+        std::vector<std::vector<Eigen::Vector3f>> crowd;
+        engine.shade_crowd(poses, {}, frame, crowd);
+        ASSERT_EQ(crowd.size(), poses.size());
+        for (std::size_t k = 0; k < poses.size(); ++k) {
+          std::vector<Eigen::Vector3f> single;
+          engine.shade(poses[k], {}, frame, single);
+          ASSERT_EQ(single.size(), crowd[k].size());
+          for (std::size_t i = 0; i < single.size(); ++i)
+            ASSERT_EQ(crowd[k][i], single[i]) << model_target_name(model.target) << " " << brdf.spec << " character "
+                                             << k << " vertex " << i;
+        }
+        EXPECT_GT(relative_error(crowd[0], crowd[7]), 1e-3);  // different poses shade differently
+      }
+    }
+  }
+}
+
+// The crowd's mat-mat for an SH pose-code model against a double sum over the CSR rows of the
+// step-1 inputs u = [g(x); 1].
+TEST(ShadeFast, ShCrowdSynthesisEqualsDoubleSum) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const std::size_t K = 5, U = model.input_count(), d = model.params_per_vertex, n = model.vertex_count();
+  std::vector<float> inputs;
+  InputScratch scratch;
+  for (std::size_t k = 0; k < K; ++k) {
+    const std::vector<float>& u =
+        checked_inputs(model, pose_features(c, model.feature_spec, sample_clip(c, c.clip("bend"), double(k) / K)), scratch);
+    inputs.insert(inputs.end(), u.begin(), u.end());
+  }
+  std::vector<float> params;
+  engine.synthesize_crowd(inputs, K, params);
+  ASSERT_EQ(params.size(), K * n * d);
+  double worst = 0;
+  for (std::size_t k = 0; k < K; ++k)
+    for (std::size_t p = 0; p < n; ++p)
+      for (std::size_t q = 0; q < d; ++q) {
+        double s = 0;
+        for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r)
+          s += double(inputs[k * U + model.feature_index[r]]) * double(model.coefficients[r * d + q]);
+        worst = std::max(worst, std::abs(s - double(params[(k * n + p) * d + q])));
+      }
+  EXPECT_LT(worst, 1e-5);
+}
+
+// The flop model counts the SH path's own step 3 and the pose code.
+TEST(ShadeFast, FlopModelCountsTheShPath) {
+  const PoseModel sh = make_sh_model(7), lobes = make_tube_model();
+  const Brdf phong = phong_brdf(8), diffuse = diffuse_brdf();
+  EXPECT_NE(shading_flops_per_vertex(sh, phong), shading_flops_per_vertex(lobes, phong));
+  EXPECT_GT(shading_flops_per_vertex(sh, phong), shading_flops_per_vertex(sh, diffuse));  // the rotation D(R)
+  EXPECT_EQ(shading_flops_per_vertex(sh, phong, false), shading_flops_per_vertex(lobes, phong, false));
+  EXPECT_DOUBLE_EQ(synthesis_flops(sh), 2.0 * sh.feature_index.size() * 16 + 2.0 * sh.code.multiply_adds());
 }

@@ -1,0 +1,89 @@
+// ShadeEngine::shade allocates nothing once warmed up (runtime_fast.hpp): this test binary
+// replaces the global operator new with a counting one and shades an SH pose-code model (and a
+// lobe model) frame after frame, serial and parallel, new poses, views, α and lightings.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "zhskin/runtime_fast.hpp"
+#include "zhskin/synthetic_model.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+std::atomic<bool> g_counting{false};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace zhskin;
+
+namespace {
+
+// Allocations made by f (counted on every thread).
+template <class F>
+long allocations_in(F&& f) {
+  g_allocations = 0;
+  g_counting = true;
+  f();
+  g_counting = false;
+  return g_allocations.load();
+}
+
+ShLighting lighting(int seed) {
+  ShLighting L = ShLighting::Zero();
+  for (int i = 0; i < 16; ++i)
+    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.0 : 0.0) + 0.1 * std::sin(seed + 3.0 * i + c);
+  return L;
+}
+
+}  // namespace
+
+TEST(ShadeAlloc, ShadeAllocatesNothingAfterTheFirstFrame) {
+  const Character c = make_bending_tube({.segments = 24, .rings = 13}).character;  // > 4 blocks: threads
+  SyntheticModelOptions sh_code;
+  sh_code.target = ModelTarget::sh;
+  sh_code.code_outputs = 9;
+  SyntheticModelOptions lobes;
+  lobes.target = ModelTarget::lobes;
+  for (const SyntheticModelOptions& o : {sh_code, lobes}) {
+    const PoseModel model = synthetic_model(c, o);
+    for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16}) {
+      ShadeEngine engine(model, storage);
+      std::vector<Eigen::Vector3f> rgb;
+      std::vector<Pose> poses;
+      for (int f = 0; f < 6; ++f) poses.push_back(sample_clip(c, c.clip("bend"), f / 5.0));
+      const std::vector<Brdf> brdfs = {phong_brdf(4), phong_brdf(30), diffuse_brdf(), translucency_brdf(0.5)};
+      const auto frame = [&](int f, Threading threading) {
+        const FastShadeFrame fr{.lighting = lighting(f), .eye = Vec3(0.5, -2.5 + 0.1 * f, 1), .brdf = &brdfs[f % 4],
+                                .shadows = f % 5 != 4};
+        engine.shade(poses[f % 6], {}, fr, rgb, threading);
+      };
+      frame(0, Threading::parallel);  // the first frame grows the workspaces
+      for (Threading threading : {Threading::serial, Threading::parallel}) {
+        const long n = allocations_in([&] {
+          for (int f = 1; f < 12; ++f) frame(f, threading);
+        });
+        EXPECT_EQ(n, 0) << model_target_name(model.target) << (model.is_pose_code() ? " pose code" : "")
+                        << (threading == Threading::serial ? " serial" : " parallel");
+      }
+      // The counter itself works (the test can fail).
+      const FastShadeFrame fr{.lighting = lighting(1), .brdf = &brdfs[0]};
+      EXPECT_GT(allocations_in([&] {
+                  std::vector<Eigen::Vector3f> fresh;
+                  engine.shade(poses[1], {}, fr, fresh);
+                }),
+                0);
+    }
+  }
+}
