@@ -72,6 +72,39 @@ struct FastShadeFrame {
   bool shadows = true;                       // false: the unoccluded hemisphere about n
 };
 
+// The per-frame constants of steps 2-5 (float), shared by the CPU block loop
+// (src/runtime/shade_fast_block.cpp) and the GPU engine's constant buffer (gpu_shade.hpp).
+namespace fast {
+
+// What the step-1 rows of an SH-target model hold, per vertex (16 values either way):
+//   visibility: the SH coefficients v (band 0..3), as the model stores them;
+//   zonal:      v_0, v_1..v_3, then the zonal weights w_2 = Y_2(U)⁻¹ v_2 and w_3 = Y_3(U)⁻¹ v_3 of the
+//               fixed axes (sh_axes.hpp): what the rotation of step 3 consumes.
+// Both are linear in v, so a model's coefficient rows can be converted once (sh_rows_to_zonal).
+enum class ShRows { visibility, zonal };
+
+// Per-frame constants (float), built once per frame from the BRDF, lighting and eye.
+struct FrameConsts {
+  bool view = false, translucent = false, hemisphere = false;
+  bool sh_target = false;  // the model predicts SH visibility (else ZH lobes)
+  ShRows sh_rows = ShRows::visibility;
+  float eye[3];
+  // M blocks (brdf.hpp): |m| = 0 over l = 0..3, 1 over 1..3, 2 over 2..3, 3.
+  float m0[4][4], m1[3][3], m2[2][2], m3;
+  float L0[3];      // band 0 of the lighting: rotation invariant
+  float w1[3][3];   // lighting zonal weights w^c_lk: [channel][axis]
+  float w2[3][5];
+  float w3[3][7];
+  float back[3][16];  // translucency: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)
+  int lobes = 2, d = 11;
+  ZhAxisEncoding encoding = ZhAxisEncoding::kHemisphereXY;
+};
+
+// Validates the frame (Error for a null BRDF, non-finite lighting or eye) and builds its constants.
+FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& frame, ShRows sh_rows = ShRows::visibility);
+
+}  // namespace fast
+
 // Precomputes from a PoseModel (kept by pointer: it must outlive the engine, unchanged) the
 // skinner, the BRDF-independent tables and per-frame workspaces. shade() allocates nothing
 // once warmed up (same vertex count). Not thread-safe for concurrent calls on one engine
@@ -108,16 +141,19 @@ class ShadeEngine {
   void shade_params(const SkinnedMesh& mesh, std::span<const float> params, const FastShadeFrame& frame,
                     std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel);
 
-  // A crowd of K characters of this model in K poses: step 0 per character, step 1 as one
-  // matrix-matrix product (every coefficient row read once for all K feature vectors), steps
-  // 2-5 per character. rgb[k] is character k's shade. poses.size() = K >= 1; features empty or
-  // K vectors (empty entries = pose_features). Same errors as shade().
+  // A crowd of K characters of this model in K poses: step 0 per character, then per vertex block
+  // steps 1-5 for every character, the block's coefficient rows read from memory once and shared
+  // from registers and cache by several characters at a time (the same sums as shade(): character
+  // k's shade equals shade() of pose k bit for bit). rgb[k] is character k's shade. poses.size() =
+  // K >= 1; features empty or K vectors (empty entries = pose_features). Same errors as shade().
   void shade_crowd(std::span<const Pose> poses, std::span<const std::vector<double>> features,
                    const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
                    Threading threading = Threading::parallel);
 
   // Step 1 alone for K input vectors (inputs_km: K × input_count() floats from checked_inputs,
-  // character after character) into params_kp (K × vertex_count() × d floats). The crowd's mat-mat.
+  // character after character) into params_kp (K × vertex_count() × d floats, the model's own
+  // form: SH coefficients for SH targets), one matrix-matrix product over the model's CSR rows
+  // (the GPU engine's step 1 with Synthesis::cpu).
   void synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
                         Threading threading = Threading::parallel) const;
 
@@ -132,8 +168,8 @@ class ShadeEngine {
   double bytes_per_frame() const { return model_bytes_per_frame() + character_bytes_per_frame(); }
   double model_bytes_per_frame() const;
   double character_bytes_per_frame() const;
-  // Bytes moved per frame of shade_crowd() for K characters: the model's CSR rows read once by
-  // the mat-mat, and per character the mesh, the parameters (written, then read) and the shades.
+  // Bytes moved per frame of shade_crowd() for K characters: step 1's tables read once (each
+  // block's rows serve every character from cache), and per character the mesh and the shades.
   double crowd_bytes_per_frame(std::size_t K) const;
 
  private:

@@ -130,7 +130,7 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   s.n_padded = (s.n + kSynthesisBlock - 1) / kSynthesisBlock * kSynthesisBlock;
   s.skin_program = compile_program(skinning_shader_source(), "skinning");
   try {
-    s.shade_program = compile_program(shading_shader_source(s.d, model.lobes, int(model.encoding)), "shading");
+    s.shade_program = compile_program(shading_shader_source(model), "shading");
   } catch (...) {
     glDeleteProgram(s.skin_program);
     throw;
@@ -164,32 +164,16 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   // Step 1 data (GPU synthesis only): the model's coefficients re-laid in lane-contiguous
   // blocks of kSynthesisBlock vertices (gpu_shade_detail.hpp).
   if (options.synthesis == Synthesis::gpu) {
-    const std::size_t W = kSynthesisBlock, d = std::size_t(s.d), d4 = (d + 3) / 4 * 4, blocks = s.n_padded / W;
-    std::vector<std::uint32_t> block_rows(1, 0), block_features;
-    std::vector<float> block_coeffs;
-    std::vector<int> slot(model.input_count(), -1);
-    for (std::size_t b = 0; b < blocks; ++b) {
-      const std::size_t p0 = b * W, p1 = std::min(s.n, p0 + W);
-      std::vector<std::uint32_t> used;
-      for (std::size_t p = p0; p < p1; ++p)
-        for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r)
-          used.push_back(model.feature_index[r]);
-      std::sort(used.begin(), used.end());
-      used.erase(std::unique(used.begin(), used.end()), used.end());
-      const std::size_t row0 = block_features.size();
-      for (std::size_t k = 0; k < used.size(); ++k) slot[used[k]] = int(k);
-      block_features.insert(block_features.end(), used.begin(), used.end());
-      block_coeffs.resize(block_features.size() * d4 * W, 0.0f);
-      for (std::size_t p = p0; p < p1; ++p)
-        for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r) {
-          const std::size_t row = row0 + std::size_t(slot[model.feature_index[r]]);
-          for (std::size_t q = 0; q < d; ++q)
-            // vec4 (row, q / 4, lane), component q % 4
-            block_coeffs[((row * (d4 / 4) + q / 4) * W + (p - p0)) * 4 + q % 4] =
-                model.coefficients[std::size_t(r) * d + q];
-        }
-      block_rows.push_back(std::uint32_t(block_features.size()));
-    }
+    const std::size_t W = kSynthesisBlock, d = std::size_t(s.d), d4 = (d + 3) / 4 * 4;
+    const BlockRowLayout layout = block_row_layout(model, W);
+    const std::vector<std::uint32_t>& block_rows = layout.rows;
+    const std::vector<std::uint32_t> block_features(layout.inputs.begin(), layout.inputs.end());
+    std::vector<float> block_coeffs(block_features.size() * d4 * W, 0.0f);
+    for (std::size_t p = 0; p < s.n; ++p)
+      for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r)
+        for (std::size_t q = 0; q < d; ++q)  // vec4 (row, q / 4, lane), component q % 4
+          block_coeffs[((layout.row_of[r] * (d4 / 4) + q / 4) * W + p % W) * 4 + q % 4] =
+              model.coefficients[std::size_t(r) * d + q];
     s.coefficient_bytes = block_coeffs.size() * 4 + block_rows.size() * 4 + block_features.size() * 4;
     buffer_data(s.coefficients, block_coeffs.size() * 4, block_coeffs.data(), GL_STATIC_DRAW);
     buffer_data(s.feature_offsets, block_rows.size() * 4, block_rows.data(), GL_STATIC_DRAW);
@@ -241,7 +225,7 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
   if (!features.empty() && features.size() != K)
     fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
                  " feature vectors");
-  const int flags = frame_constants(frame, s.consts_f) |
+  const int flags = frame_constants(*s.model, frame, s.consts_f) |
                     (s.options.synthesis == Synthesis::gpu ? kFlagGpuSynthesis : 0);
   const Character& c = *s.character;
   const PoseModel& m = *s.model;
@@ -334,17 +318,10 @@ void GpuShadeEngine::read_skinned(SkinnedMesh& mesh, std::size_t k) const {
 
 void GpuShadeEngine::finish() const { glFinish(); }
 
-double GpuShadeEngine::synthesis_flops() const {
-  return 2.0 * double(s_->model->feature_index.size()) * double(s_->model->params_per_vertex);
-}
+double GpuShadeEngine::synthesis_flops() const { return zhskin::synthesis_flops(*s_->model); }
 
 double GpuShadeEngine::shading_flops_per_vertex(const Brdf& brdf, bool shadows) const {
-  // The same passes as ShadeEngine (runtime_fast.hpp): its per-vertex count.
-  const int lobes = shadows ? s_->model->lobes : 1;
-  double f = (brdf.view_dependent() ? 70.0 : 0.0) + lobes * 90.0 + 88.0 + 54.0 + 3 * (18 + 8 + 6) +
-             5 * (18 + 22 + 6) + 7 * (18 + 40 + 6) + 6;
-  if (brdf.mode == BrdfMode::kTranslucency) f += 30 + 96;
-  return f;
+  return zhskin::shading_flops_per_vertex(*s_->model, brdf, shadows);  // the same passes as ShadeEngine's
 }
 
 }  // namespace zhskin::gl

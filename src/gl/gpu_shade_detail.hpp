@@ -9,14 +9,15 @@
 
 namespace zhskin::gl::detail {
 
-// Offsets (in floats) into the per-frame constant buffer (binding kBindConsts), as in
-// shade_fast.cpp's FrameConsts: the |m| blocks of M (row-major), band-0 lighting, the zonal
+// Offsets (in floats) into the per-frame constant buffer (binding kBindConsts), from the CPU
+// path's fast::FrameConsts (runtime_fast.hpp): the |m| blocks of M (row-major), band-0 lighting, the zonal
 // weights w^c_lk ([channel][axis]), the fixed axes u_k ([axis][xyz]), the translucency back
 // coefficients ([channel][16]: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)), the eye,
-// and the unoccluded-hemisphere lobe g (shadows off).
+// the unoccluded-hemisphere lobe g (shadows off), and Y_2(U)⁻¹, Y_3(U)⁻¹ (row-major: SH band ->
+// zonal weights, for the rotation of SH-target visibility, sh_axes.hpp).
 inline constexpr int kConstM0 = 0, kConstM1 = 16, kConstM2 = 25, kConstM3 = 29, kConstL0 = 30, kConstW1 = 33,
                      kConstW2 = 42, kConstW3 = 57, kConstU1 = 78, kConstU2 = 87, kConstU3 = 102, kConstBack = 123,
-                     kConstEye = 171, kConstHemi = 174, kConstCount = 178;
+                     kConstEye = 171, kConstHemi = 174, kConstInv2 = 178, kConstInv3 = 203, kConstCount = 252;
 
 // Shader storage binding points.
 inline constexpr int kBindPositions = 0, kBindNormals = 1, kBindTangents = 2, kBindBitangents = 3, kBindShades = 4,
@@ -39,11 +40,11 @@ inline constexpr int kFlagView = 1, kFlagTranslucent = 2, kFlagHemisphere = 4, k
 
 // Validates the frame (Error for a null BRDF, non-finite lighting or eye: ShadeEngine's
 // messages) and writes the kConstCount floats; returns the kFlag* bits of the BRDF mode.
-int frame_constants(const FastShadeFrame& frame, std::vector<float>& out);
+int frame_constants(const PoseModel& model, const FastShadeFrame& frame, std::vector<float>& out);
 
 std::string skinning_shader_source();
-// The model's d, lobe count and encoding are compile-time constants of the shading program
-// (unrolled loops, the lobe parameters in registers).
-std::string shading_shader_source(int d, int lobes, int encoding);
+// The model's target, d, lobe count and encoding are compile-time constants of the shading
+// program (unrolled loops, the parameters in registers).
+std::string shading_shader_source(const PoseModel& model);
 
 }  // namespace zhskin::gl::detail

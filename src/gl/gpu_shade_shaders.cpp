@@ -7,6 +7,7 @@
 #include <string>
 
 #include "gpu_shade_detail.hpp"
+#include "zhskin/model.hpp"
 #include "zhskin/zh.hpp"
 
 namespace zhskin::gl::detail {
@@ -32,7 +33,8 @@ std::string prelude() {
   s += define("C_M0", kConstM0) + define("C_M1", kConstM1) + define("C_M2", kConstM2) + define("C_M3", kConstM3) +
        define("C_L0", kConstL0) + define("C_W1", kConstW1) + define("C_W2", kConstW2) + define("C_W3", kConstW3) +
        define("C_U1", kConstU1) + define("C_U2", kConstU2) + define("C_U3", kConstU3) +
-       define("C_BACK", kConstBack) + define("C_EYE", kConstEye) + define("C_HEMI", kConstHemi);
+       define("C_BACK", kConstBack) + define("C_EYE", kConstEye) + define("C_HEMI", kConstHemi) +
+       define("C_INV2", kConstInv2) + define("C_INV3", kConstInv3);
   s += define("F_VIEW", kFlagView) + define("F_TRANSLUCENT", kFlagTranslucent) +
        define("F_HEMISPHERE", kFlagHemisphere) + define("F_GPU_SYNTHESIS", kFlagGpuSynthesis);
   s += define("ENC_HEMISPHERE_XY", int(ZhAxisEncoding::kHemisphereXY)) +
@@ -50,6 +52,29 @@ std::string prelude() {
 layout(local_size_x = LOCAL_SIZE) in;
 // The flat invocation index over a 2D dispatch (grids wider than 65535 groups wrap into y).
 uint invocation() { return gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * LOCAL_SIZE; }
+
+// The 16 real SH basis functions at a unit direction (sh.hpp's sh_eval_unit, Condon-Shortley
+// phase): the shaders' one copy of the polynomials.
+void sh_eval(vec3 d, out float y[16]) {
+  float x = d.x, yy = d.y, z = d.z;
+  float x2 = x * x, y2 = yy * yy, z2 = z * z;
+  y[0] = Y0;
+  y[1] = -Y1 * yy;
+  y[2] = Y1 * z;
+  y[3] = -Y1 * x;
+  y[4] = Y4 * x * yy;
+  y[5] = -Y4 * yy * z;
+  y[6] = Y6 * (3.0 * z2 - 1.0);
+  y[7] = -Y4 * x * z;
+  y[8] = Y8 * (x2 - y2);
+  y[9] = -Y9 * yy * (3.0 * x2 - y2);
+  y[10] = Y10 * x * yy * z;
+  y[11] = -Y11 * yy * (5.0 * z2 - 1.0);
+  y[12] = Y12 * z * (5.0 * z2 - 3.0);
+  y[13] = -Y11 * x * (5.0 * z2 - 1.0);
+  y[14] = Y14 * z * (x2 - y2);
+  y[15] = -Y9 * x * (x2 - 3.0 * y2);
+}
 )GLSL";
   return s;
 }
@@ -127,8 +152,10 @@ void main() {
 )GLSL";
 }
 
-std::string shading_shader_source(int d, int lobes, int encoding) {
-  return prelude() + define("D", d) + define("LOBES", lobes) + define("ENCODING", encoding) + R"GLSL(
+std::string shading_shader_source(const PoseModel& model) {
+  return prelude() + define("D", model.params_per_vertex) + define("LOBES", model.lobes) +
+         define("ENCODING", int(model.encoding)) + define("TARGET_SH", model.target == ModelTarget::sh ? 1 : 0) +
+         R"GLSL(
 // Steps 1-5 and §6 per (character, vertex), as shade_fast.cpp's shade_block.
 layout(std430, binding = B_POS) readonly buffer Positions { vec4 positions[]; };
 layout(std430, binding = B_NRM) readonly buffer Normals { vec4 normals[]; };
@@ -147,7 +174,8 @@ uniform uint n_characters;
 uniform uint n_padded;  // vertices per character rounded up to whole SYNTH_BLOCKs
 uniform uint n_features;
 uniform int flags;
-// D (lobe parameters per vertex), LOBES (c) and ENCODING (ZhAxisEncoding) are #defined.
+// D (parameters per vertex), LOBES (c), ENCODING (ZhAxisEncoding) and TARGET_SH (1: the model
+// predicts the 16 SH coefficients of the visibility, LOBES = 0) are #defined.
 
 #define D4 ((D + 3) / 4)
 float P[4 * D4];  // lobe parameters of this vertex (padded to whole vec4s)
@@ -155,28 +183,43 @@ float V[16];   // v*
 float T[16];   // t = M v*
 
 void add_lobe(vec3 a, vec4 g) {  // step 3: v*_i += sqrt(4π/(2l+1)) g_l y_i(a), paper eq. 1
-  float x = a.x, y = a.y, z = a.z;
-  float h0 = ZF0 * g.x, h1 = ZF1 * g.y, h2 = ZF2 * g.z, h3 = ZF3 * g.w;
-  float x2 = x * x, y2 = y * y, z2 = z * z;
-  V[0] += h0 * Y0;
-  V[1] += h1 * (-Y1 * y);
-  V[2] += h1 * (Y1 * z);
-  V[3] += h1 * (-Y1 * x);
-  V[4] += h2 * (Y4 * x * y);
-  V[5] += h2 * (-Y4 * y * z);
-  V[6] += h2 * (Y6 * (3.0 * z2 - 1.0));
-  V[7] += h2 * (-Y4 * x * z);
-  V[8] += h2 * (Y8 * (x2 - y2));
-  V[9] += h3 * (-Y9 * y * (3.0 * x2 - y2));
-  V[10] += h3 * (Y10 * x * y * z);
-  V[11] += h3 * (-Y11 * y * (5.0 * z2 - 1.0));
-  V[12] += h3 * (Y12 * z * (5.0 * z2 - 3.0));
-  V[13] += h3 * (-Y11 * x * (5.0 * z2 - 1.0));
-  V[14] += h3 * (Y14 * z * (x2 - y2));
-  V[15] += h3 * (-Y9 * x * (x2 - 3.0 * y2));
+  float y[16];
+  sh_eval(a, y);
+  vec4 h = vec4(ZF0, ZF1, ZF2, ZF3) * g;
+  V[0] += h.x * y[0];
+  for (int i = 1; i < 4; ++i) V[i] += h.y * y[i];
+  for (int i = 4; i < 9; ++i) V[i] += h.z * y[i];
+  for (int i = 9; i < 16; ++i) V[i] += h.w * y[i];
 }
 
 vec3 axis_u(int base, int k) { return vec3(C[base + 3 * k], C[base + 3 * k + 1], C[base + 3 * k + 2]); }
+
+// Step 3 of SH targets with a rotation R (rows R0 R1 R2), v* = D(R) v from P = v by the fixed
+// zonal axes (METHOD.md §4 last bullet): band 0 is invariant; band 1 is the linear function
+// c a·s with a = (-v_3, -v_1, v_2), so a* = R a; bands 2 and 3: v*_l = Σ_k w_lk y_l(R u_k) with
+// w_l = Y_l(U)⁻¹ v_l.
+void rotate_sh_visibility(vec3 R0, vec3 R1, vec3 R2) {
+  V[0] = P[0];
+  vec3 a = vec3(-P[3], -P[1], P[2]);
+  vec3 ra = vec3(dot(R0, a), dot(R1, a), dot(R2, a));
+  V[1] = -ra.y, V[2] = ra.z, V[3] = -ra.x;
+  for (int i = 4; i < 16; ++i) V[i] = 0.0;
+  float y[16];
+  for (int k = 0; k < 5; ++k) {
+    float w = 0.0;
+    for (int m = 0; m < 5; ++m) w += C[C_INV2 + 5 * k + m] * P[4 + m];
+    vec3 u = axis_u(C_U2, k);
+    sh_eval(vec3(dot(R0, u), dot(R1, u), dot(R2, u)), y);
+    for (int i = 4; i < 9; ++i) V[i] += w * y[i];
+  }
+  for (int k = 0; k < 7; ++k) {
+    float w = 0.0;
+    for (int m = 0; m < 7; ++m) w += C[C_INV3 + 7 * k + m] * P[9 + m];
+    vec3 u = axis_u(C_U3, k);
+    sh_eval(vec3(dot(R0, u), dot(R1, u), dot(R2, u)), y);
+    for (int i = 9; i < 16; ++i) V[i] += w * y[i];
+  }
+}
 
 void main() {
   uint slot = invocation();
@@ -219,12 +262,17 @@ void main() {
     R2 = vec3(u.x, s * vy, s * vz);
   }
 
-  // Step 3: v* = Σ_x zh_to_sh(R a_x, g^x) (decoding zh.hpp's flat encodings).
+  // Step 3: v* = Σ_x zh_to_sh(R a_x, g^x) (decoding zh.hpp's flat encodings), or for SH targets
+  // v* = v (R = I) or D(R) v.
   for (int i = 0; i < 16; ++i) V[i] = 0.0;
   if (hemisphere) {
     add_lobe(vec3(dot(R0, vec3(0, 0, 1)), dot(R1, vec3(0, 0, 1)), dot(R2, vec3(0, 0, 1))),
              vec4(C[C_HEMI], C[C_HEMI + 1], C[C_HEMI + 2], C[C_HEMI + 3]));
   } else {
+#if TARGET_SH
+    if ((flags & F_VIEW) != 0) rotate_sh_visibility(R0, R1, R2);
+    else for (int i = 0; i < 16; ++i) V[i] = P[i];
+#else
     int off = 0;
     for (int x = 0; x < LOBES; ++x) {
       vec3 a;
@@ -264,6 +312,7 @@ void main() {
 #endif
       add_lobe(vec3(dot(R0, a), dot(R1, a), dot(R2, a)), g);
     }
+#endif
   }
 
   // Step 4: t = M v*, one symmetric block per |m| (+m and -m share it).
@@ -293,38 +342,33 @@ void main() {
   vec3 Q1 = R1.x * tt + R1.y * bb + R1.z * nn;
   vec3 Q2 = R2.x * tt + R2.y * bb + R2.z * nn;
   vec3 s = T[0] * vec3(C[C_L0], C[C_L0 + 1], C[C_L0 + 2]);
+  float y[16];
   for (int k = 0; k < 3; ++k) {
     vec3 u = axis_u(C_U1, k);
-    float x = dot(Q0, u), y = dot(Q1, u), z = dot(Q2, u);
-    float dt = Y1 * (-T[1] * y + T[2] * z - T[3] * x);
+    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
+    float dt = 0.0;
+    for (int i = 1; i < 4; ++i) dt += T[i] * y[i];
     s += dt * vec3(C[C_W1 + k], C[C_W1 + 3 + k], C[C_W1 + 6 + k]);
   }
   for (int k = 0; k < 5; ++k) {
     vec3 u = axis_u(C_U2, k);
-    float x = dot(Q0, u), y = dot(Q1, u), z = dot(Q2, u);
-    float dt = T[4] * (Y4 * x * y) - T[5] * (Y4 * y * z) + T[6] * (Y6 * (3.0 * z * z - 1.0)) -
-               T[7] * (Y4 * x * z) + T[8] * (Y8 * (x * x - y * y));
+    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
+    float dt = 0.0;
+    for (int i = 4; i < 9; ++i) dt += T[i] * y[i];
     s += dt * vec3(C[C_W2 + k], C[C_W2 + 5 + k], C[C_W2 + 10 + k]);
   }
   for (int k = 0; k < 7; ++k) {
     vec3 u = axis_u(C_U3, k);
-    float x = dot(Q0, u), y = dot(Q1, u), z = dot(Q2, u);
-    float x2 = x * x, y2 = y * y, z2 = z * z;
-    float dt = -T[9] * (Y9 * y * (3.0 * x2 - y2)) + T[10] * (Y10 * x * y * z) - T[11] * (Y11 * y * (5.0 * z2 - 1.0)) +
-               T[12] * (Y12 * z * (5.0 * z2 - 3.0)) - T[13] * (Y11 * x * (5.0 * z2 - 1.0)) +
-               T[14] * (Y14 * z * (x2 - y2)) - T[15] * (Y9 * x * (x2 - 3.0 * y2));
+    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
+    float dt = 0.0;
+    for (int i = 9; i < 16; ++i) dt += T[i] * y[i];
     s += dt * vec3(C[C_W3 + k], C[C_W3 + 7 + k], C[C_W3 + 14 + k]);
   }
 
   // §6: the unshadowed zonal back lobe about -n, y(-n) folded into the constants' parity.
   if ((flags & F_TRANSLUCENT) != 0) {
-    float x = nn.x, y = nn.y, z = nn.z;
-    float x2 = x * x, y2 = y * y, z2 = z * z;
-    float yv[16] = float[16](Y0, -Y1 * y, Y1 * z, -Y1 * x, Y4 * x * y, -Y4 * y * z, Y6 * (3.0 * z2 - 1.0),
-                             -Y4 * x * z, Y8 * (x2 - y2), -Y9 * y * (3.0 * x2 - y2), Y10 * x * y * z,
-                             -Y11 * y * (5.0 * z2 - 1.0), Y12 * z * (5.0 * z2 - 3.0), -Y11 * x * (5.0 * z2 - 1.0),
-                             Y14 * z * (x2 - y2), -Y9 * x * (x2 - 3.0 * y2));
-    for (int q = 0; q < 16; ++q) s += yv[q] * vec3(C[C_BACK + q], C[C_BACK + 16 + q], C[C_BACK + 32 + q]);
+    sh_eval(nn, y);
+    for (int q = 0; q < 16; ++q) s += y[q] * vec3(C[C_BACK + q], C[C_BACK + 16 + q], C[C_BACK + 32 + q]);
   }
   shades[id] = vec4(s, 1.0);
 }

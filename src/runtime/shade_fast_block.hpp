@@ -16,33 +16,6 @@ namespace zhskin::fast {
 inline constexpr int W = kShadeLanes;
 inline constexpr int kMaxParams = 3 * 7;  // d <= 21 (kUnitXYZ with 3 lobes: 19; SH: 16)
 
-// What the step-1 rows of an SH-target model hold, per vertex (16 values either way):
-//   visibility: the SH coefficients v (band 0..3), as the model stores them;
-//   zonal:      v_0, v_1..v_3, then the zonal weights w_2 = Y_2(U)⁻¹ v_2 and w_3 = Y_3(U)⁻¹ v_3 of the
-//               fixed axes (sh_axes.hpp): what the rotation of step 3 consumes.
-// Both are linear in v, so a model's coefficient rows can be converted once (sh_rows_to_zonal).
-enum class ShRows { visibility, zonal };
-
-// Per-frame constants (float), built once per frame from the BRDF, lighting and eye.
-struct FrameConsts {
-  bool view = false, translucent = false, hemisphere = false;
-  bool sh_target = false;  // the model predicts SH visibility (else ZH lobes)
-  ShRows sh_rows = ShRows::visibility;
-  float eye[3];
-  // M blocks (brdf.hpp): |m| = 0 over l = 0..3, 1 over 1..3, 2 over 2..3, 3.
-  float m0[4][4], m1[3][3], m2[2][2], m3;
-  float L0[3];      // band 0 of the lighting: rotation invariant
-  float w1[3][3];   // lighting zonal weights w^c_lk: [channel][axis]
-  float w2[3][5];
-  float w3[3][7];
-  float back[3][16];  // translucency: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)
-  int lobes = 2, d = 11;
-  ZhAxisEncoding encoding = ZhAxisEncoding::kHemisphereXY;
-};
-
-// Validates the frame (Error for a null BRDF, non-finite lighting or eye) and builds its constants.
-FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& frame, ShRows sh_rows);
-
 // Step 1's result for a block, transposed: P[q][lane].
 struct ParamBlock {
   alignas(64) float p[kMaxParams][W];

@@ -19,6 +19,7 @@
 #include "zhskin/gl_context.hpp"
 #include "zhskin/gpu_shade.hpp"
 #include "zhskin/runtime_fast.hpp"
+#include "zhskin/synthetic_model.hpp"
 
 using namespace zhskin;
 using zhskin::gl::GpuShadeEngine;
@@ -134,6 +135,18 @@ std::vector<Case> brdf_cases() {
 }
 
 const std::vector<Vec3> kEyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
+
+// SH-target models on the tube (synthetic_model.hpp): the paper's linear form, or with a pose code
+// g (a tiny random MLP with K outputs), so that step 1 runs over u = [g(x); 1].
+PoseModel make_sh_model(int code_outputs) {
+  SyntheticModelOptions o;
+  o.target = ModelTarget::sh;
+  o.code_outputs = code_outputs;
+  o.code_hidden = 5;
+  o.slope = 0.2;
+  o.seed = 17;
+  return synthetic_model(make_bending_tube({.segments = 12, .rings = 9}).character, o);
+}
 
 }  // namespace
 
@@ -382,4 +395,82 @@ TEST_F(GpuShade, NoCurrentContextIsAClearError) {
   EXPECT_NE(message.find("no current OpenGL 4.5 context"), std::string::npos) << message;
   GpuShadeEngine e(model);  // and with the context current again it works
   EXPECT_EQ(e.vertex_count(), model.vertex_count());
+}
+
+// SH-target models (with and without a pose code), every BRDF mode, three poses and views, step 1
+// on the GPU and on the CPU: GPU = CPU fast path.
+TEST_F(GpuShade, ShModelsMatchCpuFastPathForEveryMode) {
+  const std::vector<Case> cases = brdf_cases();
+  double worst = 0;
+  int checked = 0;
+  for (int code : {0, 7}) {
+    const PoseModel model = make_sh_model(code);
+    const Character& c = model.character;
+    ShadeEngine cpu(model);
+    for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+      GpuShadeEngine gpu(model, {.synthesis = synthesis});
+      for (const Case& cs : cases) {
+        for (int view = 0; view < 3; ++view) {
+          const Pose pose = sample_clip(c, c.clip("bend"), 0.15 + 0.35 * view);
+          const FastShadeFrame frame{.lighting = rotate_lighting(random_lighting(200 + view),
+                                                                 Eigen::AngleAxisd(0.9 * view + 0.2, Vec3(3, -1, 2).normalized())
+                                                                     .toRotationMatrix()),
+                                     .eye = kEyes[view],
+                                     .brdf = &cs.brdf,
+                                     .shadows = cs.shadows};
+          std::vector<Eigen::Vector3f> want, got;
+          cpu.shade(pose, {}, frame, want);
+          gpu.shade(pose, {}, frame, got);
+          const double e = relative_error(got, want);
+          EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " code " << code
+                             << " synthesis " << gl::synthesis_name(synthesis);
+          worst = std::max(worst, e);
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(checked, 2 * 2 * 13 * 3);
+  std::printf("SH models: worst relative error GPU vs CPU fast path %.3g over %d frames\n", worst, checked);
+}
+
+// An SH pose-code model directly against the double reference (sh.hpp's exact rotation).
+TEST_F(GpuShade, ShPoseCodeModelMatchesDoubleReference) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+    GpuShadeEngine gpu(model, {.synthesis = synthesis});
+    for (const Brdf& brdf : {phong_brdf(16), diffuse_brdf(), translucency_brdf(0.5)}) {
+      ShadeInput in;
+      in.model = &model;
+      in.pose = sample_clip(c, c.clip("bend"), 0.8);
+      in.lighting = random_lighting(5);
+      in.camera.eye = Vec3(1.2, -2.0, 0.9);
+      in.brdf = brdf;
+      std::vector<Eigen::Vector3f> got;
+      gpu.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf}, got);
+      EXPECT_LT(relative_error(got, shade_reference(in)), 1e-4) << brdf.spec << " " << gl::synthesis_name(synthesis);
+    }
+  }
+}
+
+// A crowd of an SH pose-code model in one dispatch: character k = the CPU's single shade of pose k.
+TEST_F(GpuShade, ShCrowdMatchesSingleCpuShades) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  ShadeEngine cpu(model);
+  for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+    GpuShadeEngine gpu(model, {.synthesis = synthesis});
+    const Brdf brdf = phong_brdf(9);
+    const FastShadeFrame frame{.lighting = random_lighting(14), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
+    std::vector<Pose> poses;
+    for (int k = 0; k < 7; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 6.0));
+    gpu.shade_crowd(poses, {}, frame);
+    for (std::size_t k = 0; k < poses.size(); ++k) {
+      std::vector<Eigen::Vector3f> want, got;
+      cpu.shade(poses[k], {}, frame, want);
+      gpu.read_shades(got, k);
+      EXPECT_LT(relative_error(got, want), 1e-4) << "character " << k << " " << gl::synthesis_name(synthesis);
+    }
+  }
 }
