@@ -1,44 +1,24 @@
 // The GPU shading path (gpu_shade.hpp) beside the CPU fast path on the same procedural tube with a
-// dense hand-built model (~2750 vertices, 2 lobes, as shade_bench.cpp): one frame of steps 0-5
+// dense synthetic model (~2750 vertices, 2 lobes, as shade_bench.cpp): one frame of steps 0-5
 // ending when the GPU has finished, step 1 on the GPU or on the CPU, and the same with the shades
 // read back. Skipped with the reason when there is no OpenGL 4.5 device. Whole-character figures
 // come from `zhskin bench --paths cpu,gpu` (docs/gpu.md).
 #include <benchmark/benchmark.h>
 
 #include <memory>
-#include <random>
 
 #include "zhskin/error.hpp"
 #include "zhskin/gl_context.hpp"
 #include "zhskin/gpu_shade.hpp"
+#include "zhskin/synthetic_model.hpp"
 
 using namespace zhskin;
 
 namespace {
 
-PoseModel gpu_bench_model() {
-  const Tube tube = make_bending_tube({.segments = 48, .rings = 57});
-  PoseModel m;
-  m.character = tube.character;
-  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
-  m.lobes = 2;
-  m.params_per_vertex = 11;
-  const std::size_t nv = m.vertex_count(), F = m.feature_count();
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<float> U(-0.5f, 0.5f);
-  for (std::size_t p = 0; p < nv; ++p) {
-    m.feature_offsets.push_back(std::uint32_t(p * F));
-    for (std::size_t j = 0; j < F; ++j) {
-      m.feature_index.push_back(std::uint16_t(j));
-      for (int q = 0; q < 11; ++q) m.coefficients.push_back(q == 2 && j + 1 == F ? 1.6f : U(rng));
-    }
-  }
-  m.feature_offsets.push_back(std::uint32_t(nv * F));
-  return m;
-}
-
 const PoseModel& gpu_model() {
-  static const PoseModel m = gpu_bench_model();
+  static const PoseModel m = synthetic_model(make_bending_tube({.segments = 48, .rings = 57}).character,
+                                             {.target = ModelTarget::lobes, .encoding = ZhAxisEncoding::kHemisphereXY});
   return m;
 }
 

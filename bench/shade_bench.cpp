@@ -1,39 +1,31 @@
-// The fast CPU shading (runtime_fast.hpp) on a procedural tube with a dense (global-style)
-// hand-built model: one frame (skin + synthesize + shade), serial and parallel, and the crowd
-// synthesis mat-mat. Whole-character figures come from `zhskin bench` (docs/runtime.md).
+// The fast CPU shading (runtime_fast.hpp).
+//   BM_ShadeFrame, BM_CrowdSynthesis: a procedural tube (~2750 vertices) with a dense 2-lobe
+//     model: one frame (skin + synthesize + shade), serial and parallel, and the crowd's mat-mat.
+//   BM_ShapesSideBySide: the two model shapes the runtime must shade fast, on the default
+//     character (X/BCN_Epileptic.X, 2730 vertices), frame for frame in the same loop so that both
+//     see the same machine load: the paper's linear model (2 ZH lobes, band1 encoding, 49 inputs
+//     x 11 parameters) and the SH pose-code model (K = 64 code outputs + 1 = 65 inputs x 16 SH
+//     coefficients), both global, synthetic coefficients of realistic magnitude
+//     (synthetic_model.hpp). Counters: fps, GB/s and GFLOP/s of each, and sh_over_linear (the
+//     fps ratio). Args: characters (1 or 256), threads, storage (0 float32, 1 float16).
+// Whole-character figures with the machine's bandwidth and FMA peak: `zhskin bench` (docs/runtime.md).
 #include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
 
+#include <chrono>
 #include <random>
 
+#include "zhskin/character_import.hpp"
 #include "zhskin/runtime_fast.hpp"
+#include "zhskin/synthetic_model.hpp"
 
 using namespace zhskin;
 
 namespace {
 
-PoseModel bench_model() {
-  const Tube tube = make_bending_tube({.segments = 48, .rings = 57});  // ~2750 vertices
-  PoseModel m;
-  m.character = tube.character;
-  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
-  m.lobes = 2;
-  m.params_per_vertex = 11;
-  const std::size_t nv = m.vertex_count(), F = m.feature_count();
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<float> U(-0.5f, 0.5f);
-  for (std::size_t p = 0; p < nv; ++p) {
-    m.feature_offsets.push_back(std::uint32_t(p * F));
-    for (std::size_t j = 0; j < F; ++j) {
-      m.feature_index.push_back(std::uint16_t(j));
-      for (int q = 0; q < 11; ++q) m.coefficients.push_back(q == 2 && j + 1 == F ? 1.6f : U(rng));
-    }
-  }
-  m.feature_offsets.push_back(std::uint32_t(nv * F));
-  return m;
-}
-
 const PoseModel& model() {
-  static const PoseModel m = bench_model();
+  static const PoseModel m = synthetic_model(make_bending_tube({.segments = 48, .rings = 57}).character,
+                                             {.target = ModelTarget::lobes, .encoding = ZhAxisEncoding::kHemisphereXY});
   return m;
 }
 
@@ -58,7 +50,7 @@ BENCHMARK(BM_ShadeFrame)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void BM_CrowdSynthesis(benchmark::State& state) {
   ShadeEngine engine(model());
-  const std::size_t K = state.range(0), F = model().feature_count();
+  const std::size_t K = state.range(0), F = model().input_count();
   std::vector<float> f(K * F, 0.3f), params;
   for (auto _ : state) {
     engine.synthesize_crowd(f, K, params, Threading::serial);
@@ -68,5 +60,74 @@ void BM_CrowdSynthesis(benchmark::State& state) {
       benchmark::Counter(double(K) * engine.synthesis_flops() * state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_CrowdSynthesis)->Arg(16)->Arg(256)->Unit(benchmark::kMillisecond);
+
+// ---- the paper's linear shape against the SH pose-code shape ---------------------------------
+
+const Character& default_character() {
+  static const Character c = load_any_character("/usr/share/assimp/models/X/BCN_Epileptic.X");
+  return c;
+}
+
+// 0: the paper's linear model; 1: the SH pose-code model.
+const PoseModel& shape_model(int shape) {
+  static const PoseModel linear = synthetic_model(default_character(), {.target = ModelTarget::lobes});
+  static const PoseModel sh_code =
+      synthetic_model(default_character(), {.target = ModelTarget::sh, .code_outputs = 64, .code_hidden = 32});
+  return shape == 0 ? linear : sh_code;
+}
+
+void BM_ShapesSideBySide(benchmark::State& state) {
+  const std::size_t K = std::size_t(state.range(0));
+  const int threads = int(state.range(1));
+  const CoefficientStorage storage = state.range(2) ? CoefficientStorage::f16 : CoefficientStorage::f32;
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const PoseModel* models[2] = {&shape_model(0), &shape_model(1)};
+  ShadeEngine linear(*models[0], storage), sh_code(*models[1], storage);
+  ShadeEngine* engines[2] = {&linear, &sh_code};
+  const Character& c = default_character();
+  const Clip& clip = c.clips.front();
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> U(0, 1);
+  std::normal_distribution<double> G(0, 1);
+  const ShLighting base = ShLighting::Random() + ShLighting::Constant(0.5);
+  std::vector<Pose> poses(K);
+  std::vector<Eigen::Vector3f> rgb;
+  std::vector<std::vector<Eigen::Vector3f>> crowd;
+  double seconds[2] = {0, 0};
+  for (auto _ : state) {
+    // A new pose per character, light rotation, view and α every frame (as zhskin bench).
+    state.PauseTiming();
+    for (Pose& p : poses) p = sample_clip(c, clip, U(rng) * clip.duration);
+    const Brdf brdf = phong_brdf(2 + 62 * U(rng));
+    const ShLighting L = rotate_lighting(
+        base, Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix());
+    const FastShadeFrame frame{.lighting = L, .eye = 3.0 * Vec3(G(rng), G(rng), G(rng)).normalized(), .brdf = &brdf};
+    state.ResumeTiming();
+    for (int s = 0; s < 2; ++s) {  // the two shapes, frame for frame
+      const auto t0 = std::chrono::steady_clock::now();
+      if (K == 1) engines[s]->shade(poses[0], {}, frame, rgb);
+      else engines[s]->shade_crowd(poses, {}, frame, crowd);
+      seconds[s] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+  }
+  const double n = double(c.vertex_count()), frames = double(state.iterations());
+  const Brdf probe = phong_brdf(16);
+  const char* names[2] = {"linear", "sh_code"};
+  double fps[2];
+  for (int s = 0; s < 2; ++s) {
+    fps[s] = frames / seconds[s];
+    const double bytes = K == 1 ? engines[s]->bytes_per_frame() : engines[s]->crowd_bytes_per_frame(K);
+    const double flops = double(K) * (engines[s]->synthesis_flops() + n * engines[s]->shading_flops_per_vertex(probe));
+    state.counters[std::string(names[s]) + "_fps"] = fps[s];
+    state.counters[std::string(names[s]) + "_GB/s"] = bytes * fps[s] / 1e9;
+    state.counters[std::string(names[s]) + "_GFLOP/s"] = flops * fps[s] / 1e9;
+  }
+  state.counters["sh_over_linear"] = fps[1] / fps[0];
+}
+BENCHMARK(BM_ShapesSideBySide)
+    ->ArgNames({"K", "threads", "f16"})
+    ->ArgsProduct({{1, 256}, {1, 2}, {0, 1}})
+    ->MinTime(1.0)
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace

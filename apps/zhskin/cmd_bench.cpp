@@ -296,23 +296,27 @@ void run_bench(const BenchArgs& a) {
   j["machine"] = {{"threads", all}, {"stream_gbps", stream}, {"stream_gbps_1thread", stream1},
                   {"fma_gflops", fma}, {"fma_gflops_1thread", fma1}, {"isa", "avx2+fma (x86-64-v3)"}};
   std::printf("  stream %.1f GB/s (1 thread %.1f), FMA %.1f GFLOP/s (1 thread %.1f)\n", stream, stream1, fma, fma1);
-  const double model_bytes = double(model.coefficients.size()) * 4 + double(model.feature_index.size()) * 2 +
-                             double(model.feature_offsets.size()) * 4;
   j["model_mb"] = double(model_file_bytes(model_path)) / 1e6;  // file bytes / 1e6, as everywhere
-  j["model_coefficient_mb"] = model_bytes / 1e6;
   j["vertices"] = model.vertex_count();
+  j["target"] = model_target_name(model.target);
+  j["kind"] = model.kind_name();
   j["lobes"] = model.lobes;
   j["features"] = model.feature_count();
+  j["inputs"] = model.input_count();  // step-1 inputs u: the features, or [g(x); 1]
+  j["params_per_vertex"] = model.params_per_vertex;
+  std::printf("model: %s target, %s, %zu vertices, %zu step-1 inputs x %d parameters per vertex\n",
+              model_target_name(model.target), model.kind_name(), model.vertex_count(), model.input_count(),
+              model.params_per_vertex);
 
   Scenario sc;
   sc.model = &model;
   sc.base = project_environment(load_environment(a.env));
   sc.box = bounding_box(model.character.rest_positions);
   ShadeEngine engine(model);
+  j["model_coefficient_mb"] = engine.model_bytes_per_frame() / 1e6;  // step 1's tables as the engine reads them
   const double n = double(model.vertex_count());
   const Brdf probe = phong_brdf(16);
   const double shade_flops_v = engine.shading_flops_per_vertex(probe, true);
-  const double per_char_bytes = engine.bytes_per_frame() - model_bytes;
   const double rt = raytrace_frame_seconds(model, sc);
   j["raytrace_frame_ms"] = rt * 1e3;
   std::printf("ray-traced visibility (Embree, 256 rays/vertex): %.2f ms per character frame\n", rt * 1e3);
@@ -324,7 +328,7 @@ void run_bench(const BenchArgs& a) {
       const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
       const CaseResult r = run_case(engine, sc, K, threads, secs, true);
       const CaseResult u = run_case(engine, sc, K, threads, secs / 2, false);
-      const double bytes = model_bytes + double(K) * per_char_bytes;
+      const double bytes = K == 1 ? engine.bytes_per_frame() : engine.crowd_bytes_per_frame(K);
       const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
       // The ray-traced frame, per character, plus our shading of it (same steps 2-5).
       const double rt_frame = double(K) * rt + 1.0 / r.fps;
@@ -366,29 +370,34 @@ void run_bench(const BenchArgs& a) {
       j["cases"].push_back(cj);
     }
   }
-  // Step 1 alone for the crowd of 256 (the mat-mat) against the FMA bound.
+  // Step 1 alone for the crowd of 256 as one matrix-matrix product (synthesize_crowd: the GPU
+  // path's step 1 with --synthesis cpu) against the FMA bound. shade_crowd itself runs step 1
+  // per vertex block inside its shading loop.
   if (want_cpu) {
-    const std::size_t K = 256, F = model.feature_count();
-    std::vector<float> feats(K * F), params;
+    const std::size_t K = 256, U = model.input_count();
+    std::vector<float> inputs(K * U), params;
+    InputScratch scratch;
     for (std::size_t k = 0; k < K; ++k) {
-      const std::vector<double> f = pose_features(model.character, model.feature_spec, sc.random_pose());
-      for (std::size_t q = 0; q < F; ++q) feats[k * F + q] = float(f[q]);
+      const std::vector<float>& u =
+          checked_inputs(model, pose_features(model.character, model.feature_spec, sc.random_pose()), scratch);
+      std::copy(u.begin(), u.end(), inputs.begin() + k * U);
     }
     for (int threads : {1, all}) {
       tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-      engine.synthesize_crowd(feats, K, params);  // warm
+      engine.synthesize_crowd(inputs, K, params);  // warm
       double best = 1e300;
       for (int rep = 0; rep < 5; ++rep) {
         const auto t0 = Clock::now();
-        engine.synthesize_crowd(feats, K, params);
+        engine.synthesize_crowd(inputs, K, params);
         best = std::min(best, seconds_since(t0));
       }
       const double gflops = double(K) * engine.synthesis_flops() / best / 1e9;
       const double bound = threads == 1 ? fma1 : fma;
       j["crowd_256_synthesis"].push_back(
           {{"threads", threads}, {"ms", best * 1e3}, {"gflops", gflops}, {"fraction_of_fma", gflops / bound}});
-      std::printf("crowd of 256, step 1 alone, %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of the FMA loop\n", threads,
-                  best * 1e3, gflops, 100 * gflops / bound);
+      std::printf("crowd of 256, step 1 alone (synthesize_crowd), %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of the "
+                  "FMA loop\n",
+                  threads, best * 1e3, gflops, 100 * gflops / bound);
     }
   }
   if (want_gpu) {

@@ -372,7 +372,8 @@ void run_render(const RenderArgs& a) {
       std::snprintf(num[0], sizeof num[0], "error %.3f", e_open);
       std::snprintf(num[1], sizeof num[1], "error %.3f", e_zh);
       std::snprintf(num[2], sizeof num[2], "noise %.3f (%d rays)", noise, a.rays);
-      const char* captions[3] = {"unshadowed", "zhskin (ZH lobes)", "ray-traced truth"};
+      const char* captions[3] = {"unshadowed", model.target == ModelTarget::sh ? "zhskin (SH model)" : "zhskin (ZH lobes)",
+                                 "ray-traced truth"};
       for (int k = 0; k < 3; ++k) {
         draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
                   captions[k], scale, 0);
@@ -440,7 +441,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_flag("--compare", a->compare, "Unshadowed | zhskin | ray-traced truth side by side, with the errors");
   cmd->add_option("--rays", a->rays, "Ground-truth rays per vertex (--compare)")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Ground-truth ray seed (--compare)")->capture_default_str();
-  cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the lobes");
+  cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the model's visibility");
   cmd->add_option("--exposure", a->exposure, "Tone-map exposure (0: automatic, from the unshadowed mean)")
       ->capture_default_str();
   cmd->add_option("--fps", a->fps, "Frame rate of the .mp4")->capture_default_str()->check(CLI::Range(1.0, 240.0));

@@ -1,5 +1,6 @@
 // zhskin shade MODEL --time T: every vertex's RGB shade for one pose (METHOD.md §5 steps 0-5,
-// the fast CPU path of runtime_fast.hpp), as CSV or .npy, in the welded vertex order.
+// the fast CPU path of runtime_fast.hpp; lobe or SH-target models, linear or pose-code), as CSV
+// or .npy, in the welded vertex order.
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -89,7 +90,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--env", a->env, "Environment map (.exr/.hdr)")->capture_default_str();
   cmd->add_option("--brdf", a->brdf, brdf_syntax())->capture_default_str();
   cmd->add_option("--camera", a->camera, "EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z (default: framing the rest pose)");
-  cmd->add_flag("--no-shadows", a->no_shadows, "Unoccluded hemisphere instead of the lobes");
+  cmd->add_flag("--no-shadows", a->no_shadows, "Unoccluded hemisphere instead of the model's visibility");
   cmd->add_option("-o,--output", a->output, "FILE.csv or FILE.npy")->required();
   cmd->callback([a] { run_shade(*a); });
 });

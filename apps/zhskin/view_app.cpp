@@ -149,7 +149,7 @@ struct Viewer {
     return *e;
   }
   const PoseModel& model_for(int n) {
-    if (n >= model->lobes) return *model;
+    if (model->target == ModelTarget::sh || n >= model->lobes) return *model;
     auto& m = lobe_models[n];
     if (!m) m = first_lobes(*model, n);
     return *m;
@@ -225,8 +225,11 @@ void controls(Viewer& v, const Character& c) {
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(kPanelWidth, ImGui::GetIO().DisplaySize.y));
   ImGui::Begin("zhskin", nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
-  ImGui::Text("%s: %zu vertices, %d lobe%s", c.name.c_str(), c.vertex_count(), v.model->lobes,
-              v.model->lobes > 1 ? "s" : "");
+  if (v.model->target == ModelTarget::sh)  // no lobes to choose among: the 16 SH coefficients themselves
+    ImGui::Text("%s: %zu vertices, SH visibility (%s)", c.name.c_str(), c.vertex_count(), v.model->kind_name());
+  else
+    ImGui::Text("%s: %zu vertices, %d lobe%s (%s)", c.name.c_str(), c.vertex_count(), v.model->lobes,
+                v.model->lobes > 1 ? "s" : "", v.model->kind_name());
   ImGui::Text("frame %.2f ms (%.0f fps)", v.frame_ms, v.frame_ms > 0 ? 1000.0 / v.frame_ms : 0.0);
   ImGui::Text("runtime (steps 0-5, %s) %.3f ms", v.path == 1 ? "GPU" : "CPU", v.shade_ms);
 
@@ -285,7 +288,7 @@ void controls(Viewer& v, const Character& c) {
     }
   }
   if (ImGui::CollapsingHeader("Shadows", ImGuiTreeNodeFlags_DefaultOpen)) {
-    if (v.model->lobes > 1) {
+    if (v.model->target == ModelTarget::lobes && v.model->lobes > 1) {  // SH models have no lobe selector
       for (int n = 1; n <= v.model->lobes; ++n) {
         char label[32];
         std::snprintf(label, sizeof label, "%d lobe%s", n, n > 1 ? "s" : "");

@@ -152,10 +152,8 @@ double ShadeEngine::character_bytes_per_frame() const {
 }
 
 double ShadeEngine::crowd_bytes_per_frame(std::size_t K) const {
-  const double rows = double(model_->coefficients.size()) * 4 + double(model_->feature_index.size()) * 2 +
-                      double(model_->feature_offsets.size()) * 4;
-  const double params = double(n_) * model_->params_per_vertex * 4 * 2;  // synthesized, then gathered
-  return rows + double(K) * (character_bytes_per_frame() + params);
+  // shade_crowd reads each block's step-1 rows once for all K characters (shade_blocks).
+  return model_bytes_per_frame() + double(K) * character_bytes_per_frame();
 }
 
 }  // namespace zhskin

@@ -370,7 +370,7 @@ TEST(ShadeFast, EveryEncodingMatchesReference) {
       std::uniform_real_distribution<double> U(-1, 1);
       m.coefficients.clear();
       for (std::size_t r = 0; r < m.feature_index.size(); ++r) {
-        const bool constant = m.feature_index[r] + 1 == F;
+        const bool constant = std::size_t(m.feature_index[r]) + 1 == F;
         for (std::size_t q = 0; q < d; ++q)
           m.coefficients.push_back(float(constant ? (int(q) == g0 ? 1.5 : 0.8 * U(rng)) : 0.1 * U(rng)));
       }
