@@ -194,31 +194,30 @@ void add_lobe(vec3 a, vec4 g) {  // step 3: v*_i += sqrt(4π/(2l+1)) g_l y_i(a),
 
 vec3 axis_u(int base, int k) { return vec3(C[base + 3 * k], C[base + 3 * k + 1], C[base + 3 * k + 2]); }
 
+// v*_l += Σ_k w_lk y_l(R u_k) with w_l = Y_l(U)⁻¹ v_l, for band l of SH-target visibility P: its
+// n = 2l+1 coefficients from i0, its axes at C[axes], Y_l(U)⁻¹ (row-major) at C[inv].
+void add_rotated_band(int n, int i0, int axes, int inv, vec3 R0, vec3 R1, vec3 R2) {
+  float y[16];
+  for (int k = 0; k < n; ++k) {
+    float w = 0.0;
+    for (int m = 0; m < n; ++m) w += C[inv + n * k + m] * P[i0 + m];
+    vec3 u = axis_u(axes, k);
+    sh_eval(vec3(dot(R0, u), dot(R1, u), dot(R2, u)), y);
+    for (int i = i0; i < i0 + n; ++i) V[i] += w * y[i];
+  }
+}
+
 // Step 3 of SH targets with a rotation R (rows R0 R1 R2), v* = D(R) v from P = v by the fixed
 // zonal axes (METHOD.md §4 last bullet): band 0 is invariant; band 1 is the linear function
-// c a·s with a = (-v_3, -v_1, v_2), so a* = R a; bands 2 and 3: v*_l = Σ_k w_lk y_l(R u_k) with
-// w_l = Y_l(U)⁻¹ v_l.
+// c a·s with a = (-v_3, -v_1, v_2), so a* = R a; bands 2 and 3 by add_rotated_band.
 void rotate_sh_visibility(vec3 R0, vec3 R1, vec3 R2) {
   V[0] = P[0];
   vec3 a = vec3(-P[3], -P[1], P[2]);
   vec3 ra = vec3(dot(R0, a), dot(R1, a), dot(R2, a));
   V[1] = -ra.y, V[2] = ra.z, V[3] = -ra.x;
   for (int i = 4; i < 16; ++i) V[i] = 0.0;
-  float y[16];
-  for (int k = 0; k < 5; ++k) {
-    float w = 0.0;
-    for (int m = 0; m < 5; ++m) w += C[C_INV2 + 5 * k + m] * P[4 + m];
-    vec3 u = axis_u(C_U2, k);
-    sh_eval(vec3(dot(R0, u), dot(R1, u), dot(R2, u)), y);
-    for (int i = 4; i < 9; ++i) V[i] += w * y[i];
-  }
-  for (int k = 0; k < 7; ++k) {
-    float w = 0.0;
-    for (int m = 0; m < 7; ++m) w += C[C_INV3 + 7 * k + m] * P[9 + m];
-    vec3 u = axis_u(C_U3, k);
-    sh_eval(vec3(dot(R0, u), dot(R1, u), dot(R2, u)), y);
-    for (int i = 9; i < 16; ++i) V[i] += w * y[i];
-  }
+  add_rotated_band(5, 4, C_U2, C_INV2, R0, R1, R2);
+  add_rotated_band(7, 9, C_U3, C_INV3, R0, R1, R2);
 }
 
 void main() {

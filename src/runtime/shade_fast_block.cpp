@@ -260,59 +260,36 @@ void lobes_to_sh(const FrameConsts& c, const ParamBlock& P, const RotationLanes&
 
 // ---- step 3, SH targets -----------------------------------------------------------------------
 
-// Bands 2 and 3 of the lanes' SH, v_l = Y_l(U) w_l, from zonal rows (bands 0 and 1 are copied).
-ZH_LANES void zonal_to_visibility(const ParamBlock& Z, ShLanes& v) {
-  const ZonalTables& z = zonal_tables();
+// out_l = B_l in_l for bands 2 and 3 of 16-row lane arrays (bands 0 and 1 copied), with B_l =
+// Y_l(U) (zonal weights -> SH) or Y_l(U)⁻¹ (SH -> zonal weights).
+ZH_LANES void transform_bands_2_3(const float (&b2)[5][5], const float (&b3)[7][7], const float (*in)[W],
+                                  float (*out)[W]) {
   ZH_UNROLL
   for (int q = 0; q < 4; ++q)
-    for (int i = 0; i < W; ++i) v.c[q][i] = Z.p[q][i];
+    for (int i = 0; i < W; ++i) out[q][i] = in[q][i];
   ZH_SIMD
   for (int i = 0; i < W; ++i) {
     ZH_UNROLL
-    for (int m = 0; m < 5; ++m) {
+    for (int a = 0; a < 5; ++a) {
       float s = 0;
       ZH_UNROLL
-      for (int k = 0; k < 5; ++k) s += z.band2[m][k] * Z.p[4 + k][i];
-      v.c[4 + m][i] = s;
+      for (int b = 0; b < 5; ++b) s += b2[a][b] * in[4 + b][i];
+      out[4 + a][i] = s;
     }
     ZH_UNROLL
-    for (int m = 0; m < 7; ++m) {
+    for (int a = 0; a < 7; ++a) {
       float s = 0;
       ZH_UNROLL
-      for (int k = 0; k < 7; ++k) s += z.band3[m][k] * Z.p[9 + k][i];
-      v.c[9 + m][i] = s;
-    }
-  }
-}
-
-// The zonal rows of the lanes' SH: w_l = Y_l(U)⁻¹ v_l for bands 2 and 3 (bands 0 and 1 are copied).
-ZH_LANES void visibility_to_zonal(const ParamBlock& P, ParamBlock& Z) {
-  const ZonalTables& z = zonal_tables();
-  ZH_UNROLL
-  for (int q = 0; q < 4; ++q)
-    for (int i = 0; i < W; ++i) Z.p[q][i] = P.p[q][i];
-  ZH_SIMD
-  for (int i = 0; i < W; ++i) {
-    ZH_UNROLL
-    for (int k = 0; k < 5; ++k) {
-      float s = 0;
-      ZH_UNROLL
-      for (int m = 0; m < 5; ++m) s += z.inv2[k][m] * P.p[4 + m][i];
-      Z.p[4 + k][i] = s;
-    }
-    ZH_UNROLL
-    for (int k = 0; k < 7; ++k) {
-      float s = 0;
-      ZH_UNROLL
-      for (int m = 0; m < 7; ++m) s += z.inv3[k][m] * P.p[9 + m][i];
-      Z.p[9 + k][i] = s;
+      for (int b = 0; b < 7; ++b) s += b3[a][b] * in[9 + b][i];
+      out[9 + a][i] = s;
     }
   }
 }
 
 // R = I (axis n): v* = v.
 void sh_visibility(const FrameConsts& c, const ParamBlock& P, ShLanes& v) {
-  if (c.sh_rows == ShRows::zonal) return zonal_to_visibility(P, v);
+  const ZonalTables& z = zonal_tables();
+  if (c.sh_rows == ShRows::zonal) return transform_bands_2_3(z.band2, z.band3, P.p, v.c);  // v_l = Y_l(U) w_l
   ZH_UNROLL
   for (int q = 0; q < kShCoeffs; ++q)
     for (int i = 0; i < W; ++i) v.c[q][i] = P.p[q][i];
@@ -351,8 +328,9 @@ ZH_LANES void rotate_zonal_visibility(const ParamBlock& Z, const RotationLanes& 
 // v* = D(R) v for the lanes' SH (rows in either form).
 void rotate_sh_visibility(const FrameConsts& c, const ParamBlock& P, const RotationLanes& R, ShLanes& v) {
   if (c.sh_rows == ShRows::zonal) return rotate_zonal_visibility(P, R, v);
+  const ZonalTables& z = zonal_tables();
   ParamBlock Z;
-  visibility_to_zonal(P, Z);
+  transform_bands_2_3(z.inv2, z.inv3, P.p, Z.p);  // w_l = Y_l(U)⁻¹ v_l
   rotate_zonal_visibility(Z, R, v);
 }
 

@@ -14,6 +14,7 @@
 #include <fstream>
 #include <random>
 
+#include "shading_cases.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/gl_context.hpp"
@@ -108,13 +109,11 @@ double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<E
   return e / max_abs(b);
 }
 
-struct Case {
-  Brdf brdf;
-  bool shadows;
-};
+using test::BrdfCase;
 
-std::vector<Case> brdf_cases() {
-  // A tabulated kernel written to a file and loaded through the CLI syntax.
+// Every mode of shading_modes(), plus a tabulated kernel written to a file and loaded through the
+// CLI syntax, about r and about n.
+std::vector<BrdfCase> brdf_cases() {
   KernelTable table;
   table.domain = KernelDomain::kHemisphere;
   for (int k = 0; k < 33; ++k) {
@@ -123,66 +122,58 @@ std::vector<Case> brdf_cases() {
   }
   const std::string path = test::temp_dir() + "/gpu_kernel.txt";
   std::ofstream(path) << format_kernel_table(table);
-  const Brdf kern_r = kernel_brdf(
-      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
-  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
-                                  BrdfAxis::kNormal, "exp");
-  return {{phong_brdf(1), true},          {phong_brdf(8), true},        {phong_brdf(40.5), true},
-          {phong_brdf(0), true},          {diffuse_brdf(), true},       {translucency_brdf(0.3), true},
-          {translucency_brdf(1), false},  {phong_brdf(12), false},      {diffuse_brdf(), false},
-          {kern_r, true},                 {kern_n, true},               {parse_brdf("kernel:" + path), true},
-          {parse_brdf("kernel:" + path + ":normal"), true}};
+  std::vector<BrdfCase> cases = test::shading_modes();
+  cases.push_back({parse_brdf("kernel:" + path), true});
+  cases.push_back({parse_brdf("kernel:" + path + ":normal"), true});
+  return cases;
 }
 
 const std::vector<Vec3> kEyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
 
-// SH-target models on the tube (synthetic_model.hpp): the paper's linear form, or with a pose code
-// g (a tiny random MLP with K outputs), so that step 1 runs over u = [g(x); 1].
-PoseModel make_sh_model(int code_outputs) {
-  SyntheticModelOptions o;
-  o.target = ModelTarget::sh;
-  o.code_outputs = code_outputs;
-  o.code_hidden = 5;
-  o.slope = 0.2;
-  o.seed = 17;
-  return synthetic_model(make_bending_tube({.segments = 12, .rings = 9}).character, o);
+PoseModel make_sh_model(int code_outputs) { return test::sh_tube_model(code_outputs, 17); }
+
+// GPU against the CPU fast path for every mode of brdf_cases(), three poses, views and rotated
+// lightings, step 1 on the GPU and on the CPU; returns the worst relative error, counts the frames.
+double gpu_vs_cpu_every_mode(const PoseModel& model, const std::string& what, int& checked) {
+  const Character& c = model.character;
+  const std::vector<BrdfCase> cases = brdf_cases();
+  ShadeEngine cpu(model);
+  double worst = 0;
+  for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+    GpuShadeEngine gpu(model, {.synthesis = synthesis});
+    EXPECT_EQ(gpu.vertex_count(), model.vertex_count());
+    for (const BrdfCase& cs : cases) {
+      for (int view = 0; view < 3; ++view) {
+        const Pose pose = sample_clip(c, c.clip("bend"), 0.15 + 0.35 * view);
+        const FastShadeFrame frame{.lighting = rotate_lighting(random_lighting(100 + view),
+                                                               Eigen::AngleAxisd(0.7 * view + 0.3, Vec3(1, 2, 3).normalized())
+                                                                   .toRotationMatrix()),
+                                   .eye = kEyes[view],
+                                   .brdf = &cs.brdf,
+                                   .shadows = cs.shadows};
+        std::vector<Eigen::Vector3f> want, got;
+        cpu.shade(pose, {}, frame, want);
+        gpu.shade(pose, {}, frame, got);
+        const double e = relative_error(got, want);
+        EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " " << what
+                           << " synthesis " << gl::synthesis_name(synthesis);
+        worst = std::max(worst, e);
+        ++checked;
+      }
+    }
+  }
+  return worst;
 }
 
 }  // namespace
 
 // Every BRDF mode, three poses and views, 2 and 3 lobes, both synthesis placements: GPU = CPU.
 TEST_F(GpuShade, MatchesCpuFastPathForEveryModePoseAndLobeCount) {
-  const std::vector<Case> cases = brdf_cases();
   double worst = 0;
   int checked = 0;
-  for (int lobes : {2, 3}) {
-    const PoseModel model = make_tube_model(lobes, ZhAxisEncoding::kHemisphereXY);
-    const Character& c = model.character;
-    ShadeEngine cpu(model);
-    for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
-      GpuShadeEngine gpu(model, {.synthesis = synthesis});
-      EXPECT_EQ(gpu.vertex_count(), model.vertex_count());
-      for (const Case& cs : cases) {
-        for (int view = 0; view < 3; ++view) {
-          const Pose pose = sample_clip(c, c.clip("bend"), 0.15 + 0.35 * view);
-          const FastShadeFrame frame{.lighting = rotate_lighting(random_lighting(100 + view),
-                                                                 Eigen::AngleAxisd(0.7 * view + 0.3, Vec3(1, 2, 3).normalized())
-                                                                     .toRotationMatrix()),
-                                     .eye = kEyes[view],
-                                     .brdf = &cs.brdf,
-                                     .shadows = cs.shadows};
-          std::vector<Eigen::Vector3f> want, got;
-          cpu.shade(pose, {}, frame, want);
-          gpu.shade(pose, {}, frame, got);
-          const double e = relative_error(got, want);
-          EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " lobes " << lobes
-                             << " synthesis " << gl::synthesis_name(synthesis);
-          worst = std::max(worst, e);
-          ++checked;
-        }
-      }
-    }
-  }
+  for (int lobes : {2, 3})
+    worst = std::max(worst, gpu_vs_cpu_every_mode(make_tube_model(lobes, ZhAxisEncoding::kHemisphereXY),
+                                                  std::to_string(lobes) + " lobes", checked));
   EXPECT_EQ(checked, 2 * 2 * 13 * 3);
   std::printf("worst relative error GPU vs CPU fast path: %.3g over %d frames\n", worst, checked);
 }
@@ -400,36 +391,10 @@ TEST_F(GpuShade, NoCurrentContextIsAClearError) {
 // SH-target models (with and without a pose code), every BRDF mode, three poses and views, step 1
 // on the GPU and on the CPU: GPU = CPU fast path.
 TEST_F(GpuShade, ShModelsMatchCpuFastPathForEveryMode) {
-  const std::vector<Case> cases = brdf_cases();
   double worst = 0;
   int checked = 0;
-  for (int code : {0, 7}) {
-    const PoseModel model = make_sh_model(code);
-    const Character& c = model.character;
-    ShadeEngine cpu(model);
-    for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
-      GpuShadeEngine gpu(model, {.synthesis = synthesis});
-      for (const Case& cs : cases) {
-        for (int view = 0; view < 3; ++view) {
-          const Pose pose = sample_clip(c, c.clip("bend"), 0.15 + 0.35 * view);
-          const FastShadeFrame frame{.lighting = rotate_lighting(random_lighting(200 + view),
-                                                                 Eigen::AngleAxisd(0.9 * view + 0.2, Vec3(3, -1, 2).normalized())
-                                                                     .toRotationMatrix()),
-                                     .eye = kEyes[view],
-                                     .brdf = &cs.brdf,
-                                     .shadows = cs.shadows};
-          std::vector<Eigen::Vector3f> want, got;
-          cpu.shade(pose, {}, frame, want);
-          gpu.shade(pose, {}, frame, got);
-          const double e = relative_error(got, want);
-          EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " code " << code
-                             << " synthesis " << gl::synthesis_name(synthesis);
-          worst = std::max(worst, e);
-          ++checked;
-        }
-      }
-    }
-  }
+  for (int code : {0, 7})
+    worst = std::max(worst, gpu_vs_cpu_every_mode(make_sh_model(code), "SH, pose code K = " + std::to_string(code), checked));
   EXPECT_EQ(checked, 2 * 2 * 13 * 3);
   std::printf("SH models: worst relative error GPU vs CPU fast path %.3g over %d frames\n", worst, checked);
 }
@@ -441,12 +406,8 @@ TEST_F(GpuShade, ShPoseCodeModelMatchesDoubleReference) {
   for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
     GpuShadeEngine gpu(model, {.synthesis = synthesis});
     for (const Brdf& brdf : {phong_brdf(16), diffuse_brdf(), translucency_brdf(0.5)}) {
-      ShadeInput in;
-      in.model = &model;
-      in.pose = sample_clip(c, c.clip("bend"), 0.8);
-      in.lighting = random_lighting(5);
-      in.camera.eye = Vec3(1.2, -2.0, 0.9);
-      in.brdf = brdf;
+      const ShadeInput in =
+          test::shade_input(model, sample_clip(c, c.clip("bend"), 0.8), random_lighting(5), Vec3(1.2, -2.0, 0.9), brdf);
       std::vector<Eigen::Vector3f> got;
       gpu.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf}, got);
       EXPECT_LT(relative_error(got, shade_reference(in)), 1e-4) << brdf.spec << " " << gl::synthesis_name(synthesis);

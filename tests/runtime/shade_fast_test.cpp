@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "quadrature.hpp"
+#include "shading_cases.hpp"
 
 #include <Eigen/Geometry>
 #include <cmath>
@@ -116,34 +117,11 @@ Eigen::Vector3d integrate_phong(const Vec3& w, double alpha, const std::function
   return acc;
 }
 
-// SH-target models on the tube (synthetic_model.hpp): the paper's linear form (u = x), or a
-// pose code g, a tiny random MLP, so that step 1 runs over u = [g(x); 1].
-PoseModel make_sh_model(int code_outputs, std::uint32_t seed = 5) {
-  SyntheticModelOptions o;
-  o.target = ModelTarget::sh;
-  o.code_outputs = code_outputs;
-  o.code_hidden = 5;
-  o.slope = 0.2;
-  o.seed = seed;
-  return synthetic_model(make_bending_tube({.segments = 12, .rings = 9}).character, o);
-}
+using test::BrdfCase;
+using test::shade_input;
+using test::shading_modes;
 
-struct BrdfCase {
-  Brdf brdf;
-  bool shadows;
-};
-
-// Every shading mode, with and without shadows.
-std::vector<BrdfCase> brdf_cases() {
-  const Brdf kern_r = kernel_brdf(
-      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
-  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
-                                  BrdfAxis::kNormal, "exp");
-  return {{phong_brdf(1), true},         {phong_brdf(8), true},    {phong_brdf(40.5), true},
-          {phong_brdf(0), true},         {diffuse_brdf(), true},   {translucency_brdf(0.3), true},
-          {translucency_brdf(1), false}, {phong_brdf(12), false},  {diffuse_brdf(), false},
-          {kern_r, true},                {kern_n, true}};
-}
+PoseModel make_sh_model(int code_outputs) { return test::sh_tube_model(code_outputs); }
 
 Eigen::Vector3d eval_sh_lighting(const ShLighting& L, const Vec3& s) {
   double y[16];
@@ -151,6 +129,32 @@ Eigen::Vector3d eval_sh_lighting(const ShLighting& L, const Vec3& s) {
   Eigen::Vector3d out = Eigen::Vector3d::Zero();
   for (int i = 0; i < 16; ++i) out += y[i] * L.row(i).transpose();
   return out;
+}
+
+// The engine against the double reference for every mode of shading_modes(), three poses, views
+// and randomly rotated lightings: returns the worst relative error, counts the frames.
+double fast_vs_reference_every_mode(const PoseModel& model, double bound, const std::string& what, int& checked) {
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  std::mt19937 rng(11);
+  const std::vector<Vec3> eyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
+  double worst = 0;
+  for (const BrdfCase& cs : shading_modes()) {
+    for (int view = 0; view < 3; ++view) {
+      const ShadeInput in = shade_input(model, sample_clip(c, c.clip("bend"), 0.2 + 0.3 * view),
+                                        rotate_lighting(random_lighting(100 + view), random_rotation(rng)), eyes[view],
+                                        cs.brdf, cs.shadows);
+      const std::vector<Eigen::Vector3f> ref = shade_reference(in);
+      std::vector<Eigen::Vector3f> fast;
+      engine.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &cs.brdf, .shadows = cs.shadows},
+                   fast);
+      const double e = relative_error(fast, ref);
+      EXPECT_LT(e, bound) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " " << what;
+      worst = std::max(worst, e);
+      ++checked;
+    }
+  }
+  return worst;
 }
 
 }  // namespace
@@ -195,47 +199,9 @@ TEST(ShadeFast, PhongMatchesDirectQuadrature) {
 }
 
 TEST(ShadeFast, MatchesReferenceAcrossModesViewsAndLightings) {
-  const PoseModel model = make_tube_model();
-  const Character& c = model.character;
-  ShadeEngine engine(model);
-  std::mt19937 rng(11);
-  const Brdf kern_r = kernel_brdf(
-      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
-  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
-                                  BrdfAxis::kNormal, "exp");
-  struct Case {
-    Brdf brdf;
-    bool shadows;
-  };
-  const std::vector<Case> cases = {{phong_brdf(1), true},        {phong_brdf(8), true},     {phong_brdf(40.5), true},
-                                   {phong_brdf(0), true},        {diffuse_brdf(), true},    {translucency_brdf(0.3), true},
-                                   {translucency_brdf(1), false}, {phong_brdf(12), false},  {kern_r, true},
-                                   {kern_n, true}};
-  const std::vector<Vec3> eyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
-  double worst = 0;
   int checked = 0;
-  for (const Case& cs : cases) {
-    for (int view = 0; view < 3; ++view) {
-      const double time = 0.2 + 0.3 * view;
-      const Pose pose = sample_clip(c, c.clip("bend"), time);
-      const ShLighting L = rotate_lighting(random_lighting(100 + view), random_rotation(rng));
-      ShadeInput in;
-      in.model = &model;
-      in.pose = pose;
-      in.lighting = L;
-      in.camera.eye = eyes[view];
-      in.brdf = cs.brdf;
-      in.shadows = cs.shadows;
-      const std::vector<Eigen::Vector3f> ref = shade_reference(in);
-      std::vector<Eigen::Vector3f> fast;
-      engine.shade(pose, {}, {.lighting = L, .eye = eyes[view], .brdf = &cs.brdf, .shadows = cs.shadows}, fast);
-      const double e = relative_error(fast, ref);
-      EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view;
-      worst = std::max(worst, e);
-      ++checked;
-    }
-  }
-  EXPECT_EQ(checked, 30);
+  const double worst = fast_vs_reference_every_mode(make_tube_model(), 1e-4, "2 lobes", checked);
+  EXPECT_EQ(checked, 33);
   std::printf("worst relative error fast vs reference: %.3g\n", worst);
 }
 
@@ -399,32 +365,12 @@ TEST(ShadeFast, EveryEncodingMatchesReference) {
 // model and a pose-code SH model: every mode, shadows on and off, three poses and views, rotated
 // lightings.
 TEST(ShadeFast, ShModelsMatchReferenceAcrossModesViewsAndLightings) {
-  std::mt19937 rng(12);
-  const std::vector<Vec3> eyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
   for (int code : {0, 7}) {
     const PoseModel model = make_sh_model(code);
     ASSERT_EQ(model.input_count(), code == 0 ? model.feature_count() : std::size_t(code) + 1);
-    const Character& c = model.character;
-    ShadeEngine engine(model);
-    double worst = 0;
-    for (const BrdfCase& cs : brdf_cases()) {
-      for (int view = 0; view < 3; ++view) {
-        ShadeInput in;
-        in.model = &model;
-        in.pose = sample_clip(c, c.clip("bend"), 0.2 + 0.3 * view);
-        in.lighting = rotate_lighting(random_lighting(100 + view), random_rotation(rng));
-        in.camera.eye = eyes[view];
-        in.brdf = cs.brdf;
-        in.shadows = cs.shadows;
-        const std::vector<Eigen::Vector3f> ref = shade_reference(in);
-        std::vector<Eigen::Vector3f> fast;
-        engine.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &cs.brdf, .shadows = cs.shadows},
-                     fast);
-        const double e = relative_error(fast, ref);
-        EXPECT_LT(e, 1e-5) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " code " << code;
-        worst = std::max(worst, e);
-      }
-    }
+    int checked = 0;
+    const double worst = fast_vs_reference_every_mode(model, 1e-5, "SH, pose code K = " + std::to_string(code), checked);
+    EXPECT_EQ(checked, 33);
     std::printf("SH model (pose code K = %d): worst relative error fast vs reference %.3g\n", code, worst);
   }
 }
@@ -435,13 +381,8 @@ TEST(ShadeFast, ShPoseCodeUsesTheGivenFeatures) {
   const Character& c = model.character;
   ShadeEngine engine(model);
   const Brdf brdf = phong_brdf(5);
-  ShadeInput in;
-  in.model = &model;
-  in.pose = sample_clip(c, c.clip("bend"), 0.3);
+  ShadeInput in = shade_input(model, sample_clip(c, c.clip("bend"), 0.3), random_lighting(21), Vec3(0.5, -2, 1), brdf);
   in.features = pose_features(c, model.feature_spec, sample_clip(c, c.clip("bend"), 0.9));
-  in.lighting = random_lighting(21);
-  in.camera.eye = Vec3(0.5, -2, 1);
-  in.brdf = brdf;
   const FastShadeFrame frame{.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf};
   std::vector<Eigen::Vector3f> given, plain;
   engine.shade(in.pose, in.features, frame, given);
@@ -471,12 +412,7 @@ TEST(ShadeFast, ShFloat16StaysWithinAThousandth) {
   ShadeEngine e16(model, CoefficientStorage::f16), e32(model);
   EXPECT_LT(e16.bytes_per_frame(), e32.bytes_per_frame());
   for (const Brdf& brdf : {phong_brdf(8), diffuse_brdf(), translucency_brdf(0.5)}) {
-    ShadeInput in;
-    in.model = &model;
-    in.pose = sample_clip(c, c.clip("bend"), 0.6);
-    in.lighting = random_lighting(11);
-    in.camera.eye = Vec3(1, -2, 1);
-    in.brdf = brdf;
+    const ShadeInput in = shade_input(model, sample_clip(c, c.clip("bend"), 0.6), random_lighting(11), Vec3(1, -2, 1), brdf);
     const FastShadeFrame frame{.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf};
     std::vector<Eigen::Vector3f> a, b;
     e16.shade(in.pose, {}, frame, a);

@@ -1,0 +1,58 @@
+// Shared by the shading tests (tests/runtime/shade_*_test.cpp, tests/gl/gpu_shade_test.cpp):
+// every shading mode with and without shadows, SH-target models on the procedural tube, and the
+// reference's input. Header-only, runtime library only.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "zhskin/runtime.hpp"
+#include "zhskin/synthetic_model.hpp"
+
+namespace zhskin::test {
+
+struct BrdfCase {
+  Brdf brdf;
+  bool shadows;
+};
+
+// Phong at several α (0, 1, 8, 12 unshadowed, 40.5), diffuse (shadows on and off), translucency
+// (τ = 0.3, and 1 unshadowed), a sphere kernel about r and a hemisphere kernel about n.
+inline std::vector<BrdfCase> shading_modes() {
+  const Brdf kern_r = kernel_brdf(
+      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
+  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
+                                  BrdfAxis::kNormal, "exp");
+  return {{phong_brdf(1), true},         {phong_brdf(8), true},   {phong_brdf(40.5), true},
+          {phong_brdf(0), true},         {diffuse_brdf(), true},  {translucency_brdf(0.3), true},
+          {translucency_brdf(1), false}, {phong_brdf(12), false}, {diffuse_brdf(), false},
+          {kern_r, true},                {kern_n, true}};
+}
+
+// An SH-target model on the tube (synthetic_model.hpp): the paper's linear form (u = x), or with a
+// pose code g (a tiny random MLP with code_outputs outputs), so that step 1 runs over u = [g(x); 1].
+inline PoseModel sh_tube_model(int code_outputs, std::uint32_t seed = 5) {
+  SyntheticModelOptions o;
+  o.target = ModelTarget::sh;
+  o.code_outputs = code_outputs;
+  o.code_hidden = 5;
+  o.slope = 0.2;
+  o.seed = seed;
+  return synthetic_model(make_bending_tube({.segments = 12, .rings = 9}).character, o);
+}
+
+// The reference's input for one frame.
+inline ShadeInput shade_input(const PoseModel& model, const Pose& pose, const ShLighting& lighting, const Vec3& eye,
+                              const Brdf& brdf, bool shadows = true) {
+  ShadeInput in;
+  in.model = &model;
+  in.pose = pose;
+  in.lighting = lighting;
+  in.camera.eye = eye;
+  in.brdf = brdf;
+  in.shadows = shadows;
+  return in;
+}
+
+}  // namespace zhskin::test
