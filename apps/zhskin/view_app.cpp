@@ -226,10 +226,11 @@ void controls(Viewer& v, const Character& c) {
   ImGui::SetNextWindowSize(ImVec2(kPanelWidth, ImGui::GetIO().DisplaySize.y));
   ImGui::Begin("zhskin", nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
   if (v.model->target == ModelTarget::sh)  // no lobes to choose among: the 16 SH coefficients themselves
-    ImGui::Text("%s: %zu vertices, SH visibility (%s)", c.name.c_str(), c.vertex_count(), v.model->kind_name());
+    ImGui::Text("%s: %zu vertices, SH model", c.name.c_str(), c.vertex_count());
   else
-    ImGui::Text("%s: %zu vertices, %d lobe%s (%s)", c.name.c_str(), c.vertex_count(), v.model->lobes,
-                v.model->lobes > 1 ? "s" : "", v.model->kind_name());
+    ImGui::Text("%s: %zu vertices, %d lobe%s", c.name.c_str(), c.vertex_count(), v.model->lobes,
+                v.model->lobes > 1 ? "s" : "");
+  ImGui::Text("step 1: %s, %zu inputs", v.model->kind_name(), v.model->input_count());
   ImGui::Text("frame %.2f ms (%.0f fps)", v.frame_ms, v.frame_ms > 0 ? 1000.0 / v.frame_ms : 0.0);
   ImGui::Text("runtime (steps 0-5, %s) %.3f ms", v.path == 1 ? "GPU" : "CPU", v.shade_ms);
 
