@@ -14,11 +14,13 @@
 #include <fstream>
 #include <random>
 
+#include "shading_cases.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/gl_context.hpp"
 #include "zhskin/gpu_shade.hpp"
 #include "zhskin/runtime_fast.hpp"
+#include "zhskin/synthetic_model.hpp"
 
 using namespace zhskin;
 using zhskin::gl::GpuShadeEngine;
@@ -107,13 +109,11 @@ double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<E
   return e / max_abs(b);
 }
 
-struct Case {
-  Brdf brdf;
-  bool shadows;
-};
+using test::BrdfCase;
 
-std::vector<Case> brdf_cases() {
-  // A tabulated kernel written to a file and loaded through the CLI syntax.
+// Every mode of shading_modes(), plus a tabulated kernel written to a file and loaded through the
+// CLI syntax, about r and about n.
+std::vector<BrdfCase> brdf_cases() {
   KernelTable table;
   table.domain = KernelDomain::kHemisphere;
   for (int k = 0; k < 33; ++k) {
@@ -122,54 +122,58 @@ std::vector<Case> brdf_cases() {
   }
   const std::string path = test::temp_dir() + "/gpu_kernel.txt";
   std::ofstream(path) << format_kernel_table(table);
-  const Brdf kern_r = kernel_brdf(
-      kernel_operator([](double z) { return 0.3 + z * z * z; }, KernelDomain::kSphere), BrdfAxis::kReflection, "cubic");
-  const Brdf kern_n = kernel_brdf(kernel_operator([](double z) { return std::exp(2 * z); }, KernelDomain::kHemisphere),
-                                  BrdfAxis::kNormal, "exp");
-  return {{phong_brdf(1), true},          {phong_brdf(8), true},        {phong_brdf(40.5), true},
-          {phong_brdf(0), true},          {diffuse_brdf(), true},       {translucency_brdf(0.3), true},
-          {translucency_brdf(1), false},  {phong_brdf(12), false},      {diffuse_brdf(), false},
-          {kern_r, true},                 {kern_n, true},               {parse_brdf("kernel:" + path), true},
-          {parse_brdf("kernel:" + path + ":normal"), true}};
+  std::vector<BrdfCase> cases = test::shading_modes();
+  cases.push_back({parse_brdf("kernel:" + path), true});
+  cases.push_back({parse_brdf("kernel:" + path + ":normal"), true});
+  return cases;
 }
 
 const std::vector<Vec3> kEyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
+
+PoseModel make_sh_model(int code_outputs) { return test::sh_tube_model(code_outputs, 17); }
+
+// GPU against the CPU fast path for every mode of brdf_cases(), three poses, views and rotated
+// lightings, step 1 on the GPU and on the CPU; returns the worst relative error, counts the frames.
+double gpu_vs_cpu_every_mode(const PoseModel& model, const std::string& what, int& checked) {
+  const Character& c = model.character;
+  const std::vector<BrdfCase> cases = brdf_cases();
+  ShadeEngine cpu(model);
+  double worst = 0;
+  for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+    GpuShadeEngine gpu(model, {.synthesis = synthesis});
+    EXPECT_EQ(gpu.vertex_count(), model.vertex_count());
+    for (const BrdfCase& cs : cases) {
+      for (int view = 0; view < 3; ++view) {
+        const Pose pose = sample_clip(c, c.clip("bend"), 0.15 + 0.35 * view);
+        const FastShadeFrame frame{.lighting = rotate_lighting(random_lighting(100 + view),
+                                                               Eigen::AngleAxisd(0.7 * view + 0.3, Vec3(1, 2, 3).normalized())
+                                                                   .toRotationMatrix()),
+                                   .eye = kEyes[view],
+                                   .brdf = &cs.brdf,
+                                   .shadows = cs.shadows};
+        std::vector<Eigen::Vector3f> want, got;
+        cpu.shade(pose, {}, frame, want);
+        gpu.shade(pose, {}, frame, got);
+        const double e = relative_error(got, want);
+        EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " " << what
+                           << " synthesis " << gl::synthesis_name(synthesis);
+        worst = std::max(worst, e);
+        ++checked;
+      }
+    }
+  }
+  return worst;
+}
 
 }  // namespace
 
 // Every BRDF mode, three poses and views, 2 and 3 lobes, both synthesis placements: GPU = CPU.
 TEST_F(GpuShade, MatchesCpuFastPathForEveryModePoseAndLobeCount) {
-  const std::vector<Case> cases = brdf_cases();
   double worst = 0;
   int checked = 0;
-  for (int lobes : {2, 3}) {
-    const PoseModel model = make_tube_model(lobes, ZhAxisEncoding::kHemisphereXY);
-    const Character& c = model.character;
-    ShadeEngine cpu(model);
-    for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
-      GpuShadeEngine gpu(model, {.synthesis = synthesis});
-      EXPECT_EQ(gpu.vertex_count(), model.vertex_count());
-      for (const Case& cs : cases) {
-        for (int view = 0; view < 3; ++view) {
-          const Pose pose = sample_clip(c, c.clip("bend"), 0.15 + 0.35 * view);
-          const FastShadeFrame frame{.lighting = rotate_lighting(random_lighting(100 + view),
-                                                                 Eigen::AngleAxisd(0.7 * view + 0.3, Vec3(1, 2, 3).normalized())
-                                                                     .toRotationMatrix()),
-                                     .eye = kEyes[view],
-                                     .brdf = &cs.brdf,
-                                     .shadows = cs.shadows};
-          std::vector<Eigen::Vector3f> want, got;
-          cpu.shade(pose, {}, frame, want);
-          gpu.shade(pose, {}, frame, got);
-          const double e = relative_error(got, want);
-          EXPECT_LT(e, 1e-4) << cs.brdf.spec << " shadows " << cs.shadows << " view " << view << " lobes " << lobes
-                             << " synthesis " << gl::synthesis_name(synthesis);
-          worst = std::max(worst, e);
-          ++checked;
-        }
-      }
-    }
-  }
+  for (int lobes : {2, 3})
+    worst = std::max(worst, gpu_vs_cpu_every_mode(make_tube_model(lobes, ZhAxisEncoding::kHemisphereXY),
+                                                  std::to_string(lobes) + " lobes", checked));
   EXPECT_EQ(checked, 2 * 2 * 13 * 3);
   std::printf("worst relative error GPU vs CPU fast path: %.3g over %d frames\n", worst, checked);
 }
@@ -382,4 +386,52 @@ TEST_F(GpuShade, NoCurrentContextIsAClearError) {
   EXPECT_NE(message.find("no current OpenGL 4.5 context"), std::string::npos) << message;
   GpuShadeEngine e(model);  // and with the context current again it works
   EXPECT_EQ(e.vertex_count(), model.vertex_count());
+}
+
+// SH-target models (with and without a pose code), every BRDF mode, three poses and views, step 1
+// on the GPU and on the CPU: GPU = CPU fast path.
+TEST_F(GpuShade, ShModelsMatchCpuFastPathForEveryMode) {
+  double worst = 0;
+  int checked = 0;
+  for (int code : {0, 7})
+    worst = std::max(worst, gpu_vs_cpu_every_mode(make_sh_model(code), "SH, pose code K = " + std::to_string(code), checked));
+  EXPECT_EQ(checked, 2 * 2 * 13 * 3);
+  std::printf("SH models: worst relative error GPU vs CPU fast path %.3g over %d frames\n", worst, checked);
+}
+
+// An SH pose-code model directly against the double reference (sh.hpp's exact rotation).
+TEST_F(GpuShade, ShPoseCodeModelMatchesDoubleReference) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+    GpuShadeEngine gpu(model, {.synthesis = synthesis});
+    for (const Brdf& brdf : {phong_brdf(16), diffuse_brdf(), translucency_brdf(0.5)}) {
+      const ShadeInput in =
+          test::shade_input(model, sample_clip(c, c.clip("bend"), 0.8), random_lighting(5), Vec3(1.2, -2.0, 0.9), brdf);
+      std::vector<Eigen::Vector3f> got;
+      gpu.shade(in.pose, {}, {.lighting = in.lighting, .eye = in.camera.eye, .brdf = &brdf}, got);
+      EXPECT_LT(relative_error(got, shade_reference(in)), 1e-4) << brdf.spec << " " << gl::synthesis_name(synthesis);
+    }
+  }
+}
+
+// A crowd of an SH pose-code model in one dispatch: character k = the CPU's single shade of pose k.
+TEST_F(GpuShade, ShCrowdMatchesSingleCpuShades) {
+  const PoseModel model = make_sh_model(7);
+  const Character& c = model.character;
+  ShadeEngine cpu(model);
+  for (Synthesis synthesis : {Synthesis::gpu, Synthesis::cpu}) {
+    GpuShadeEngine gpu(model, {.synthesis = synthesis});
+    const Brdf brdf = phong_brdf(9);
+    const FastShadeFrame frame{.lighting = random_lighting(14), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
+    std::vector<Pose> poses;
+    for (int k = 0; k < 7; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 6.0));
+    gpu.shade_crowd(poses, {}, frame);
+    for (std::size_t k = 0; k < poses.size(); ++k) {
+      std::vector<Eigen::Vector3f> want, got;
+      cpu.shade(poses[k], {}, frame, want);
+      gpu.read_shades(got, k);
+      EXPECT_LT(relative_error(got, want), 1e-4) << "character " << k << " " << gl::synthesis_name(synthesis);
+    }
+  }
 }
