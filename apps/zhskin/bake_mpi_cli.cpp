@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "bake_distributed.hpp"
+#include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/character_import.hpp"
 #include "zhskin/error.hpp"
@@ -27,20 +28,21 @@ int launcher_world_size() {
 #ifdef ZHSKIN_HAVE_MPI
 int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
 
-// Runs body in an MPI session. Rank 0 throws what body throws (main prints it once); the
-// other ranks, which throw the same message (collective_step), exit 1 silently.
+// Runs body in an MPI session. When it throws (on every rank, with one message:
+// collective_step), rank 0 prints the message before MPI_Finalize and every rank exits 1
+// after it: a rank that exited first would have mpirun kill rank 0 before its line is out.
 void with_session(const std::function<void(const mpi::Session&)>& body) {
-  bool quiet_failure = false;
+  bool failed = false;
   {
     mpi::Session session(nullptr, nullptr);
     try {
       body(session);
-    } catch (const Error&) {
-      if (session.rank() == 0) throw;
-      quiet_failure = true;
+    } catch (const Error& e) {
+      if (session.rank() == 0) print_error(e.what());
+      failed = true;
     }
   }
-  if (quiet_failure) std::exit(1);
+  if (failed) std::exit(1);
 }
 #endif
 

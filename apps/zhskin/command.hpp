@@ -21,6 +21,9 @@ struct CommandRegistrar {
 // True when stderr is a terminal and CI is not set: progress bars only then.
 bool interactive_terminal();
 
+// The one line every failure prints: "zhskin: error: MESSAGE" on stderr, flushed.
+void print_error(const char* message);
+
 }  // namespace zhskin::cli
 
 #define ZHSKIN_CONCAT_INNER(a, b) a##b

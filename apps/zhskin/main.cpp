@@ -19,6 +19,11 @@ std::vector<CommandSetup>& command_registry() {
 
 bool interactive_terminal() { return Progress::terminal_default(); }
 
+void print_error(const char* message) {
+  std::fprintf(stderr, "zhskin: error: %s\n", message);
+  std::fflush(stderr);
+}
+
 }  // namespace zhskin::cli
 
 int main(int argc, char** argv) {
@@ -33,13 +38,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "zhskin: error: %s (see --help)\n", e.what());
     return 2;
   } catch (const zhskin::Error& e) {
-    std::fprintf(stderr, "zhskin: error: %s\n", e.what());
+    zhskin::cli::print_error(e.what());
     return 1;
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "zhskin: error: out of memory\n");
+    zhskin::cli::print_error("out of memory");
     return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "zhskin: error: %s\n", e.what());
+    zhskin::cli::print_error(e.what());
     return 1;
   }
   return 0;

@@ -110,12 +110,13 @@ FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& frame, ShR
 // once warmed up (same vertex count). Not thread-safe for concurrent calls on one engine
 // (it owns its workspaces); use one engine per thread, or the parallel mode.
 // Step 1 reads the coefficients as float32 or float16 (CoefficientStorage, model.hpp; F16C
-// in the block loop): half the bytes per frame (docs/runtime.md has the measured effect).
-
+// in the block loop): half the bytes per frame (docs/runtime.md has the measured effect). By
+// default as the model file stores them: an f16 model's coefficients are exact halves.
 class ShadeEngine {
  public:
   // Validates the model (Error naming the problem).
-  explicit ShadeEngine(const PoseModel& model, CoefficientStorage storage = CoefficientStorage::f32);
+  explicit ShadeEngine(const PoseModel& model) : ShadeEngine(model, model.storage) {}
+  ShadeEngine(const PoseModel& model, CoefficientStorage storage);
   CoefficientStorage storage() const { return storage_; }
 
   std::size_t vertex_count() const { return n_; }

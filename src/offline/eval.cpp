@@ -138,6 +138,8 @@ std::vector<Pred> predictions(const PoseModel& model, const Bake& bake, const Ho
     const auto tf = Clock::now();
     const PoseModel m = fit_model(paper, fs, &fr);
     rep.fit_seconds_of.push_back(since(tf));
+    // (A static character's model is the constant one, fitted without lobes: fit them here.)
+    if (fr.lobes.params.empty()) fr.lobes = fit_lobes(paper, c, fs.encoding, fs.lobe_ridge, false);
     Pred p{c == 2 ? "paper_linear" : "zh" + std::to_string(c), model_sh(m, paper, held), &bake.visibility,
            lobe_params_to_sh(fr.lobes.params, nv, c, fs.encoding, all)};
     if (c == 2) zh2_sh = p.sh, zh2_lobes = p.lobe_ref;
@@ -327,9 +329,15 @@ EvalReport evaluate(const PoseModel& model, double model_mb, const Bake& bake, c
   // A static character's visibility does not depend on the pose: its truth is the one pose it
   // has, so every frame is measured (and "trains" the comparison models' constant).
   const bool is_static = model.feature_spec.joints.empty();
-  Holdout split = make_holdout(bake, is_static ? "none" : model.holdout);
-  if (is_static) split.heldout = split.training;
-  else check_split(model, split);
+  Holdout split;
+  if (is_static) {
+    split.spec = HoldoutSpec::parse("none");
+    for (std::uint32_t f = 0; f < bake.frame_count(); ++f) split.training.push_back(f);
+    split.clip_training = split.heldout = split.training;
+  } else {
+    split = make_holdout(bake, model.holdout);
+    check_split(model, split);
+  }
   if (settings.rays < 16) throw Error("eval: --rays must be >= 16");
   auto log = [&](const char* what) {
     if (settings.progress) std::fprintf(stderr, "eval: %s (%.1f s)\n", what, since(t0));

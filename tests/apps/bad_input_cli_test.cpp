@@ -327,7 +327,7 @@ class BadModel : public ::testing::Test {
     model = load_model(good().model);
     // Byte offset of the coefficient array's count (docs/formats.md, "Model file").
     coef_at = 12 + character_bytes(model.character) + 8 + 4 * model.feature_spec.joints.size() + 16 + 8 +
-              4 * model.feature_offsets.size() + 8 + 2 * model.feature_index.size();
+              4 * model.feature_offsets.size() + 8 + 2 * model.feature_index.size() + 4;  // + storage (v4)
   }
   Outcome shade(const Bytes& b, const std::string& name, const std::string& limits = "") {
     write_bytes(tmp(name), b);
@@ -375,7 +375,11 @@ TEST_F(BadModel, HugeDimensionsRefusedBeforeAllocating) {
 TEST_F(BadModel, NanFilledBehindAValidChecksum) {
   Bytes b = bytes;
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  for (std::size_t i = 0; i < model.coefficients.size(); ++i) poke(b, coef_at + 8 + 4 * i, nan);
+  const std::uint16_t half_nan = 0x7E00;  // the model file may hold float16 coefficients
+  for (std::size_t i = 0; i < model.coefficients.size(); ++i) {
+    if (model.storage == CoefficientStorage::f16) poke(b, coef_at + 8 + 2 * i, half_nan);
+    else poke(b, coef_at + 8 + 4 * i, nan);
+  }
   fix_checksum(b);
   expect_refused(shade(b, "nan.zhmodel"), "nan.zhmodel", "non-finite coefficient");
 }

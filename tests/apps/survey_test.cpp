@@ -64,8 +64,8 @@ TEST(Survey, FastSubsetOfTheTestModels) {
             std::string::npos)
       << rows.at("X/anim_test.x").info;
   EXPECT_EQ(rows.at("glTF2/simple_skin/simple_skin.gltf").demo, "yes") << rows.at("glTF2/simple_skin/simple_skin.gltf").reason;
-  for (const char* f : {"SMD/triangle.smd", "MD5/SimpleCube.md5mesh"})
-    EXPECT_EQ(rows.at(f).reason.rfind("fails at fit: static (tracked elsewhere): ", 0), 0u) << f << ": " << rows.at(f).reason;
+  // Static characters (no moving joints) complete with the constant model.
+  for (const char* f : {"SMD/triangle.smd", "MD5/SimpleCube.md5mesh"}) EXPECT_EQ(rows.at(f).demo, "yes") << f << ": " << rows.at(f).reason;
   EXPECT_EQ(rows.at("Collada/library_animation_clips.dae").reason.rfind(
                 "fails at import: cannot import: the importer (assimp) says: Cannot parse string", 0),
             0u)
