@@ -37,6 +37,22 @@ bool apply_setting(const std::string& file, const std::string& where, const std:
   } else if (key == "offset") {
     if (!v.is_number()) bad("a number");
     s.offset_fraction = v.get<double>();
+  } else if (key == "augment" || key == "holdout") {
+    if (!v.is_string()) bad("a string");
+    if (key == "augment") {
+      try {
+        s.augment = parse_bake_augment(v.get<std::string>());
+      } catch (const Error& e) {
+        fail(file, where + ": " + e.what());
+      }
+    } else {
+      s.holdout = v.get<std::string>();
+    }
+  } else if (key == "augment_rays") {
+    if (!v.is_number_integer()) bad("an integer");
+    const auto n = v.get<long long>();
+    if (n < 0 || n > (1 << 30)) bad("a non-negative integer");
+    s.augment_rays = static_cast<int>(n);
   } else if (key == "animations") {
     if (!v.is_array()) bad("an array of clip names");
     s.animations.clear();

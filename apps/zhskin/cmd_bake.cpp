@@ -62,18 +62,11 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, 
 
 namespace {
 
-zhskin::BakeSettings cli_bake_defaults() {
-  zhskin::BakeSettings s;
-  s.augment_rays = zhskin::kDefaultAugmentRays;
-  s.holdout = zhskin::kDefaultHoldout;
-  return s;
-}
-
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("bake", "Ray-cast per-vertex SH visibility over animation frames");
   struct Args {
     std::string input, output;
-    zhskin::BakeSettings settings = cli_bake_defaults();
+    zhskin::BakeSettings settings = zhskin::shipped_bake_settings();
     std::string augment = zhskin::kDefaultBakeAugment;
     std::vector<std::string> clips;
     int threads = 0;

@@ -5,6 +5,7 @@
 // with Embree (docs/runtime.md, docs/formats.md "Bench JSON").
 #include <immintrin.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -14,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <tbb/global_control.h>
@@ -256,22 +258,40 @@ void run_gpu_cases(const PoseModel& model, Scenario& sc, double rt, double secon
 }
 #endif
 
-// Without MODEL: the default character baked (120 frames x 1024 rays) and fitted (2 lobes,
-// the shipped defaults) into out/bench-cache/, reused when it is already there.
-std::string cached_default_model() {
-  const std::string dir = "out/bench-cache", bake = dir + "/BCN_Epileptic.zhbake", model = dir + "/BCN_Epileptic.zhmodel";
+// Without MODEL: the default character baked and fitted as zhskin ships them (and the paper's
+// linear model, the baseline) into out/bench-cache/, reused when they are already there.
+std::pair<std::string, std::string> cached_default_models() {
+  const std::string dir = "out/bench-cache", bake = dir + "/BCN_Epileptic.zhbake", model = dir + "/BCN_Epileptic.zhmodel",
+                    paper = dir + "/BCN_Epileptic.paper_linear.zhmodel";
   std::error_code ec;
-  if (std::filesystem::exists(model, ec)) {
-    std::printf("bench: using the cached default model %s\n", model.c_str());
-    return model;
+  if (std::filesystem::exists(model, ec) && std::filesystem::exists(paper, ec)) {
+    std::printf("bench: using the cached default model %s (baseline %s)\n", model.c_str(), paper.c_str());
+    return {model, paper};
   }
   std::filesystem::create_directories(dir, ec);
   if (ec) fail(dir, "cannot create the bench cache: " + ec.message());
   std::printf("bench: no MODEL given; baking and fitting the default character into %s (once)\n", dir.c_str());
   if (!std::filesystem::exists(bake, ec))
-    run_bake("/usr/share/assimp/models/X/BCN_Epileptic.X", BakeSettings{}, 0, false, bake, false);
-  run_fit(bake, FitSettings{}, 0, model, false);
-  return model;
+    run_bake("/usr/share/assimp/models/X/BCN_Epileptic.X", shipped_bake_settings(), 0, false, bake, false);
+  run_fit(bake, shipped_fit_settings(), 0, model, false);
+  run_fit(bake, paper_fit_settings(), 0, paper, false);
+  return {model, paper};
+}
+
+// The model and the baseline measured alternately, three rounds of seconds/3 each, the median
+// round of each: both see the same machine load.
+std::pair<CaseResult, CaseResult> run_side_by_side(ShadeEngine& a, Scenario& sa, ShadeEngine& b, Scenario& sb,
+                                                   std::size_t K, int threads, double seconds) {
+  std::vector<CaseResult> ra, rb;
+  for (int round = 0; round < 3; ++round) {
+    ra.push_back(run_case(a, sa, K, threads, seconds / 3, true));
+    rb.push_back(run_case(b, sb, K, threads, seconds / 3, true));
+  }
+  auto median = [](std::vector<CaseResult> v) {
+    std::sort(v.begin(), v.end(), [](const CaseResult& x, const CaseResult& y) { return x.fps < y.fps; });
+    return v[1];
+  };
+  return {median(ra), median(rb)};
 }
 
 }  // namespace
@@ -286,8 +306,15 @@ void run_bench(const BenchArgs& a) {
     else fail("", "bench: unknown path '" + p + "' in --paths (expected cpu, gpu or cpu,gpu)");
     b = e + 1;
   }
-  const std::string model_path = a.model.empty() ? cached_default_model() : a.model;
+  std::string model_path = a.model, baseline_path = a.baseline;
+  if (model_path.empty()) std::tie(model_path, baseline_path) = cached_default_models();
   const PoseModel model = load_model(model_path);
+  std::unique_ptr<PoseModel> baseline;
+  if (!baseline_path.empty()) {
+    baseline = std::make_unique<PoseModel>(load_model(baseline_path));
+    if (baseline->vertex_count() != model.vertex_count() || baseline->character.joints.size() != model.character.joints.size())
+      fail(baseline_path, "the baseline model is of another character than " + model_path);
+  }
   const EnvironmentMap env = load_environment(a.env);  // every input read before the machine is measured
   const int all = tbb::info::default_concurrency();
   nlohmann::json j;
@@ -323,11 +350,23 @@ void run_bench(const BenchArgs& a) {
   std::printf("ray-traced visibility (Embree, 256 rays/vertex): %.2f ms per character frame\n", rt * 1e3);
 
   j["cases"] = nlohmann::json::array();
+  // The baseline (the paper's linear model): every CPU case measured alternately with the model.
+  std::unique_ptr<ShadeEngine> base_engine;
+  Scenario base_sc = sc;
+  if (baseline) {
+    base_engine = std::make_unique<ShadeEngine>(*baseline);
+    base_sc.model = baseline.get();
+    j["baseline"] = {{"file", baseline_path}, {"model_mb", double(model_file_bytes(baseline_path)) / 1e6},
+                     {"kind", baseline->kind_name()}, {"target", model_target_name(baseline->target)},
+                     {"inputs", baseline->input_count()}, {"params_per_vertex", baseline->params_per_vertex}};
+  }
   const std::vector<std::size_t> cpu_crowds = want_cpu ? std::vector<std::size_t>{1, 16, 256} : std::vector<std::size_t>{};
   for (std::size_t K : cpu_crowds) {
     for (int threads : {1, all}) {
       const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
-      const CaseResult r = run_case(engine, sc, K, threads, secs, true);
+      CaseResult r, rb;
+      if (base_engine) std::tie(r, rb) = run_side_by_side(engine, sc, *base_engine, base_sc, K, threads, secs);
+      else r = run_case(engine, sc, K, threads, secs, true);
       const CaseResult u = run_case(engine, sc, K, threads, secs / 2, false);
       const double bytes = K == 1 ? engine.bytes_per_frame() : engine.crowd_bytes_per_frame(K);
       const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
@@ -351,6 +390,12 @@ void run_bench(const BenchArgs& a) {
                   "ray tracing, %.2fx the unshadowed cost\n",
                   cj["name"].get<std::string>().c_str(), K, threads, r.fps, r.fps * n * double(K),
                   bytes * r.fps / 1e9, flops * r.fps / 1e9, rt_frame * r.fps, u.fps / r.fps);
+      if (base_engine) {
+        cj["baseline_fps"] = rb.fps;
+        cj["fps_over_baseline"] = r.fps / rb.fps;
+        std::printf("%-10s K=%3zu threads=%d: %9.1f fps the baseline (%s, %s): the model runs at %.2fx its rate\n", "",
+                    K, threads, rb.fps, baseline->kind_name(), model_target_name(baseline->target), r.fps / rb.fps);
+      }
       j["cases"].push_back(cj);
     }
   }
@@ -423,6 +468,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   auto a = std::make_shared<BenchArgs>();
   cmd->add_option("MODEL", a->model, "Model file from zhskin fit (default: the default character, baked and fitted once into out/bench-cache)");
   cmd->add_option("--json", a->json, "Write the figures as JSON (docs/formats.md, Bench JSON)");
+  cmd->add_option("--baseline", a->baseline,
+                  "A second model of the same character (e.g. the paper's linear one) measured alternately with MODEL "
+                  "in every CPU case, for side-by-side ratios (default with no MODEL: the cached paper model)");
   cmd->add_option("--env", a->env, "Environment map for the lighting")->capture_default_str();
   cmd->add_option("--seconds", a->seconds, "Seconds per case (at least)")->capture_default_str();
   cmd->add_option("--paths", a->paths,

@@ -47,8 +47,9 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 struct DemoOptions {
   std::string out = "out/demo", character = kDefaultCharacter, env = kDefaultEnv;
   std::vector<std::string> animations, clips;
-  int frames = 120, rays = 1024, lobes = 2;
-  std::string holdout = "blocks:20";
+  int frames = 120, rays = 1024;
+  std::string holdout = zhskin::kDefaultHoldout, augment = zhskin::kDefaultBakeAugment, model = "pose-code";
+  int augment_rays = zhskin::kDefaultAugmentRays;
   int eval_rays = 512, eval_frames = 6;
   double bench_seconds = 0.3;
   int picture_rays = 512, animation_frames = 48, animation_rays = 256;
@@ -96,6 +97,20 @@ class Stages {
   std::vector<std::string> reused_;
 };
 
+// What decides a fit's bytes, for the stage key.
+std::string fit_key(const zhskin::FitSettings& s) {
+  std::ostringstream k;
+  k << zhskin::model_kind_name(s.model) << " " << zhskin::model_target_name(s.target) << " holdout " << s.holdout
+    << " synthetic " << s.synthetic_poses << " features "
+    << (s.features ? zhskin::feature_encoding_name(*s.features) : "bake") << " storage " << int(s.storage);
+  if (s.model == zhskin::ModelKind::pose_code)
+    k << " basis " << s.basis << " code " << int(s.code) << " steps " << s.mlp.steps << " batch " << s.mlp.batch
+      << " seed " << s.mlp.seed << " refine " << s.refine_basis;
+  else
+    k << " lobes " << s.lobes << " encoding " << int(s.encoding) << " joints " << int(s.subsets);
+  return k.str();
+}
+
 std::vector<std::string> pngs_starting(const std::string& dir, const std::string& prefix) {
   std::vector<std::string> out;
   std::error_code ec;
@@ -133,14 +148,18 @@ void run_demo(const DemoOptions& o) {
   });
 
   std::printf("\n== 3/8 bake\n");
-  BakeSettings bs;
+  BakeSettings bs = shipped_bake_settings();
   bs.animations = o.animations;
   bs.frames = o.frames;
   bs.rays = o.rays;
+  bs.augment = parse_bake_augment(o.augment);
+  bs.augment_rays = o.augment_rays;
+  bs.holdout = o.holdout;
   const std::string bake_path = o.out + "/" + stem + ".zhbake";
   std::ostringstream bake_key;
   bake_key << "bake " << file_hash(o.character) << " frames " << bs.frames << " rays " << bs.rays << " seed "
-           << bs.seed << " offset " << bs.offset_fraction;
+           << bs.seed << " offset " << bs.offset_fraction << " augment " << bs.augment.spec() << " at "
+           << bs.augment_rays << " holdout " << bs.holdout;
   for (const auto& a : bs.animations) bake_key << " anim " << a;
   for (const auto& c : o.clips) bake_key << " clip " << c;
   const Json bake = stages.run("bake", bake_path, bake_key.str(), [&] {
@@ -157,17 +176,21 @@ void run_demo(const DemoOptions& o) {
     return Json::object();
   });
 
-  std::printf("\n== 5/8 fit\n");
-  FitSettings fs_;
-  fs_.lobes = o.lobes;
+  std::printf("\n== 5/8 fit: the model, and the paper's linear model beside it\n");
+  FitSettings fs_ = parse_model_kind(o.model) == ModelKind::pose_code ? shipped_fit_settings() : paper_fit_settings();
   fs_.holdout = o.holdout;
-  const std::string model_path = o.out + "/" + stem + ".zhmodel";
-  const Json fit = stages.run("fit", model_path,
-                              "fit " + bake_hash + " lobes " + std::to_string(o.lobes) + " holdout " + o.holdout, [&] {
-                                const FitSummary s = run_fit(bake_path, fs_, 0, model_path, false);
-                                return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
-                              });
-  const std::string model_hash = file_hash(model_path);
+  FitSettings paper_fs = paper_fit_settings();
+  paper_fs.holdout = o.holdout;
+  const std::string model_path = o.out + "/" + stem + ".zhmodel", paper_path = o.out + "/" + stem + ".paper_linear.zhmodel";
+  const Json fit = stages.run("fit", model_path, "fit " + bake_hash + " " + fit_key(fs_), [&] {
+    const FitSummary s = run_fit(bake_path, fs_, 0, model_path, false);
+    return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
+  });
+  const Json paper_fit = stages.run("fit paper_linear", paper_path, "fit " + bake_hash + " " + fit_key(paper_fs), [&] {
+    const FitSummary s = run_fit(bake_path, paper_fs, 0, paper_path, false);
+    return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
+  });
+  const std::string model_hash = file_hash(model_path), paper_hash = file_hash(paper_path);
 
   std::printf("\n== 6/8 evaluation against ray-traced ground truth (held-out frames)\n");
   const std::string eval_path = o.out + "/eval.json";
@@ -180,7 +203,7 @@ void run_demo(const DemoOptions& o) {
                return Json{{"seconds", s.seconds}};
              });
 
-  std::printf("\n== 7/8 pictures: unshadowed | zhskin | ray-traced ground truth\n");
+  std::printf("\n== 7/8 pictures: the paper's linear model | zhskin | ray-traced ground truth\n");
   if (o.pictures) {
     // Three of the held-out frames that eval traced (first, middle, last), three Phong
     // exponents at each, translucency at the middle one; then the whole clip as a sequence.
@@ -208,11 +231,14 @@ void run_demo(const DemoOptions& o) {
         const std::string png = name;
         const std::string caption = brdf + " at held-out frame " + std::to_string(shown[k]) + " (" +
                                     b.settings.animations.at(f.animation) + ", t = " + std::to_string(f.time).substr(0, 4) +
-                                    " s): unshadowed | zhskin | ray-traced truth";
+                                    " s): the paper's linear model | zhskin | ray-traced truth";
         stages.run("picture " + fs::path(png).filename().string(), png,
-                   "compare " + model_hash + " " + file_hash(o.env) + " " + brdf + " " + std::to_string(f.time), [&] {
+                   "compare " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + brdf + " " +
+                       std::to_string(f.time),
+                   [&] {
                      RenderArgs ra;
                      ra.model = model_path;
+                     ra.baseline = paper_path;
                      ra.env = o.env;
                      ra.brdf = brdf;
                      ra.animation = b.settings.animations.at(f.animation);
@@ -228,9 +254,12 @@ void run_demo(const DemoOptions& o) {
     }
     const std::string anim_dir = o.out + "/animation";
     stages.run("animation", anim_dir + "/frame_0000.png",
-               "animation " + model_hash + " " + file_hash(o.env) + " frames " + std::to_string(o.animation_frames), [&] {
+               "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " frames " +
+                   std::to_string(o.animation_frames),
+               [&] {
                  RenderArgs ra;
                  ra.model = model_path;
+                 ra.baseline = paper_path;
                  ra.env = o.env;
                  ra.brdf = "phong:16";
                  ra.animation = b.settings.animations.front();  // what was baked (a sub-clip, say)
@@ -250,9 +279,10 @@ void run_demo(const DemoOptions& o) {
   std::printf("\n== 8/8 bench\n");
   const std::string bench_path = o.out + "/bench.json";
   if (o.bench) {
-    stages.run("bench", bench_path, "bench " + model_hash + " seconds " + std::to_string(o.bench_seconds), [&] {
+    stages.run("bench", bench_path, "bench " + model_hash + " " + paper_hash + " seconds " + std::to_string(o.bench_seconds), [&] {
       BenchArgs a;
       a.model = model_path;
+      a.baseline = paper_path;
       a.json = bench_path;
       a.env = o.env;
       a.seconds = o.bench_seconds;
@@ -271,8 +301,9 @@ void run_demo(const DemoOptions& o) {
   report.settings = {{"character", o.character},
                      {"environment", o.env},
                      {"animations", o.animations.empty() ? std::string(o.clips.empty() ? "all" : "the --clip sub-clips") : o.animations.front()},
-                     {"bake", std::to_string(o.frames) + " frames per clip x " + std::to_string(o.rays) + " rays"},
-                     {"fit", std::to_string(o.lobes) + " lobes, hold-out " + o.holdout},
+                     {"bake", std::to_string(o.frames) + " frames per clip x " + std::to_string(o.rays) + " rays, synthetic poses " +
+                                  o.augment + " x " + std::to_string(o.augment_rays) + " rays"},
+                     {"fit", o.model + " model, hold-out " + o.holdout + "; beside it the paper's linear 2-lobe model on the clip frames"},
                      {"ground truth", std::to_string(o.eval_frames) + " held-out frames x " +
                                           std::to_string(o.eval_rays) + " rays per vertex and kernel"}};
   report.bake_seconds = bake.value("seconds", -1.0);
@@ -309,18 +340,21 @@ void run_demo(const DemoOptions& o) {
               bake.value("frames", 0), o.rays, report.bake_seconds, report.bake_mrays_per_second);
   std::printf("  fit:             %.1f s                                          paper: < 5 minutes\n",
               report.fit_seconds);
-  std::printf("  model:           %.2f MB (%d lobes)                              paper: 4.6-11.2 MB\n", report.model_mb,
-              o.lobes);
+  std::printf("  model:           %.2f MB (%s; the paper's linear model %.2f MB)       paper: 4.6-11.2 MB\n",
+              report.model_mb, eval.value("model_kind", std::string("?")).c_str(), paper_fit.value("model_mb", 0.0));
   const auto& ve = zhc["visibility_error"];
-  std::printf("  held-out error:  %.4f +- %.4f (visibility, %s); variance share left %.3f\n", ve.value("mean", 0.0),
-              ve.value("std", 0.0), o.holdout.c_str(), zhc.value("variance_share_total", 0.0));
+  const Json& paper = eval["methods"]["paper_linear"];
+  std::printf("  held-out error:  %.4f +- %.4f (visibility, %s); variance share left %.3f (the paper's model: %.3f)\n",
+              ve.value("mean", 0.0), ve.value("std", 0.0), o.holdout.c_str(), zhc.value("variance_share_total", 0.0),
+              paper.value("variance_share_total", 0.0));
   const auto shade = [&](const char* method, const char* kernel) {
     const Json& m = eval["methods"][method]["shading_error"]["sh"][kernel];
     return m.is_object() ? m.value("mean", 0.0) : 0.0;
   };
-  std::printf("  shading error:   diffuse %.3f, phong_32 %.3f vs ray-traced truth (unshadowed: %.3f, %.3f)\n",
-              shade("model", "phong_1"), shade("model", "phong_32"), shade("unshadowed", "phong_1"),
-              shade("unshadowed", "phong_32"));
+  std::printf("  shading error:   diffuse %.3f, phong_32 %.3f vs ray-traced truth (paper's model: %.3f, %.3f; "
+              "unshadowed: %.3f, %.3f)\n",
+              shade("model", "phong_1"), shade("model", "phong_32"), shade("paper_linear", "phong_1"),
+              shade("paper_linear", "phong_32"), shade("unshadowed", "phong_1"), shade("unshadowed", "phong_32"));
   if (o.bench) {
     const auto bb = read_file(bench_path);
     const Json b = Json::parse(bb.begin(), bb.end(), nullptr, false);
@@ -331,8 +365,11 @@ void run_demo(const DemoOptions& o) {
               c.value("path", "") == "gpu"
                   ? "GPU " + c.value("device", std::string("?")) + ", step 1 on the " + c.value("synthesis", std::string("?"))
                   : "CPU, " + std::to_string(c.value("threads", 0)) + " threads";
-          std::printf("  shading speed:   %.0f frames/s (%s), %.0fx ray tracing   paper: > 170 Hz\n", c.value("fps", 0.0),
-                      where.c_str(), c.value("speedup_vs_raytrace", 0.0));
+          char versus[96] = "";
+          if (c.contains("fps_over_baseline"))
+            std::snprintf(versus, sizeof versus, ", %.2fx the paper's model's rate", c.value("fps_over_baseline", 0.0));
+          std::printf("  shading speed:   %.0f frames/s (%s), %.0fx ray tracing%s   paper: > 170 Hz\n", c.value("fps", 0.0),
+                      where.c_str(), c.value("speedup_vs_raytrace", 0.0), versus);
         }
   }
 }
@@ -348,8 +385,12 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--env", o->env, "Environment map (.exr or .hdr)")->capture_default_str();
   cmd->add_option("--frames", o->frames, "Frames per animation")->capture_default_str();
   cmd->add_option("--rays", o->rays, "Rays per vertex")->capture_default_str();
-  cmd->add_option("--lobes", o->lobes, "ZH lobes")->capture_default_str();
-  cmd->add_option("--holdout", o->holdout, "Hold-out spec of the fit")->capture_default_str();
+  cmd->add_option("--model", o->model, "pose-code (shipped) or linear (the paper's)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"pose-code", "linear"}));
+  cmd->add_option("--augment", o->augment, "Synthetic training poses of the bake (zhskin bake --augment)")->capture_default_str();
+  cmd->add_option("--augment-rays", o->augment_rays, "Rays per vertex of the synthetic poses")->capture_default_str();
+  cmd->add_option("--holdout", o->holdout, "Hold-out spec of the bake's synthetic poses and the fit")->capture_default_str();
   cmd->add_option("--eval-rays", o->eval_rays, "Ground-truth rays per vertex and kernel")->capture_default_str();
   cmd->add_option("--eval-frames", o->eval_frames, "Held-out frames with ray-traced ground truth")->capture_default_str();
   cmd->add_option("--bench-seconds", o->bench_seconds, "Seconds per bench case")->capture_default_str();

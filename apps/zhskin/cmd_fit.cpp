@@ -76,6 +76,7 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
   FitSettings s = settings;
   s.progress = !quiet && interactive_terminal();
   Bake loaded = load_bake(bake_path);
+  if (!s.synthetic_poses) loaded = without_synthetic_poses(loaded);  // nothing of them is needed
   if (s.holdout.empty())  // the hold-out the bake drew its synthetic poses under (v3), else the default
     s.holdout = loaded.settings.holdout.empty() ? kDefaultHoldout : loaded.settings.holdout;
   // The linear model reads the bake's features (before the perturb:S poses get theirs); the
@@ -119,9 +120,11 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   struct Args {
     std::string bake, output, features, encoding = "band1", joints = zhskin::joint_subsets_name(zhskin::FitSettings{}.subsets);
     std::string ridge = zhskin::FitSettings{}.ridge_per_vertex ? "vertex" : "group";
-    zhskin::FitSettings settings;
+    zhskin::FitSettings settings = zhskin::shipped_fit_settings();
     std::string holdout;  // empty: the bake's
-    std::string model = "pose-code", targets, code = "mlp", hidden = "256,256", storage = "f16";
+    // The text forms of the shipped settings' choices (the options override them).
+    std::string model = zhskin::model_kind_name(settings.model), targets, code = "mlp", hidden = "256,256",
+                storage = settings.storage == zhskin::CoefficientStorage::f16 ? "f16" : "f32";
     int threads = 0;
   };
   auto a = std::make_shared<Args>();
@@ -198,6 +201,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     a->settings.encoding = zhskin::cli::parse_lobe_encoding(a->encoding);
     a->settings.subsets = zhskin::parse_joint_subsets(a->joints);
     if (!a->features.empty()) a->settings.features = zhskin::parse_feature_encoding(a->features);
+    else if (a->model == "linear") a->settings.features.reset();  // the bake's own
     a->settings.ridge_per_vertex = a->ridge == "vertex";
     a->settings.holdout = a->holdout;
     a->settings.model = zhskin::parse_model_kind(a->model);

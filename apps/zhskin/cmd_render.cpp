@@ -257,6 +257,12 @@ Camera parse_camera_option(const std::string& spec, const Eigen::Vector3d& up) {
   return c;
 }
 
+// A panel caption for a model: "SH pose code", "2 ZH lobes, linear", ...
+std::string model_caption(const PoseModel& m) {
+  const std::string what = m.target == ModelTarget::sh ? "SH" : std::to_string(m.lobes) + " ZH lobes";
+  return what + ", " + (m.is_pose_code() ? "pose code" : "linear");
+}
+
 void run_render(const RenderArgs& a) {
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
     fail("", "--width and --height must be in 16..8192");
@@ -269,6 +275,14 @@ void run_render(const RenderArgs& a) {
   const ShLighting lighting = project_environment(load_environment(a.env));
   const PoseModel model = load_model(a.model);
   const Character& c = model.character;
+  // --baseline: another model of the character (the paper's linear one) in the first panel.
+  std::unique_ptr<PoseModel> baseline;
+  if (!a.baseline.empty()) {
+    if (!a.compare) fail("", "--baseline goes with --compare (it is the first panel)");
+    baseline = std::make_unique<PoseModel>(load_model(a.baseline));
+    if (baseline->vertex_count() != c.vertex_count() || baseline->character.joints.size() != c.joints.size())
+      fail(a.baseline, "the baseline model is of another character than " + a.model);
+  }
   std::optional<TruthKernel> kernel;
   if (a.compare) kernel = truth_kernel(a, brdf);
 
@@ -299,6 +313,8 @@ void run_render(const RenderArgs& a) {
                                       : parse_camera_option(a.camera, up);
 
   ShadeEngine engine(model);
+  std::unique_ptr<ShadeEngine> baseline_engine;
+  if (baseline) baseline_engine = std::make_unique<ShadeEngine>(*baseline);
   PanelDrawer drawer(c, a.software);
   // --path gpu: steps 0-5 by the OpenGL compute path (gpu_shade.hpp) in the drawer's context,
   // read back (the error numbers and the software fall-back need the values on the CPU).
@@ -326,10 +342,11 @@ void run_render(const RenderArgs& a) {
   float exposure = a.exposure;
   const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
   const auto t0 = std::chrono::steady_clock::now();
-  std::vector<Eigen::Vector3f> shadowed, unshadowed;
+  std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
   for (std::size_t f = 0; f < poses.size(); ++f) {
     const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows};
     shade(poses[f], frame, shadowed);
+    if (baseline_engine) baseline_engine->shade(poses[f], {}, frame, base);
     if (a.compare || exposure == 0) {
       FastShadeFrame open = frame;
       open.shadows = false;
@@ -361,19 +378,21 @@ void run_render(const RenderArgs& a) {
       double var = 0, energy = 0;
       for (std::size_t i = 0; i < g.size(); ++i) var += truth.sh_var[0][i].sum(), energy += g[i].squaredNorm();
       const double e_open = relative_rms(unshadowed, g), e_zh = relative_rms(shadowed, g);
+      const double e_first = baseline ? relative_rms(base, g) : e_open;
       const double noise = energy > 0 ? std::sqrt(var / energy) : 0.0;
-      const ImageRGB8 panels =
-          drawer.draw(skinning, positions, {unshadowed, shadowed, g}, cam, a.width, a.height, exposure, background);
+      const ImageRGB8 panels = drawer.draw(skinning, positions, {baseline ? base : unshadowed, shadowed, g}, cam,
+                                           a.width, a.height, exposure, background);
       // Under each panel its name and its number; then one line saying what the numbers are.
       const int scale = std::max(1, (a.width + 120) / 220), line = 12 * scale;
       image = ImageRGB8(panels.width, panels.height + 3 * line + line / 2, 255);
       image.paste(panels, 0, 0);
       char num[3][96];
-      std::snprintf(num[0], sizeof num[0], "error %.3f", e_open);
+      std::snprintf(num[0], sizeof num[0], "error %.3f", e_first);
       std::snprintf(num[1], sizeof num[1], "error %.3f", e_zh);
       std::snprintf(num[2], sizeof num[2], "noise %.3f (%d rays)", noise, a.rays);
-      const char* captions[3] = {"unshadowed", model.target == ModelTarget::sh ? "zhskin (SH model)" : "zhskin (ZH lobes)",
-                                 "ray-traced truth"};
+      const std::string first = baseline ? "paper (" + model_caption(*baseline) + ")" : "unshadowed";
+      const std::string ours = "zhskin (" + model_caption(model) + ")";
+      const char* captions[3] = {first.c_str(), ours.c_str(), "ray-traced truth"};
       for (int k = 0; k < 3; ++k) {
         draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
                   captions[k], scale, 0);
@@ -386,7 +405,9 @@ void run_render(const RenderArgs& a) {
       const int small = std::max(1, scale - (text_width(text, scale) > image.width - 8 ? 1 : 0));
       draw_text(image, (image.width - text_width(text, small)) / 2, panels.height + 2 * line + line / 2, text, small, 90);
       std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
-                  "(truth noise %.4f)\n", f, times[f], e_open, e_zh, noise);
+                  "(truth noise %.4f)", f, times[f], e_open, e_zh, noise);
+      if (baseline) std::printf(", baseline %s %.4f", a.baseline.c_str(), e_first);
+      std::printf("\n");
     }
     char name[64];
     std::snprintf(name, sizeof name, "frame_%04zu.png", f);
@@ -439,6 +460,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--width", a->width, "Width of one panel in pixels")->capture_default_str();
   cmd->add_option("--height", a->height, "Height of one panel in pixels")->capture_default_str();
   cmd->add_flag("--compare", a->compare, "Unshadowed | zhskin | ray-traced truth side by side, with the errors");
+  cmd->add_option("--baseline", a->baseline,
+                  "With --compare: a second model of the character (e.g. the paper's linear one) in the first panel "
+                  "instead of the unshadowed shade");
   cmd->add_option("--rays", a->rays, "Ground-truth rays per vertex (--compare)")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Ground-truth ray seed (--compare)")->capture_default_str();
   cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the model's visibility");

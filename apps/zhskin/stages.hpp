@@ -60,6 +60,7 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
 // own limits; model "" = the default character, baked and fitted once into out/bench-cache.
 struct BenchArgs {
   std::string model, json, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+  std::string baseline;            // a second model measured alternately with `model` ("" = none)
   double seconds = 1.0;            // per case (at least)
   std::string paths = "cpu,gpu";   // which shading paths to measure
 };
@@ -68,6 +69,7 @@ void run_bench(const BenchArgs& args);
 // zhskin render (cmd_render.cpp): OpenGL (or software) pictures of a model's character with
 // its per-vertex shades; --compare puts unshadowed | zhskin | ray-traced truth side by side.
 struct RenderArgs {
+  std::string baseline;  // --compare: a second model (the paper's) in the first panel instead of unshadowed
   std::string model, animation, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr",
                                 brdf = "phong:16", camera, up, output;
   double time = 0;

@@ -54,8 +54,9 @@ struct BakeAugment {
   std::string spec() const;  // canonical form, "none" when empty
 };
 BakeAugment parse_bake_augment(const std::string& spec);  // throws Error
-// What `zhskin bake` uses unless told otherwise (docs/generalisation.md measures it).
-inline constexpr const char* kDefaultBakeAugment = "none";
+// What `zhskin bake` and `zhskin demo` use unless told otherwise (docs/generalisation.md
+// measures it): 6000 synthetic poses at 256 rays, drawn from blocks:20's training frames.
+inline constexpr const char* kDefaultBakeAugment = "shuffle:2000,perturb:2000:0.3,box:2000";
 inline constexpr int kDefaultAugmentRays = 256;
 
 struct BakeSettings {
@@ -153,6 +154,10 @@ Bake with_holdout_poses(const Bake& bake, const std::string& holdout_spec, bool 
 // The bake without its synthetic poses (the clip frames and any heldout_perturb poses, in
 // order, sources renumbered): what the paper's models and the evaluation's baselines train on.
 Bake without_synthetic_poses(const Bake& bake);
+
+// The bake settings zhskin ships (the CLI's defaults): BakeSettings{} (the library's plain
+// clip-frame bake) plus kDefaultBakeAugment at kDefaultAugmentRays under hold-out blocks:20.
+BakeSettings shipped_bake_settings();
 
 // Validates settings against the character (clip names exist, rays >= 32 and even,
 // frames >= 1, offset finite and positive) and resolves an empty animation list to all

@@ -83,6 +83,14 @@ struct FitSettings {
   bool progress = false;
 };
 
+// The fit zhskin ships (the CLI's and the demo's default; docs/generalisation.md measures it):
+// the pose code model of the 16 SH coefficients, K = 64, geometric features, a 256-256 MLP,
+// float16 coefficients. FitSettings{} itself is the paper's linear 2-lobe model.
+FitSettings shipped_fit_settings();
+// The paper's global linear 2-lobe model (axis-angle features) on the clip frames alone: the
+// baseline eval (paper_linear), bench and render --compare set beside the shipped model.
+FitSettings paper_fit_settings();
+
 // Lobe parameters (zh.hpp flat encoding) of every frame and vertex: frames × vertices × d.
 // Each vertex runs through each animation's frames in order, the first cold-fitted and the
 // rest warm-started from the previous frame, so parameters move continuously.

@@ -45,6 +45,14 @@ const char* bake_pose_kind_name(BakePoseKind k) {
   return "?";
 }
 
+BakeSettings shipped_bake_settings() {
+  BakeSettings s;
+  s.augment = parse_bake_augment(kDefaultBakeAugment);
+  s.augment_rays = kDefaultAugmentRays;
+  s.holdout = "blocks:20";
+  return s;
+}
+
 int BakeSettings::rays_for(const BakeFrame& f) const {
   return f.is_synthetic() && augment_rays > 0 ? augment_rays : rays;
 }

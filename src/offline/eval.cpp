@@ -129,7 +129,7 @@ std::vector<Pred> predictions(const PoseModel& model, const Bake& bake, const Ho
   // The paper's global linear models of 1, 2 (paper_linear) and 3 lobes, axis-angle features.
   Bake paper = bake;
   encode_bake_features(paper, FeatureEncoding::axis_angle);
-  FitSettings fs;
+  FitSettings fs = paper_fit_settings();
   fs.holdout = model.holdout;
   std::vector<float> zh2_sh, zh2_lobes;
   for (int c = 1; c <= 3; ++c) {

@@ -432,6 +432,22 @@ PoseModel constant_model(const Bake& bake, FitReport& rep) {
 
 }  // namespace
 
+FitSettings shipped_fit_settings() {
+  FitSettings s;
+  s.model = ModelKind::pose_code;
+  s.target = ModelTarget::sh;
+  s.features = FeatureEncoding::geometric;
+  s.storage = CoefficientStorage::f16;
+  return s;
+}
+
+FitSettings paper_fit_settings() {
+  FitSettings s;
+  s.synthetic_poses = false;
+  s.features = FeatureEncoding::axis_angle;
+  return s;
+}
+
 ModelKind parse_model_kind(const std::string& name) {
   if (name == "linear") return ModelKind::linear;
   if (name == "pose-code") return ModelKind::pose_code;

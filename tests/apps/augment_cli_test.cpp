@@ -51,7 +51,7 @@ TEST(AugmentCli, BadSpecsAreOneLineErrors) {
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("wobble:3"), std::string::npos) << r.output;
   EXPECT_EQ(lines(r.output), 1) << r.output;
-  r = test::run_command(cli + " bake " + tube + " --frames 8 --rays 64 -o " + dir + "/p.zhbake");
+  r = test::run_command(cli + " bake " + tube + " --frames 8 --rays 64 --augment none -o " + dir + "/p.zhbake");
   ASSERT_EQ(r.status, 0) << r.output;
   r = test::run_command(cli + " fit " + dir + "/p.zhbake --holdout perturb:9 -o " + dir + "/p.zhmodel");
   EXPECT_NE(r.status, 0);

@@ -83,7 +83,7 @@ const Good& good() {
     r.bake = tmp("good.zhbake");
     r.model = tmp("good.zhmodel");
     const std::string cli = zhskin::test::cli_path();
-    auto b = zhskin::test::run_command(cli + " bake " + r.character + " --frames 8 --rays 64 --threads 1 -o " + r.bake);
+    auto b = zhskin::test::run_command(cli + " bake " + r.character + " --frames 8 --rays 64 --augment none --threads 1 -o " + r.bake);
     EXPECT_EQ(b.status, 0) << b.output;
     auto f = zhskin::test::run_command(cli + " fit " + r.bake + " --holdout every:4 --threads 1 -o " + r.model);
     EXPECT_EQ(f.status, 0) << f.output;
@@ -181,7 +181,7 @@ TEST(BadMesh, SkeletonDeeperThanSaneIsRefused) {
 
 TEST(BadMesh, ZeroDurationAnimationBakesOneFrame) {
   // Documented (bake.hpp): a zero-duration clip is sampled once, at t = 0.
-  const auto o = cli("bake " + bad("zero_duration.x") + " --frames 8 --rays 32 --threads 1 -o " + tmp("zd.zhbake"));
+  const auto o = cli("bake " + bad("zero_duration.x") + " --frames 8 --rays 32 --augment none --threads 1 -o " + tmp("zd.zhbake"));
   EXPECT_EQ(o.status, 0) << o.output;
   EXPECT_NE(o.output.find(": 1 frames"), std::string::npos) << o.output;
   EXPECT_EQ(load_bake(tmp("zd.zhbake")).frame_count(), 1u);
@@ -493,7 +493,7 @@ std::vector<FileArgument> file_arguments() {
       {"light {}", ".exr", ""},
       {"info {}", ".fbx", ""},
       {"info {}", ".zhchar", ""},
-      {"bake {} --frames 8 --rays 64 --threads 1 -o " + out + "/b.zhbake", ".fbx", ""},
+      {"bake {} --frames 8 --rays 64 --augment none --threads 1 -o " + out + "/b.zhbake", ".fbx", ""},
       {"bake --batch {}", ".json", ""},
       {"ambient {} -o " + out + "/a.png", ".zhbake", ""},
       {"fit {} --holdout every:4 -o " + out + "/m.zhmodel", ".zhbake", ""},
@@ -568,7 +568,7 @@ TEST(NotAFile, CheckpointOfAResumedBake) {
     const std::string out = tmp(std::string("notfile_resume_") + nf.kind + ".zhbake");
     const std::string partial = make_not_a_file(nf.kind, out + ".partial");
     SCOPED_TRACE(nf.kind);
-    const Timed t = timed_cli("bake " + good().character + " --frames 8 --rays 64 --threads 1 --resume -o " + out);
+    const Timed t = timed_cli("bake " + good().character + " --frames 8 --rays 64 --augment none --threads 1 --resume -o " + out);
     expect_refused(t.outcome, partial, nf.problem);
     EXPECT_FALSE(fs::exists(out));
   }
@@ -580,7 +580,7 @@ TEST(FailedWrite, FileSizeLimitIsReportedAndLeavesNothing) {
   // RLIMIT_FSIZE with SIGXFSZ ignored: write() fails with EFBIG, as on a full disk.
   const std::string dir = tmp("fsize");
   fs::create_directories(dir);
-  auto o = cli("bake " + good().character + " --frames 8 --rays 64 --threads 1 -o " + dir + "/b.zhbake", "ulimit -f 4");
+  auto o = cli("bake " + good().character + " --frames 8 --rays 64 --augment none --threads 1 -o " + dir + "/b.zhbake", "ulimit -f 4");
   expect_refused(o, "b.zhbake", "File too large");
   o = cli("fit " + good().bake + " --holdout every:4 --threads 1 -o " + dir + "/m.zhmodel", "ulimit -f 2");
   expect_refused(o, "m.zhmodel", "write failed: File too large");

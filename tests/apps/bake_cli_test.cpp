@@ -58,14 +58,14 @@ pid_t spawn(const std::vector<std::string>& args) {
 TEST(BakeCli, KilledBakeResumesBitIdentical) {
   const std::string cli = zhskin::test::cli_path(), dir = zhskin::test::temp_dir();
   ASSERT_FALSE(cli.empty());
-  const std::string common = " --frames 40 --rays 2048 --threads 2 ";
+  const std::string common = " --frames 40 --rays 2048 --augment none --threads 2 ";
   auto r = zhskin::test::run_command(cli + " bake " + tube_file() + common + "-o " + dir + "/full.zhbake");
   ASSERT_EQ(r.status, 0) << r.output;
 
   int killed_with_progress = 0;
   for (int trial = 0; trial < 3; ++trial) {
     const std::string out = dir + "/killed" + std::to_string(trial) + ".zhbake";
-    const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--threads", "2", "-o", out});
+    const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--augment", "none", "--threads", "2", "-o", out});
     // Wait until a few frames are in the checkpoint, then kill at once (no cleanup runs).
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
     const std::uintmax_t want = 200000 + 150000 * trial;
@@ -90,18 +90,18 @@ TEST(BakeCli, KilledBakeResumesBitIdentical) {
 
   // Resuming with other settings is refused with a clear message.
   const std::string out = dir + "/mismatch.zhbake";
-  const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "-o", out});
+  const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--augment", "none", "-o", out});
   while (!fs::exists(out + ".partial")) std::this_thread::sleep_for(std::chrono::milliseconds(2));
   ::kill(pid, SIGKILL);
   ::waitpid(pid, nullptr, 0);
-  r = zhskin::test::run_command(cli + " bake " + tube_file() + " --frames 40 --rays 1024 --resume -o " + out);
+  r = zhskin::test::run_command(cli + " bake " + tube_file() + " --frames 40 --rays 1024 --augment none --resume -o " + out);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("other settings"), std::string::npos) << r.output;
 }
 
 TEST(BakeCli, FitAndBadInput) {
   const std::string cli = zhskin::test::cli_path(), dir = zhskin::test::temp_dir();
-  auto r = zhskin::test::run_command(cli + " bake " + tube_file() + " --frames 8 --rays 128 -o " + dir + "/small.zhbake");
+  auto r = zhskin::test::run_command(cli + " bake " + tube_file() + " --frames 8 --rays 128 --augment none -o " + dir + "/small.zhbake");
   ASSERT_EQ(r.status, 0) << r.output;
   r = zhskin::test::run_command(cli + " fit " + dir + "/small.zhbake --holdout every:4 -o " + dir + "/small.zhmodel");
   ASSERT_EQ(r.status, 0) << r.output;

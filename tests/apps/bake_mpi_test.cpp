@@ -136,8 +136,8 @@ TEST(BakeMpi, RanksGiveTheSingleProcessBytes) {
     std::string name, character, settings;
   };
   const std::vector<Case> cases = {
-      {"fbx", fbx(), " --frames 5 --rays 128 --threads 1 "},
-      {"tube", tube(), " --frames 7 --rays 256 --threads 1 --seed 5 "},
+      {"fbx", fbx(), " --frames 5 --rays 128 --augment none --threads 1 "},
+      {"tube", tube(), " --frames 7 --rays 256 --augment none --threads 1 --seed 5 "},
   };
   for (const Case& c : cases) {
     const std::string single = dir + "/" + c.name + "_single.zhbake";
@@ -164,7 +164,7 @@ TEST(BakeMpi, KilledRankThenResumeGivesTheSameBytes) {
   REQUIRE_MPI();
   allow_root();
   const std::string dir = zhskin::test::temp_dir(), cli = zhskin::test::cli_path();
-  const std::vector<std::string> settings = {"--frames", "24", "--rays", "2048", "--threads", "1"};
+  const std::vector<std::string> settings = {"--frames", "24", "--rays", "2048", "--augment", "none", "--threads", "1"};
   std::string flat;
   for (const auto& s : settings) flat += " " + s;
   const std::string single = dir + "/single.zhbake";
@@ -200,7 +200,7 @@ TEST(BakeMpi, KilledRankThenResumeGivesTheSameBytes) {
 
     // Resuming with other settings is refused in one line (from rank 0) and keeps the parts.
     const auto part_bytes = fs::file_size(part);
-    r = run_mpi(2, "bake " + tube() + " --frames 24 --rays 1024 --threads 1 --mpi --resume -o " + out);
+    r = run_mpi(2, "bake " + tube() + " --frames 24 --rays 1024 --augment none --threads 1 --mpi --resume -o " + out);
     EXPECT_NE(r.status, 0);
     EXPECT_NE(r.output.find("other settings"), std::string::npos) << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
@@ -235,20 +235,20 @@ TEST(BakeBatch, BakesThenSkipsWhatIsDone) {
   };
   ASSERT_EQ(fs::path(tube()).parent_path().string(), dir);
   job_file(256);
-  auto r = run("bake --batch " + jobs + " --threads 1");
+  auto r = run("bake --batch " + jobs + " --augment none" + " --threads 1");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("2 baked, 0 skipped, 0 failed"), std::string::npos) << r.output;
   const std::string fbx_out = dir + "/batch/out/fbx.zhbake", tube_out = dir + "/batch/out/tube.zhbake";
-  r = run("bake " + fbx() + " --frames 4 --rays 128 --seed 3 --threads 1 -o " + dir + "/fbx_ref.zhbake");
+  r = run("bake " + fbx() + " --frames 4 --rays 128 --seed 3 --augment none --threads 1 -o " + dir + "/fbx_ref.zhbake");
   ASSERT_EQ(r.status, 0) << r.output;
-  r = run("bake " + tube() + " --frames 5 --rays 256 --seed 3 --threads 1 -o " + dir + "/tube_ref.zhbake");
+  r = run("bake " + tube() + " --frames 5 --rays 256 --seed 3 --augment none --threads 1 -o " + dir + "/tube_ref.zhbake");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(file_bytes(fbx_out), file_bytes(dir + "/fbx_ref.zhbake"));
   EXPECT_EQ(file_bytes(tube_out), file_bytes(dir + "/tube_ref.zhbake"));
 
   // Again: nothing to do, files untouched.
   const auto fbx_time = fs::last_write_time(fbx_out), tube_time = fs::last_write_time(tube_out);
-  r = run("bake --batch " + jobs);
+  r = run("bake --batch " + jobs + " --augment none");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("0 baked, 2 skipped"), std::string::npos) << r.output;
   EXPECT_EQ(fs::last_write_time(fbx_out), fbx_time);
@@ -256,7 +256,7 @@ TEST(BakeBatch, BakesThenSkipsWhatIsDone) {
 
   // One job's settings change: only it is baked again.
   job_file(512);
-  r = run("bake --batch " + jobs + " --threads 1");
+  r = run("bake --batch " + jobs + " --augment none" + " --threads 1");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("1 baked, 1 skipped"), std::string::npos) << r.output;
   EXPECT_EQ(fs::last_write_time(fbx_out), fbx_time);
@@ -268,7 +268,7 @@ TEST(BakeBatch, BakesThenSkipsWhatIsDone) {
     f.seekp(100);
     f.put('\x5a');
   }
-  r = run("bake --batch " + jobs + " --threads 1");
+  r = run("bake --batch " + jobs + " --augment none" + " --threads 1");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("1 baked, 1 skipped"), std::string::npos) << r.output;
   EXPECT_EQ(file_bytes(fbx_out), file_bytes(dir + "/fbx_ref.zhbake"));
@@ -276,22 +276,22 @@ TEST(BakeBatch, BakesThenSkipsWhatIsDone) {
   if (!std::string(kMpiexec).empty()) {
     // Under MPI, each job over all ranks (--mpi-unit frame): skips the same job, bakes the
     // missing one across the ranks, same bytes.
-    r = run("bake " + tube() + " --frames 5 --rays 512 --seed 3 --threads 1 -o " + dir + "/tube_ref.zhbake");
+    r = run("bake " + tube() + " --frames 5 --rays 512 --seed 3 --augment none --threads 1 -o " + dir + "/tube_ref.zhbake");
     ASSERT_EQ(r.status, 0) << r.output;
     fs::remove(tube_out);
-    r = run_mpi(2, "bake --batch " + jobs + " --mpi --mpi-unit frame --threads 1");
+    r = run_mpi(2, "bake --batch " + jobs + " --augment none" + " --mpi --mpi-unit frame --threads 1");
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("1 baked, 1 skipped"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("over 2 ranks"), std::string::npos) << r.output;
     EXPECT_EQ(file_bytes(tube_out), file_bytes(dir + "/tube_ref.zhbake"));
     // Whole jobs per rank (auto: 2 jobs, 2 ranks): job 2 on rank 1, same bytes; then all skipped.
     fs::remove(tube_out);
-    r = run_mpi(2, "bake --batch " + jobs + " --mpi --threads 1");
+    r = run_mpi(2, "bake --batch " + jobs + " --augment none" + " --mpi --threads 1");
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("[2/2] rank 1: baking"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("1 baked, 1 skipped"), std::string::npos) << r.output;
     EXPECT_EQ(file_bytes(tube_out), file_bytes(dir + "/tube_ref.zhbake"));
-    r = run_mpi(3, "bake --batch " + jobs + " --mpi --mpi-unit job");
+    r = run_mpi(3, "bake --batch " + jobs + " --augment none" + " --mpi --mpi-unit job");
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("0 baked, 2 skipped"), std::string::npos) << r.output;
   }
@@ -317,7 +317,7 @@ TEST(BakeBatch, BadInputOneLineErrors) {
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const std::string f = dir + "/bad" + std::to_string(i) + ".json";
     write_text(f, cases[i].text);
-    const auto r = run("bake --batch " + f);
+    const auto r = run("bake --batch " + f + " --augment none");
     EXPECT_EQ(r.status, 1) << cases[i].text << "\n" << r.output;
     EXPECT_NE(r.output.find(f), std::string::npos) << r.output;
     EXPECT_NE(r.output.find(cases[i].needle), std::string::npos) << cases[i].text << "\n" << r.output;
@@ -327,7 +327,7 @@ TEST(BakeBatch, BadInputOneLineErrors) {
   const std::string f = dir + "/partly.json";
   write_text(f, "{\"settings\": {\"frames\": 2, \"rays\": 64}, \"jobs\": [{\"character\": \"missing.x\", \"output\": "
                 "\"m.zhbake\"}, {\"character\": \"" + tube() + "\", \"output\": \"t.zhbake\"}]}");
-  auto r = run("bake --batch " + f + " --threads 1");
+  auto r = run("bake --batch " + f + " --augment none --threads 1");
   EXPECT_EQ(r.status, 1) << r.output;
   EXPECT_NE(r.output.find("missing.x"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("1 baked, 0 skipped, 1 failed"), std::string::npos) << r.output;
@@ -346,7 +346,7 @@ TEST(BakeBatch, BadInputOneLineErrors) {
     EXPECT_NE(r.output.find("built without MPI"), std::string::npos) << r.output;
   } else {
     // Under mpirun without --mpi every rank would bake everything: refused.
-    r = run_mpi(2, "bake " + tube() + " --frames 2 --rays 64 -o " + dir + "/x.zhbake");
+    r = run_mpi(2, "bake " + tube() + " --frames 2 --rays 64 --augment none -o " + dir + "/x.zhbake");
     EXPECT_NE(r.status, 0);
     EXPECT_NE(r.output.find("without --mpi"), std::string::npos) << r.output;
     // A bad character under --mpi: one error line, from rank 0 only.
@@ -355,7 +355,7 @@ TEST(BakeBatch, BadInputOneLineErrors) {
     EXPECT_NE(r.output.find("nothing.x"), std::string::npos) << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
     // An output directory that does not exist: refused before baking, in one line.
-    r = run_mpi(2, "bake " + tube() + " --frames 2 --rays 64 --mpi -o " + dir + "/no/such/x.zhbake");
+    r = run_mpi(2, "bake " + tube() + " --frames 2 --rays 64 --augment none --mpi -o " + dir + "/no/such/x.zhbake");
     EXPECT_NE(r.status, 0);
     EXPECT_NE(r.output.find("not a writable directory"), std::string::npos) << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;

@@ -16,6 +16,7 @@
 
 #include "test_support.hpp"
 #include "zhskin/bake.hpp"
+#include "zhskin/model.hpp"
 #include "zhskin/character.hpp"
 
 using namespace zhskin;
@@ -48,7 +49,7 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
   p.rings = 9;
   save_character(dir + "/tube.zhchar", make_bending_tube(p).character);
   const std::string out = dir + "/demo";
-  const std::string cmd = cli + " demo --character " + dir + "/tube.zhchar --frames 12 --rays 256 --holdout every:3 " +
+  const std::string cmd = cli + " demo --character " + dir + "/tube.zhchar --frames 12 --rays 256 --holdout every:3 --augment shuffle:40,box:40 --augment-rays 64 " +
                           "--eval-rays 128 --eval-frames 2 --bench-seconds 0.05 --picture-rays 64 --animation-frames 3 --out " + out;
   auto r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
@@ -58,7 +59,11 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
   EXPECT_NE(r.output.find("== summary"), std::string::npos);
   EXPECT_NE(r.output.find("held-out error"), std::string::npos);
   EXPECT_NE(r.output.find("paper: > 170 Hz"), std::string::npos) << "the bench line is missing";
-  EXPECT_EQ(load_bake(out + "/tube.zhbake").frame_count(), 12u);
+  const Bake baked = load_bake(out + "/tube.zhbake");
+  EXPECT_EQ(baked.frame_count(), 12u + 80u);  // the clip frames and the synthetic poses
+  EXPECT_EQ(baked.settings.holdout, "every:3");
+  EXPECT_GT(fs::file_size(out + "/tube.paper_linear.zhmodel"), 100u);
+  EXPECT_TRUE(load_model(out + "/tube.zhmodel").is_pose_code());
 
   // Comparison pictures: two shown frames (eval traced 2) x three Phong exponents, plus
   // translucency; each is three panels wide and not one flat colour.
@@ -112,7 +117,7 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
 
   r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, eval, animation, bench, 7 comparison pictures"),
+  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, fit paper_linear, eval, animation, bench, 7 comparison pictures"),
             std::string::npos)
       << r.output;
 }

@@ -75,7 +75,7 @@ TEST(KillResume, FiveRandomKillsInARowEndBitIdentical) {
   p.clip_keys = 8;
   const std::string character = dir + "/tube.zhchar";
   save_character(character, make_bending_tube(p).character);
-  const std::vector<std::string> bake = {cli, "bake", character, "--frames", "40", "--rays", "1024", "--threads", "2"};
+  const std::vector<std::string> bake = {cli, "bake", character, "--frames", "40", "--rays", "1024", "--augment", "none", "--threads", "2"};
 
   // The uninterrupted bake, timed: the kill moments are drawn over its wall time.
   auto args = bake;

@@ -68,7 +68,7 @@ TEST(SubClipCli, InfoFindsTheMotionsAndListsTheSubClips) {
 TEST(SubClipCli, BakeStoresThemFitHoldsOneOutEvalAndShadeUseIt) {
   const std::string bake = tmp("sub.zhbake"), model = tmp("sub.zhmodel"), eval = tmp("sub_eval.json");
   auto r = test::run_command(cli() + " bake " + timeline_character() + " " + kFwd + " " + kSide +
-                             " --frames 8 --rays 64 --threads 1 -o " + bake);
+                             " --frames 8 --rays 64 --augment none --threads 1 -o " + bake);
   ASSERT_EQ(r.status, 0) << r.output;
   const Bake b = load_bake(bake);
   // Without --animation the sub-clips alone are baked (their source holds both motions).
@@ -107,7 +107,7 @@ TEST(SubClipCli, BakeStoresThemFitHoldsOneOutEvalAndShadeUseIt) {
 TEST(SubClipCli, DemoEvaluatesAHeldOutSubClip) {
   const std::string out = tmp("subdemo");
   const std::string cmd = cli() + " demo --character " + timeline_character() + " " + kFwd + " " + kSide +
-                          " --holdout animation:side --frames 8 --rays 64 --eval-rays 64 --eval-frames 2 --no-pictures "
+                          " --holdout animation:side --frames 8 --rays 64 --augment shuffle:20,box:20 --augment-rays 32 --eval-rays 64 --eval-frames 2 --no-pictures "
                           "--no-bench --out " + out;
   auto r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
@@ -121,7 +121,7 @@ TEST(SubClipCli, DemoEvaluatesAHeldOutSubClip) {
   for (const auto& f : j["shading_frames"]) EXPECT_EQ(b.settings.animations.at(b.frames.at(f.get<std::size_t>()).animation), "side");
   // Another range is another bake: the stage key holds the specs.
   r = test::run_command(cli() + " demo --character " + timeline_character() + " " + kFwd +
-                        " --clip side=timeline:2.5-3 --holdout animation:side --frames 8 --rays 64 --eval-rays 64 "
+                        " --clip side=timeline:2.5-3 --holdout animation:side --frames 8 --rays 64 --augment shuffle:20,box:20 --augment-rays 32 --eval-rays 64 "
                         "--eval-frames 2 --no-pictures --no-bench --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(r.output.find("reused " + out + "/timeline.zhbake"), std::string::npos) << r.output;
