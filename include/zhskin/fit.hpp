@@ -48,7 +48,7 @@ struct FitSettings {
   PoseCode::Kind code = PoseCode::Kind::mlp;
   MlpSettings mlp;
   KernelSettings kernel;
-  bool refine_basis = true;
+  bool refine_basis = false;  // measured: no held-out gain (docs/generalisation.md)
   CoefficientStorage storage = CoefficientStorage::f32;  // of the model file's coefficients
   int lobes = 2;
   // band1 (w = g_1 a) measured best on held-out frames: no sign seam at the equator.
