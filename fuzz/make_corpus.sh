@@ -29,7 +29,7 @@ bake_sources=("$models/SMD/triangle.smd" "$models/glTF2/simple_skin/simple_skin.
 i=0
 for src in "${bake_sources[@]}"; do
   i=$((i + 1))
-  "$cli" bake "$src" --frames 8 --rays 32 --threads 1 -o "$work/b$i.zhbake" > /dev/null
+  "$cli" bake "$src" --frames 8 --rays 32 --augment none --threads 1 -o "$work/b$i.zhbake" > /dev/null
   cp "$work/b$i.zhbake" "$out/fuzz_bake/seed$i.zhbake"
   $tool body "$work/b$i.zhbake" "$out/fuzz_bake_body/seed$i"
   $tool character "$work/b$i.zhbake" "$out/fuzz_character/seed$i.zhchar"
@@ -40,9 +40,9 @@ for src in "${bake_sources[@]}"; do
   fi
 done
 # More model variety from the skinned one: 1 and 3 lobes, other encodings, chain subsets.
-"$cli" bake "$models/glTF2/simple_skin/simple_skin.gltf" --frames 8 --rays 32 --threads 1 -o "$work/v.zhbake" > /dev/null
-"$cli" fit "$work/v.zhbake" --lobes 1 --encoding xyz --holdout every:4 --threads 1 -o "$work/v1.zhmodel" > /dev/null
-"$cli" fit "$work/v.zhbake" --lobes 3 --encoding xy --joints chain --holdout half --threads 1 -o "$work/v3.zhmodel" > /dev/null
+"$cli" bake "$models/glTF2/simple_skin/simple_skin.gltf" --frames 8 --rays 32 --augment none --threads 1 -o "$work/v.zhbake" > /dev/null
+"$cli" fit "$work/v.zhbake" --model linear --lobes 1 --encoding xyz --holdout every:4 --threads 1 -o "$work/v1.zhmodel" > /dev/null
+"$cli" fit "$work/v.zhbake" --model linear --lobes 3 --encoding xy --joints chain --holdout half --threads 1 -o "$work/v3.zhmodel" > /dev/null
 for v in v1 v3; do
   cp "$work/$v.zhmodel" "$out/fuzz_model/$v.zhmodel"
   $tool body "$work/$v.zhmodel" "$out/fuzz_model_body/$v"
