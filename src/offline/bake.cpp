@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "bake_checkpoint.hpp"
+#include "bake_kernel.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/holdout.hpp"
 #include "zhskin/progress.hpp"
@@ -18,18 +19,16 @@
 namespace zhskin {
 namespace {
 
+using bake_kernel::DirectionTable;
+using bake_kernel::ShSums;
+using bake_kernel::VertexTwist;
+
 constexpr double kPi = 3.14159265358979323846;
+constexpr int kStreamRays = 512;  // rays per rtcOccluded1M call (a stack array)
 
-// The traced half of N spherical Fibonacci directions (z_k = 1 - (2k+1)/N > 0 for k < N/2),
-// with their SH values: y[k*16 + i] = y_i(s_k).
-struct DirectionTable {
-  int traced = 0;
-  std::vector<float> x, y, z;
-  std::vector<float> sh;
-};
-
-DirectionTable direction_table(int rays) {
+DirectionTable make_direction_table(int rays) {
   DirectionTable t;
+  t.rays = rays;
   const std::vector<Vec3> all = spherical_fibonacci(static_cast<std::size_t>(rays));
   for (const Vec3& s : all) {
     if (s.z() <= 0) continue;
@@ -55,12 +54,12 @@ double twist_angle(std::uint64_t seed, std::uint64_t vertex) {
 
 // Coefficients of s -> f(R_z(φ) s)'s companion: y(R_z(φ) u) = D(R_z(φ)) y(u), per band and
 // |m|: out_{l,m} = cos(mφ) a_{l,m} - sin(mφ) a_{l,-m}, out_{l,-m} = cos(mφ) a_{l,-m} + sin(mφ) a_{l,m}.
-void rotate_about_z(double phi, const float* a, float scale, float* out) {
+void rotate_about_z(const VertexTwist& twist, const float* a, float scale, float* out) {
   out[0] = float(a[0] * scale);
   for (int l = 1; l < kShBands; ++l) {
     out[sh_index(l, 0)] = float(a[sh_index(l, 0)] * scale);
     for (int m = 1; m <= l; ++m) {
-      const double c = std::cos(m * phi), s = std::sin(m * phi);
+      const double c = twist.cos_m[m], s = twist.sin_m[m];
       const double p = a[sh_index(l, m)], q = a[sh_index(l, -m)];
       out[sh_index(l, m)] = float((c * p - s * q) * scale);
       out[sh_index(l, -m)] = float((c * q + s * p) * scale);
@@ -69,6 +68,59 @@ void rotate_about_z(double phi, const float* a, float scale, float* out) {
 }
 
 }  // namespace
+
+namespace bake_kernel {
+
+std::shared_ptr<const DirectionTable> direction_table(int rays) {
+  static thread_local std::shared_ptr<const DirectionTable> recent[2];  // [0] the last asked for
+  if (!recent[0] || recent[0]->rays != rays) {
+    std::swap(recent[0], recent[1]);
+    if (!recent[0] || recent[0]->rays != rays)
+      recent[0] = std::make_shared<const DirectionTable>(make_direction_table(rays));
+  }
+  return recent[0];
+}
+
+VertexTwist vertex_twist(std::uint64_t seed, std::size_t vertex) {
+  VertexTwist t;
+  t.phi = twist_angle(seed, vertex);
+  for (int m = 1; m < kShBands; ++m) {
+    t.cos_m[m] = std::cos(m * t.phi);
+    t.sin_m[m] = std::sin(m * t.phi);
+  }
+  return t;
+}
+
+VertexRays vertex_rays(const SkinnedMesh& mesh, std::size_t v, float offset, const VertexTwist& twist) {
+  VertexRays r;
+  r.t = mesh.tangent(v), r.b = mesh.bitangent(v), r.n = mesh.normal(v);
+  r.origin = mesh.position(v) + offset * r.n;
+  r.c = float(twist.cos_m[1]), r.s = float(twist.sin_m[1]);
+  return r;
+}
+
+void trace_vertex_stream(const RayScene& scene, const VertexRays& vr, const DirectionTable& dirs, ShSums& sums) {
+  OcclusionRay stream[kStreamRays];
+  for (int k0 = 0; k0 < dirs.traced; k0 += kStreamRays) {
+    const int count = std::min(kStreamRays, dirs.traced - k0);
+    for (int j = 0; j < count; ++j) {
+      const Vec3f d = vr.direction(dirs, k0 + j);
+      stream[j] = {vr.origin.x(), vr.origin.y(), vr.origin.z(), 0.0f, d.x(), d.y(), d.z(), 0.0f,
+                   std::numeric_limits<float>::infinity(), 0xFFFFFFFFu, std::uint32_t(j), 0u};
+    }
+    scene.occluded(stream, std::size_t(count));
+    for (int j = 0; j < count; ++j)
+      if (!(stream[j].tfar < 0)) sums.add_visible(dirs, k0 + j);  // occluded: tfar = -inf
+  }
+}
+
+void store_sums(const ShSums& sums, const VertexTwist& twist, int rays, float* visibility, float* visibility_cos) {
+  const float weight = float(4.0 * kPi / rays);  // METHOD.md §2: 4π/N per direction
+  if (visibility) rotate_about_z(twist, sums.vis, weight, visibility);
+  if (visibility_cos) rotate_about_z(twist, sums.vis_cos, weight, visibility_cos);
+}
+
+}  // namespace bake_kernel
 
 std::vector<double> bake_frame_times(const Clip& clip, int frames) {
   if (!(clip.duration > 0) || frames <= 1) return {0.0};
@@ -100,55 +152,10 @@ BakeSettings resolve_bake_settings(const Character& c, BakeSettings s) {
 
 void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float offset, std::uint64_t seed,
                float* visibility, float* visibility_cos) {
-  static thread_local int cached_rays = -1;
-  static thread_local DirectionTable table;
-  if (cached_rays != rays) {
-    table = direction_table(rays);
-    cached_rays = rays;
-  }
-  const DirectionTable& dirs = table;
-  const float weight = float(4.0 * kPi / rays);
-
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mesh.count, 16), [&](const tbb::blocked_range<std::size_t>& r) {
-    RayPacket16 packet;
-    alignas(64) int valid[16];
-    for (std::size_t v = r.begin(); v != r.end(); ++v) {
-      const double phi = twist_angle(seed, v);
-      const float c = float(std::cos(phi)), s = float(std::sin(phi));
-      const Vec3f p = mesh.position(v), t = mesh.tangent(v), b = mesh.bitangent(v), n = mesh.normal(v);
-      const Vec3f o = p + offset * n;
-      alignas(64) float acc[kShCoeffs] = {}, acc_cos[kShCoeffs] = {};
-      for (int k0 = 0; k0 < dirs.traced; k0 += 16) {
-        const int count = std::min(16, dirs.traced - k0);
-        for (int j = 0; j < 16; ++j) {
-          valid[j] = j < count ? -1 : 0;
-          const int k = k0 + std::min(j, count - 1);
-          // twisted local direction R_z(φ) s_k, then to world with F = [t b n]
-          const float lx = c * dirs.x[k] - s * dirs.y[k], ly = s * dirs.x[k] + c * dirs.y[k], lz = dirs.z[k];
-          const Vec3f d = lx * t + ly * b + lz * n;
-          packet.ox[j] = o.x(), packet.oy[j] = o.y(), packet.oz[j] = o.z();
-          packet.dx[j] = d.x(), packet.dy[j] = d.y(), packet.dz[j] = d.z();
-          packet.tnear[j] = 0.0f;
-          packet.tfar[j] = std::numeric_limits<float>::infinity();
-          packet.time[j] = 0, packet.mask[j] = 0xFFFFFFFFu, packet.id[j] = j, packet.flags[j] = 0;
-        }
-        scene.occluded16(valid, packet);
-        for (int j = 0; j < count; ++j) {
-          // Branch-free: an occluded ray (tfar = -inf) adds with weight 0.
-          const int k = k0 + j;
-          const float w = packet.tfar[j] < 0 ? 0.0f : 1.0f, wz = w * dirs.z[k];
-          const float* y = &dirs.sh[std::size_t(k) * kShCoeffs];
-#pragma omp simd
-          for (int i = 0; i < kShCoeffs; ++i) {
-            acc[i] += w * y[i];
-            acc_cos[i] += wz * y[i];
-          }
-        }
-      }
-      if (visibility) rotate_about_z(phi, acc, weight, visibility + v * kShCoeffs);
-      if (visibility_cos) rotate_about_z(phi, acc_cos, weight, visibility_cos + v * kShCoeffs);
-    }
-  });
+  bake_kernel::bake_vertices(mesh, rays, offset, seed, visibility, visibility_cos,
+                             [&](const bake_kernel::VertexRays& vr, const DirectionTable& dirs, ShSums& sums) {
+                               bake_kernel::trace_vertex_stream(scene, vr, dirs, sums);
+                             });
 }
 
 Pose Bake::pose(std::size_t frame) const {
