@@ -3,6 +3,8 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <cmath>
@@ -158,6 +160,55 @@ void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float o
                              });
 }
 
+namespace {
+
+// One frame in flight: its skinned mesh and its own ray scene.
+struct FrameSlot {
+  SkinnedMesh mesh;
+  RayScene scene;
+};
+
+void bake_frame(Bake& bake, const Skinner& skinner, float offset, std::size_t f, FrameSlot& slot) {
+  const std::size_t nv = bake.vertex_count(), fw = bake.feature_spec.size();
+  const Pose& pose = bake.poses[f];
+  pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
+  skinner.skin_pose(pose, slot.mesh);
+  slot.scene.build(slot.mesh.px.data(), slot.mesh.py.data(), slot.mesh.pz.data(), slot.mesh.count,
+                   bake.character.triangles);
+  bake_pose(slot.mesh, slot.scene, bake.settings.rays_for(bake.frames[f]), offset, bake.settings.seed,
+            &bake.visibility[f * nv * kShCoeffs],
+            f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
+}
+
+}  // namespace
+
+void bake_frames(Bake& bake, const std::vector<std::size_t>& todo, const std::function<bool(std::size_t)>& finished) {
+  if (todo.empty()) return;
+  const float offset = float(bake.settings.offset_fraction * bounding_box(bake.character.rest_positions).diagonal());
+  const Skinner skinner(bake.character);
+  // Waves of `width` frames, one per thread, each frame's vertices spread over the threads
+  // too (work stealing balances the wave's end); two sets of slots, so one wave bakes while
+  // the calling thread reports the one before.
+  const std::size_t width = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+  const std::size_t waves = (todo.size() + width - 1) / width;
+  std::vector<FrameSlot> slots(2 * width);
+  auto bake_wave = [&](std::size_t w) {
+    const std::size_t first = w * width, count = std::min(width, todo.size() - first);
+    tbb::parallel_for(std::size_t(0), count, [&](std::size_t j) {
+      bake_frame(bake, skinner, offset, todo[first + j], slots[(w % 2) * width + j]);
+    });
+  };
+  bake_wave(0);
+  for (std::size_t w = 0; w < waves; ++w) {
+    tbb::task_group next;
+    if (w + 1 < waves) next.run([&, w] { bake_wave(w + 1); });
+    bool go_on = true;
+    for (std::size_t i = w * width; go_on && i < std::min(todo.size(), (w + 1) * width); ++i) go_on = finished(todo[i]);
+    next.wait();
+    if (!go_on) return;
+  }
+}
+
 Pose Bake::pose(std::size_t frame) const {
   if (frame < poses.size()) return poses[frame];
   if (!frames.at(frame).is_clip()) throw Error("bake: augmented frame " + std::to_string(frame) + " has no stored pose");
@@ -216,7 +267,6 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
   bake.visibility.assign(nf * nv * kShCoeffs, 0.0f);
   bake.visibility_cos.assign(cos_frames(bake) * nv * kShCoeffs, 0.0f);
 
-  const float offset = float(s.offset_fraction * bounding_box(c.rest_positions).diagonal());
   std::vector<bool> done(nf, false);
   std::unique_ptr<BakeCheckpoint> checkpoint;
   if (!run.checkpoint.empty()) {
@@ -228,29 +278,22 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
 
   Progress progress("bake", nf, run.progress);
   progress.advance(result.resumed_frames);
-  Skinner skinner(bake.character);
-  SkinnedMesh mesh;
-  RayScene scene;
+  std::vector<std::size_t> todo;
+  for (std::size_t f = 0; f < nf; ++f)
+    if (!done[f] && (!run.frame_filter || run.frame_filter(f))) todo.push_back(f);
   std::size_t finished = result.resumed_frames;
-  for (std::size_t f = 0; f < nf; ++f) {
-    if (done[f]) continue;
-    if (run.frame_filter && !run.frame_filter(f)) continue;
-    const Pose& pose = bake.poses[f];
-    pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
-    skinner.skin_pose(pose, mesh);
-    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
-    bake_pose(mesh, scene, s.rays_for(bake.frames[f]), offset, s.seed, &bake.visibility[f * nv * kShCoeffs],
-              f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
+  bake_frames(bake, todo, [&](std::size_t f) {
     if (checkpoint) checkpoint->append(bake, f);
     if (run.frame_baked) run.frame_baked(bake, f);
-    done[f] = true;
     ++finished;
     progress.advance();
     if (run.on_frame && !run.on_frame(finished, nf)) {
       result.complete = finished == nf;
-      return result;
+      return false;
     }
-  }
+    return true;
+  });
+  if (!result.complete) return result;
   progress.finish();
   return result;
 }

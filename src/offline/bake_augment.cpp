@@ -4,11 +4,11 @@
 #include <cmath>
 #include <cstdlib>
 
+#include "bake_kernel.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/holdout.hpp"
 #include "zhskin/progress.hpp"
-#include "zhskin/raycast.hpp"
 
 namespace zhskin {
 namespace {
@@ -193,19 +193,13 @@ Bake with_holdout_poses(const Bake& source, const std::string& spec, bool progre
   bake.visibility.resize(nf * nv * kShCoeffs);
   const bool with_cos = bake.cos_frame_count() == first;  // no synthetic poses before them
   if (with_cos) bake.visibility_cos.resize(nf * nv * kShCoeffs);
-  const float offset = float(bake.settings.offset_fraction * bounding_box(bake.character.rest_positions).diagonal());
-  Skinner skinner(bake.character);
-  SkinnedMesh mesh;
-  RayScene scene;
   Progress bar("hold-out poses", nf - first, progress);
-  for (std::size_t f = first; f < nf; ++f) {
-    pose_features(bake.character, bake.feature_spec, bake.poses[f], &bake.features[f * fw]);
-    skinner.skin_pose(bake.poses[f], mesh);
-    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, bake.character.triangles);
-    bake_pose(mesh, scene, bake.settings.rays, offset, bake.settings.seed, &bake.visibility[f * nv * kShCoeffs],
-              with_cos ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
+  std::vector<std::size_t> todo;
+  for (std::size_t f = first; f < nf; ++f) todo.push_back(f);
+  bake_frames(bake, todo, [&](std::size_t) {  // settings.rays_for(a heldout_perturb pose): rays
     bar.advance();
-  }
+    return true;
+  });
   bar.finish();
   return bake;
 }

@@ -9,6 +9,7 @@
 #include <tbb/parallel_for.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -93,3 +94,17 @@ void bake_vertices(const SkinnedMesh& mesh, int rays, float offset, std::uint64_
 }
 
 }  // namespace zhskin::bake_kernel
+
+namespace zhskin {
+
+struct Bake;
+
+// The frame loop of bake_visibility and with_holdout_poses: bakes the frames `todo` of
+// `bake` (features and visibility rows; bake.poses and the row arrays in place), several
+// at once across the threads, each with its own skinned mesh and ray scene, each with
+// settings.rays_for(frame) rays. After each frame, on the calling thread and in the
+// order of todo, finished(f) is called (checkpoint records, callbacks); when it returns
+// false the loop stops (frames already in flight are baked but not reported).
+void bake_frames(Bake& bake, const std::vector<std::size_t>& todo, const std::function<bool(std::size_t)>& finished);
+
+}  // namespace zhskin

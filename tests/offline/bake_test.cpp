@@ -161,28 +161,56 @@ TEST(Bake, ErrorFallsAtLeastAsFastAsInverseSqrtN) {
   EXPECT_GT(e64 / e1024, 4.0);
 }
 
+// Clip frames at 256 rays, then 3 perturbed poses at 64 (--augment-rays).
+BakeSettings augmented_settings() {
+  BakeSettings s = settings(4, 256);
+  s.augment = parse_bake_augment("perturb:3:0.3");
+  s.augment_rays = 64;
+  return s;
+}
+
 TEST(Bake, IdenticalForAnyThreadCount) {
   const Tube tube = small_tube(true);
   const std::string dir = zhskin::test::temp_dir();
-  BakeResult one, two;
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = bake_visibility(tube.character, settings(4, 256));
+  // Several frames are baked at once (one per thread): 1, 2 and 3 threads, clip frames
+  // and augmented poses at their own ray counts, must give the same bytes.
+  BakeResult one;
+  for (int threads : {1, 2, 3}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    const BakeResult r = bake_visibility(tube.character, augmented_settings());
+    const std::string path = dir + "/t" + std::to_string(threads) + ".zhbake";
+    save_bake(path, r.bake);
+    if (threads == 1) one = r;
+    else EXPECT_EQ(file_bytes(dir + "/t1.zhbake"), file_bytes(path)) << threads << " threads";
   }
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
-    two = bake_visibility(tube.character, settings(4, 256));
-  }
-  save_bake(dir + "/t1.zhbake", one.bake);
-  save_bake(dir + "/t2.zhbake", two.bake);
-  EXPECT_EQ(file_bytes(dir + "/t1.zhbake"), file_bytes(dir + "/t2.zhbake"));
   // The file round-trips.
   const Bake back = load_bake(dir + "/t1.zhbake");
   EXPECT_EQ(back.visibility, one.bake.visibility);
   EXPECT_EQ(back.features, one.bake.features);
-  EXPECT_EQ(back.frames.size(), 4u);
-  save_bake(dir + "/t3.zhbake", back);
-  EXPECT_EQ(file_bytes(dir + "/t1.zhbake"), file_bytes(dir + "/t3.zhbake"));
+  EXPECT_EQ(back.frames.size(), 7u);
+  save_bake(dir + "/t4.zhbake", back);
+  EXPECT_EQ(file_bytes(dir + "/t1.zhbake"), file_bytes(dir + "/t4.zhbake"));
+}
+
+TEST(Bake, EveryFrameIsWhatBakePoseGivesItAlone) {
+  const Tube tube = small_tube(true);
+  const BakeResult r = bake_visibility(tube.character, augmented_settings());
+  const Bake& b = r.bake;
+  ASSERT_EQ(b.frame_count(), 7u);
+  const float offset = float(1e-4 * bounding_box(tube.character.rest_positions).diagonal());
+  const std::size_t row = b.vertex_count() * kShCoeffs;
+  Skinner skinner(tube.character);
+  for (std::size_t f = 0; f < b.frame_count(); ++f) {
+    SkinnedMesh mesh;
+    skinner.skin_pose(b.poses[f], mesh);
+    RayScene scene;
+    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, tube.character.triangles);
+    std::vector<float> vis(row), vcos(row);
+    bake_pose(mesh, scene, b.settings.rays_for(b.frames[f]), offset, b.settings.seed, vis.data(), vcos.data());
+    EXPECT_EQ(vis, std::vector<float>(b.vis(f, 0), b.vis(f, 0) + row)) << "frame " << f;
+    if (f < b.cos_frame_count())  // the clip frames only
+      EXPECT_EQ(vcos, std::vector<float>(b.vis_cos(f, 0), b.vis_cos(f, 0) + row)) << "frame " << f;
+  }
 }
 
 TEST(Bake, StopAndResumeIsBitIdentical) {
@@ -206,8 +234,11 @@ TEST(Bake, StopAndResumeIsBitIdentical) {
   save_bake(dir + "/resumed.zhbake", resumed.bake);
   EXPECT_EQ(file_bytes(dir + "/full.zhbake"), file_bytes(dir + "/resumed.zhbake"));
 
-  // Resuming with other settings is refused.
+  // Resuming with other settings is refused, other augmented-pose rays included.
   EXPECT_THROW(bake_visibility(tube.character, settings(6, 512), run), Error);
+  BakeSettings other = settings(6, 256);
+  other.augment_rays = 128;
+  EXPECT_THROW(bake_visibility(tube.character, other, run), Error);
 }
 
 TEST(Bake, BadSettingsAndFiles) {
