@@ -25,6 +25,7 @@
 namespace zhskin {
 
 class RayScene;
+struct RaySceneOptions;
 struct BakeFrame;
 
 // Synthetic training poses (bake_augment.cpp, docs/bake.md; METHOD.md §4): poses added after
@@ -164,8 +165,18 @@ BakeSettings shipped_bake_settings();
 // clips. Throws Error.
 BakeSettings resolve_bake_settings(const Character& c, BakeSettings s);
 
+// The scenes the bake builds, one per frame: a medium-quality BVH and Embree's fast
+// (Moeller-Trumbore) triangle test, not the robust (watertight) one: 1.4-1.5x the rays per
+// second, and a few rays in 10^8 come out otherwise, either way (docs/bake.md).
+RaySceneOptions bake_scene_options();
+// What determines a bake's numbers besides its settings, character and poses: 1 robust
+// triangle test (the bakes of zhskin before issue 25), 2 bake_scene_options(). In the
+// checkpoint fingerprint, so a bake never resumes across kernels.
+inline constexpr std::uint32_t kBakeKernelVersion = 2;
+
 // The per-frame kernel: SH visibility of every vertex of one skinned pose. `scene` must
-// hold this pose. Writes vertices × 16 floats to each output (either may be null).
+// hold this pose (built with bake_scene_options() to give a bake's bytes). Writes
+// vertices × 16 floats to each output (either may be null).
 void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float offset, std::uint64_t seed,
                float* visibility, float* visibility_cos);
 

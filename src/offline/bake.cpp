@@ -152,6 +152,8 @@ BakeSettings resolve_bake_settings(const Character& c, BakeSettings s) {
   return s;
 }
 
+RaySceneOptions bake_scene_options() { return {BvhQuality::medium, /*robust=*/false}; }
+
 void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float offset, std::uint64_t seed,
                float* visibility, float* visibility_cos) {
   bake_kernel::bake_vertices(mesh, rays, offset, seed, visibility, visibility_cos,
@@ -162,10 +164,13 @@ void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float o
 
 namespace {
 
-// One frame in flight: its skinned mesh and its own ray scene.
+// One frame in flight: its skinned mesh, its own ray scene, and a one-thread arena that
+// builds the scene's BVH: a tree built on one thread cannot depend on the thread count
+// (and the other threads bake other frames meanwhile).
 struct FrameSlot {
   SkinnedMesh mesh;
-  RayScene scene;
+  RayScene scene{bake_scene_options()};
+  tbb::task_arena build_arena{1};
 };
 
 void bake_frame(Bake& bake, const Skinner& skinner, float offset, std::size_t f, FrameSlot& slot) {
@@ -173,8 +178,10 @@ void bake_frame(Bake& bake, const Skinner& skinner, float offset, std::size_t f,
   const Pose& pose = bake.poses[f];
   pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
   skinner.skin_pose(pose, slot.mesh);
-  slot.scene.build(slot.mesh.px.data(), slot.mesh.py.data(), slot.mesh.pz.data(), slot.mesh.count,
-                   bake.character.triangles);
+  slot.build_arena.execute([&] {
+    slot.scene.build(slot.mesh.px.data(), slot.mesh.py.data(), slot.mesh.pz.data(), slot.mesh.count,
+                     bake.character.triangles);
+  });
   bake_pose(slot.mesh, slot.scene, bake.settings.rays_for(bake.frames[f]), offset, bake.settings.seed,
             &bake.visibility[f * nv * kShCoeffs],
             f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);

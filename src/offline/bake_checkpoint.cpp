@@ -35,6 +35,7 @@ void write_all(int fd, const std::uint8_t* p, std::size_t n, const std::string& 
 std::uint64_t bake_fingerprint(const Bake& bake) {
   BinaryWriter w;
   write_bake_settings(w, bake.settings);
+  w.put(kBakeKernelVersion);
   for (const auto& f : bake.frames) {
     w.put(f.animation);
     w.put(f.index);

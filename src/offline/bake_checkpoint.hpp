@@ -16,8 +16,8 @@ namespace zhskin {
 // checkpoint fingerprint so that both describe a bake by the same fields.
 void write_bake_settings(BinaryWriter& w, const BakeSettings& s);
 
-// Hash of everything that determines a bake's numbers: settings, the character, the
-// frame list and the feature definition.
+// Hash of everything that determines a bake's numbers: settings, the bake kernel
+// (kBakeKernelVersion), the character, the frame list and the feature definition.
 std::uint64_t bake_fingerprint(const Bake& bake);
 
 class BakeCheckpoint {

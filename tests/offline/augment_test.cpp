@@ -363,7 +363,7 @@ TEST(SyntheticPoses, BakedAtTheirOwnRayCountWithoutCosineRows) {
   const float offset = float(s.offset_fraction * bounding_box(tube.character.rest_positions).diagonal());
   Skinner skinner(tube.character);
   SkinnedMesh mesh;
-  RayScene scene;
+  RayScene scene(bake_scene_options());  // the bake's own scenes
   for (std::size_t f : {std::size_t(2), std::size_t(7), std::size_t(10)}) {
     skinner.skin_pose(b.poses[f], mesh);
     scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, tube.character.triangles);

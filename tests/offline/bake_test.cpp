@@ -203,7 +203,7 @@ TEST(Bake, EveryFrameIsWhatBakePoseGivesItAlone) {
   for (std::size_t f = 0; f < b.frame_count(); ++f) {
     SkinnedMesh mesh;
     skinner.skin_pose(b.poses[f], mesh);
-    RayScene scene;
+    RayScene scene(bake_scene_options());
     scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, tube.character.triangles);
     std::vector<float> vis(row), vcos(row);
     bake_pose(mesh, scene, b.settings.rays_for(b.frames[f]), offset, b.settings.seed, vis.data(), vcos.data());
