@@ -9,6 +9,8 @@ if(srcs)
   target_link_libraries(zhskin_microbench PRIVATE zhskin_runtime benchmark::benchmark benchmark::benchmark_main)
   if(TARGET zhskin_offline)
     target_link_libraries(zhskin_microbench PRIVATE zhskin_offline)
+    # bake_bench.cpp plugs other tracing schemes into the bake kernel's pieces (bake_kernel.hpp).
+    target_include_directories(zhskin_microbench PRIVATE ${PROJECT_SOURCE_DIR}/src/offline)
   endif()
   if(TARGET zhskin_gl)
     target_link_libraries(zhskin_microbench PRIVATE zhskin_gl)
