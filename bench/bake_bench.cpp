@@ -228,7 +228,8 @@ void pose_option_args(benchmark::internal::Benchmark* b) {
   for (int rays : {kClipRays, kSyntheticRays})
     for (std::size_t i = 0; i < options().size(); ++i) b->Args({std::int64_t(i), rays});
 }
-BENCHMARK(BM_PoseOption)->Apply(pose_option_args)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Three repetitions each, back to back: docs/bake.md takes their medians (other jobs share the machine).
+BENCHMARK(BM_PoseOption)->Apply(pose_option_args)->Unit(benchmark::kMillisecond)->UseRealTime()->Repetitions(3);
 
 // ---- whole frame loops -------------------------------------------------------------------
 
