@@ -17,6 +17,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <sys/resource.h>
+
 #include <chrono>
 #include <filesystem>
 #include <limits>
@@ -189,8 +191,19 @@ void report_same_bytes(benchmark::State& state, std::uint64_t& today, bool is_to
   else if (today != 0) state.counters["same_bytes_as_today"] = h == today;
 }
 
-void report(benchmark::State& state, double traced_rays, double poses, double seconds, double build_seconds) {
+// CPU seconds of the whole process (every thread): rays per CPU second do not depend on how
+// much of the machine other jobs leave, as rays per wall second do.
+double process_cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  auto s = [](const timeval& t) { return double(t.tv_sec) + 1e-6 * double(t.tv_usec); };
+  return s(u.ru_utime) + s(u.ru_stime);
+}
+
+void report(benchmark::State& state, double traced_rays, double poses, double seconds, double build_seconds,
+            double cpu_seconds) {
   state.counters["Mrays/s"] = traced_rays / seconds / 1e6;
+  state.counters["Mrays/cpu_s"] = traced_rays / cpu_seconds / 1e6;
   state.counters["pose_ms"] = 1e3 * seconds / poses;
   if (build_seconds > 0) state.counters["build_ms"] = 1e3 * build_seconds / poses;
 }
@@ -208,6 +221,7 @@ void BM_PoseOption(benchmark::State& state) {
   RayScene scene(o.scene);
   double seconds = 0, build_seconds = 0, count = 0;
   std::uint64_t h = fnv1a64(nullptr, 0);
+  const double cpu0 = process_cpu_seconds();
   for (auto _ : state) {
     for (const SkinnedMesh& m : poses) {
       const auto t0 = Clock::now();
@@ -219,7 +233,8 @@ void BM_PoseOption(benchmark::State& state) {
       if (count++ < double(poses.size())) h = hash_rows(hash_rows(h, vis.data(), vis.size()), vis_cos.data(), vis.size());
     }
   }
-  report(state, count * double(poses[0].count) * (rays / 2), count, seconds, build_seconds);
+  report(state, count * double(poses[0].count) * (rays / 2), count, seconds, build_seconds,
+         process_cpu_seconds() - cpu0);
   static std::uint64_t today[2] = {0, 0};
   report_same_bytes(state, today[rays == kClipRays], state.range(0) == 0, h);
 }
@@ -267,6 +282,7 @@ void BM_BakeFrames(benchmark::State& state) {
   state.SetLabel(loop.name);
   Bake& bake = f.plan;
   double seconds = 0, traced = 0;
+  const double cpu0 = process_cpu_seconds();
   for (auto _ : state) {
     const auto t0 = Clock::now();
     if (loop.option < 0) bake_frames(bake, todo, [](std::size_t) { return true; });
@@ -274,7 +290,7 @@ void BM_BakeFrames(benchmark::State& state) {
     seconds += std::chrono::duration<double>(Clock::now() - t0).count();
     for (std::size_t i : todo) traced += double(bake.vertex_count()) * (bake.settings.rays_for(bake.frames[i]) / 2);
   }
-  report(state, traced, double(todo.size()) * double(state.iterations()), seconds, 0);
+  report(state, traced, double(todo.size()) * double(state.iterations()), seconds, 0, process_cpu_seconds() - cpu0);
   std::uint64_t h = fnv1a64(nullptr, 0);
   const std::size_t row = bake.vertex_count() * kShCoeffs;
   for (std::size_t i : todo) {
@@ -283,6 +299,7 @@ void BM_BakeFrames(benchmark::State& state) {
   }
   static std::uint64_t today[2] = {0, 0};
   report_same_bytes(state, today[state.range(1)], state.range(0) == 0, h);
+  state.counters["rows_hash"] = double(h >> 12);  // 52 bits, exact in a double: equal rows, equal values
 }
 BENCHMARK(BM_BakeFrames)
     ->ArgsProduct({{0, 1, 2, 3}, {0, 1}})
