@@ -2,7 +2,10 @@
 #include "zhskin/bake.hpp"
 
 #include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <cmath>
@@ -10,6 +13,7 @@
 #include <limits>
 
 #include "bake_checkpoint.hpp"
+#include "bake_kernel.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/holdout.hpp"
 #include "zhskin/progress.hpp"
@@ -18,18 +22,16 @@
 namespace zhskin {
 namespace {
 
+using bake_kernel::DirectionTable;
+using bake_kernel::ShSums;
+using bake_kernel::VertexTwist;
+
 constexpr double kPi = 3.14159265358979323846;
+constexpr int kStreamRays = 512;  // rays per rtcOccluded1M call (a stack array)
 
-// The traced half of N spherical Fibonacci directions (z_k = 1 - (2k+1)/N > 0 for k < N/2),
-// with their SH values: y[k*16 + i] = y_i(s_k).
-struct DirectionTable {
-  int traced = 0;
-  std::vector<float> x, y, z;
-  std::vector<float> sh;
-};
-
-DirectionTable direction_table(int rays) {
+DirectionTable make_direction_table(int rays) {
   DirectionTable t;
+  t.rays = rays;
   const std::vector<Vec3> all = spherical_fibonacci(static_cast<std::size_t>(rays));
   for (const Vec3& s : all) {
     if (s.z() <= 0) continue;
@@ -55,12 +57,12 @@ double twist_angle(std::uint64_t seed, std::uint64_t vertex) {
 
 // Coefficients of s -> f(R_z(φ) s)'s companion: y(R_z(φ) u) = D(R_z(φ)) y(u), per band and
 // |m|: out_{l,m} = cos(mφ) a_{l,m} - sin(mφ) a_{l,-m}, out_{l,-m} = cos(mφ) a_{l,-m} + sin(mφ) a_{l,m}.
-void rotate_about_z(double phi, const float* a, float scale, float* out) {
+void rotate_about_z(const VertexTwist& twist, const float* a, float scale, float* out) {
   out[0] = float(a[0] * scale);
   for (int l = 1; l < kShBands; ++l) {
     out[sh_index(l, 0)] = float(a[sh_index(l, 0)] * scale);
     for (int m = 1; m <= l; ++m) {
-      const double c = std::cos(m * phi), s = std::sin(m * phi);
+      const double c = twist.cos_m[m], s = twist.sin_m[m];
       const double p = a[sh_index(l, m)], q = a[sh_index(l, -m)];
       out[sh_index(l, m)] = float((c * p - s * q) * scale);
       out[sh_index(l, -m)] = float((c * q + s * p) * scale);
@@ -69,6 +71,59 @@ void rotate_about_z(double phi, const float* a, float scale, float* out) {
 }
 
 }  // namespace
+
+namespace bake_kernel {
+
+std::shared_ptr<const DirectionTable> direction_table(int rays) {
+  static thread_local std::shared_ptr<const DirectionTable> recent[2];  // [0] the last asked for
+  if (!recent[0] || recent[0]->rays != rays) {
+    std::swap(recent[0], recent[1]);
+    if (!recent[0] || recent[0]->rays != rays)
+      recent[0] = std::make_shared<const DirectionTable>(make_direction_table(rays));
+  }
+  return recent[0];
+}
+
+VertexTwist vertex_twist(std::uint64_t seed, std::size_t vertex) {
+  VertexTwist t;
+  t.phi = twist_angle(seed, vertex);
+  for (int m = 1; m < kShBands; ++m) {
+    t.cos_m[m] = std::cos(m * t.phi);
+    t.sin_m[m] = std::sin(m * t.phi);
+  }
+  return t;
+}
+
+VertexRays vertex_rays(const SkinnedMesh& mesh, std::size_t v, float offset, const VertexTwist& twist) {
+  VertexRays r;
+  r.t = mesh.tangent(v), r.b = mesh.bitangent(v), r.n = mesh.normal(v);
+  r.origin = mesh.position(v) + offset * r.n;
+  r.c = float(twist.cos_m[1]), r.s = float(twist.sin_m[1]);
+  return r;
+}
+
+void trace_vertex_stream(const RayScene& scene, const VertexRays& vr, const DirectionTable& dirs, ShSums& sums) {
+  OcclusionRay stream[kStreamRays];
+  for (int k0 = 0; k0 < dirs.traced; k0 += kStreamRays) {
+    const int count = std::min(kStreamRays, dirs.traced - k0);
+    for (int j = 0; j < count; ++j) {
+      const Vec3f d = vr.direction(dirs, k0 + j);
+      stream[j] = {vr.origin.x(), vr.origin.y(), vr.origin.z(), 0.0f, d.x(), d.y(), d.z(), 0.0f,
+                   std::numeric_limits<float>::infinity(), 0xFFFFFFFFu, std::uint32_t(j), 0u};
+    }
+    scene.occluded(stream, std::size_t(count));
+    for (int j = 0; j < count; ++j)
+      if (!(stream[j].tfar < 0)) sums.add_visible(dirs, k0 + j);  // occluded: tfar = -inf
+  }
+}
+
+void store_sums(const ShSums& sums, const VertexTwist& twist, int rays, float* visibility, float* visibility_cos) {
+  const float weight = float(4.0 * kPi / rays);  // METHOD.md §2: 4π/N per direction
+  if (visibility) rotate_about_z(twist, sums.vis, weight, visibility);
+  if (visibility_cos) rotate_about_z(twist, sums.vis_cos, weight, visibility_cos);
+}
+
+}  // namespace bake_kernel
 
 std::vector<double> bake_frame_times(const Clip& clip, int frames) {
   if (!(clip.duration > 0) || frames <= 1) return {0.0};
@@ -98,57 +153,75 @@ BakeSettings resolve_bake_settings(const Character& c, BakeSettings s) {
   return s;
 }
 
+RaySceneOptions bake_scene_options() { return {BvhQuality::medium, /*robust=*/false}; }
+
 void bake_pose(const SkinnedMesh& mesh, const RayScene& scene, int rays, float offset, std::uint64_t seed,
                float* visibility, float* visibility_cos) {
-  static thread_local int cached_rays = -1;
-  static thread_local DirectionTable table;
-  if (cached_rays != rays) {
-    table = direction_table(rays);
-    cached_rays = rays;
-  }
-  const DirectionTable& dirs = table;
-  const float weight = float(4.0 * kPi / rays);
+  bake_kernel::bake_vertices(mesh, rays, offset, seed, visibility, visibility_cos,
+                             [&](const bake_kernel::VertexRays& vr, const DirectionTable& dirs, ShSums& sums) {
+                               bake_kernel::trace_vertex_stream(scene, vr, dirs, sums);
+                             });
+}
 
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mesh.count, 16), [&](const tbb::blocked_range<std::size_t>& r) {
-    RayPacket16 packet;
-    alignas(64) int valid[16];
-    for (std::size_t v = r.begin(); v != r.end(); ++v) {
-      const double phi = twist_angle(seed, v);
-      const float c = float(std::cos(phi)), s = float(std::sin(phi));
-      const Vec3f p = mesh.position(v), t = mesh.tangent(v), b = mesh.bitangent(v), n = mesh.normal(v);
-      const Vec3f o = p + offset * n;
-      alignas(64) float acc[kShCoeffs] = {}, acc_cos[kShCoeffs] = {};
-      for (int k0 = 0; k0 < dirs.traced; k0 += 16) {
-        const int count = std::min(16, dirs.traced - k0);
-        for (int j = 0; j < 16; ++j) {
-          valid[j] = j < count ? -1 : 0;
-          const int k = k0 + std::min(j, count - 1);
-          // twisted local direction R_z(φ) s_k, then to world with F = [t b n]
-          const float lx = c * dirs.x[k] - s * dirs.y[k], ly = s * dirs.x[k] + c * dirs.y[k], lz = dirs.z[k];
-          const Vec3f d = lx * t + ly * b + lz * n;
-          packet.ox[j] = o.x(), packet.oy[j] = o.y(), packet.oz[j] = o.z();
-          packet.dx[j] = d.x(), packet.dy[j] = d.y(), packet.dz[j] = d.z();
-          packet.tnear[j] = 0.0f;
-          packet.tfar[j] = std::numeric_limits<float>::infinity();
-          packet.time[j] = 0, packet.mask[j] = 0xFFFFFFFFu, packet.id[j] = j, packet.flags[j] = 0;
-        }
-        scene.occluded16(valid, packet);
-        for (int j = 0; j < count; ++j) {
-          // Branch-free: an occluded ray (tfar = -inf) adds with weight 0.
-          const int k = k0 + j;
-          const float w = packet.tfar[j] < 0 ? 0.0f : 1.0f, wz = w * dirs.z[k];
-          const float* y = &dirs.sh[std::size_t(k) * kShCoeffs];
-#pragma omp simd
-          for (int i = 0; i < kShCoeffs; ++i) {
-            acc[i] += w * y[i];
-            acc_cos[i] += wz * y[i];
-          }
-        }
-      }
-      if (visibility) rotate_about_z(phi, acc, weight, visibility + v * kShCoeffs);
-      if (visibility_cos) rotate_about_z(phi, acc_cos, weight, visibility_cos + v * kShCoeffs);
-    }
+namespace {
+
+// One frame in flight: its skinned mesh, its own ray scene, and a one-thread arena that
+// builds the scene's BVH: a tree built on one thread cannot depend on the thread count
+// (and the other threads bake other frames meanwhile).
+struct FrameSlot {
+  SkinnedMesh mesh;
+  RayScene scene{bake_scene_options()};
+  tbb::task_arena build_arena{1};
+};
+
+void bake_frame(Bake& bake, const Skinner& skinner, float offset, std::size_t f, FrameSlot& slot) {
+  const std::size_t nv = bake.vertex_count(), fw = bake.feature_spec.size();
+  const Pose& pose = bake.poses[f];
+  pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
+  skinner.skin_pose(pose, slot.mesh);
+  slot.build_arena.execute([&] {
+    slot.scene.build(slot.mesh.px.data(), slot.mesh.py.data(), slot.mesh.pz.data(), slot.mesh.count,
+                     bake.character.triangles);
   });
+  bake_pose(slot.mesh, slot.scene, bake.settings.rays_for(bake.frames[f]), offset, bake.settings.seed,
+            &bake.visibility[f * nv * kShCoeffs],
+            f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
+}
+
+// The threads this bake may use: the arena's, as limited by a tbb::global_control (--threads).
+std::size_t threads_available() {
+  const std::size_t arena = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+  return std::max<std::size_t>(
+      1, std::min(arena, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+}
+
+}  // namespace
+
+void bake_frames(Bake& bake, const std::vector<std::size_t>& todo, const std::function<bool(std::size_t)>& finished) {
+  if (todo.empty()) return;
+  const float offset = float(bake.settings.offset_fraction * bounding_box(bake.character.rest_positions).diagonal());
+  const Skinner skinner(bake.character);
+  // Waves of `width` frames, one per thread, each frame's vertices spread over the threads
+  // too (work stealing balances the wave's end); two sets of slots, so one wave bakes while
+  // the calling thread reports the one before.
+  const std::size_t width = threads_available();
+  const std::size_t waves = (todo.size() + width - 1) / width;
+  std::vector<FrameSlot> slots(2 * width);
+  auto bake_wave = [&](std::size_t w) {
+    const std::size_t first = w * width, count = std::min(width, todo.size() - first);
+    tbb::parallel_for(std::size_t(0), count, [&](std::size_t j) {
+      bake_frame(bake, skinner, offset, todo[first + j], slots[(w % 2) * width + j]);
+    });
+  };
+  bake_wave(0);
+  for (std::size_t w = 0; w < waves; ++w) {
+    tbb::task_group next;
+    if (w + 1 < waves) next.run([&, w] { bake_wave(w + 1); });
+    bool go_on = true;
+    for (std::size_t i = w * width; go_on && i < std::min(todo.size(), (w + 1) * width); ++i) go_on = finished(todo[i]);
+    next.wait();
+    if (!go_on) return;
+  }
 }
 
 Pose Bake::pose(std::size_t frame) const {
@@ -209,7 +282,6 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
   bake.visibility.assign(nf * nv * kShCoeffs, 0.0f);
   bake.visibility_cos.assign(cos_frames(bake) * nv * kShCoeffs, 0.0f);
 
-  const float offset = float(s.offset_fraction * bounding_box(c.rest_positions).diagonal());
   std::vector<bool> done(nf, false);
   std::unique_ptr<BakeCheckpoint> checkpoint;
   if (!run.checkpoint.empty()) {
@@ -221,29 +293,22 @@ BakeResult bake_visibility(const Character& c, const BakeSettings& requested, co
 
   Progress progress("bake", nf, run.progress);
   progress.advance(result.resumed_frames);
-  Skinner skinner(bake.character);
-  SkinnedMesh mesh;
-  RayScene scene;
+  std::vector<std::size_t> todo;
+  for (std::size_t f = 0; f < nf; ++f)
+    if (!done[f] && (!run.frame_filter || run.frame_filter(f))) todo.push_back(f);
   std::size_t finished = result.resumed_frames;
-  for (std::size_t f = 0; f < nf; ++f) {
-    if (done[f]) continue;
-    if (run.frame_filter && !run.frame_filter(f)) continue;
-    const Pose& pose = bake.poses[f];
-    pose_features(bake.character, bake.feature_spec, pose, &bake.features[f * fw]);
-    skinner.skin_pose(pose, mesh);
-    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
-    bake_pose(mesh, scene, s.rays_for(bake.frames[f]), offset, s.seed, &bake.visibility[f * nv * kShCoeffs],
-              f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
+  bake_frames(bake, todo, [&](std::size_t f) {
     if (checkpoint) checkpoint->append(bake, f);
     if (run.frame_baked) run.frame_baked(bake, f);
-    done[f] = true;
     ++finished;
     progress.advance();
     if (run.on_frame && !run.on_frame(finished, nf)) {
       result.complete = finished == nf;
-      return result;
+      return false;
     }
-  }
+    return true;
+  });
+  if (!result.complete) return result;
   progress.finish();
   return result;
 }
