@@ -152,6 +152,12 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/zhskinConfigVersion.cmake
 install(FILES ${PROJECT_BINARY_DIR}/zhskinConfig.cmake ${PROJECT_BINARY_DIR}/zhskinConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/zhskin)
 
+# ---- Python module (python/, docs/python.md): when pybind11 and NumPy are found ----
+option(ZHSKIN_BUILD_PYTHON "Build the zhskin Python module when pybind11 and NumPy are found" ON)
+if(ZHSKIN_BUILD_PYTHON AND ZHSKIN_BUILD_OFFLINE)
+  add_subdirectory(python)
+endif()
+
 # ---- tests and benchmarks --------------------------------------------------
 if(ZHSKIN_BUILD_TESTS)
   enable_testing()
