@@ -57,3 +57,8 @@ add_test(NAME consumer_find_package
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
+
+# The Python module's tests (pytest), when the module is built (python/CMakeLists.txt).
+if(TARGET zhskin_python)
+  add_subdirectory(python)
+endif()
