@@ -1,7 +1,7 @@
 """bake, fit and evaluate from Python against the CLI on the same inputs (python/src/pipeline.cpp)."""
+import _thread
 import json
 import struct
-import sys
 import threading
 import time
 
@@ -145,6 +145,8 @@ def test_model_predictions_match_the_bake_layout(tube_model, tube_bake):
         tube_model.predict_sh(tube_bake, [999])
     with pytest.raises(zhskin.Error):
         tube_model.synthesize_sh([1.0, 2.0])
+    with pytest.raises(zhskin.Error, match="joints"):
+        tube_model.features(zhskin.Pose(pose.array()[:1]))
 
 
 def strip_timings(report):
@@ -196,6 +198,16 @@ def test_long_calls_release_the_gil(tube):
     assert result["bake"].frame_count == 100
     # Holding the GIL, the bake would leave this thread no ticks while it ran.
     assert ticks >= 10, (ticks, elapsed)
+
+
+def test_ctrl_c_stops_a_bake(tube):
+    timer = threading.Timer(0.3, _thread.interrupt_main)  # as Ctrl-C, or a notebook's interrupt
+    start = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        zhskin.bake(tube, frames=5000, rays=1024, augment="none")  # minutes, were it not stopped
+    timer.join()
+    assert time.perf_counter() - start < 60
 
 
 def test_progress_bars_only_when_asked(tube, tube_bake, capfd):
