@@ -76,7 +76,13 @@ def test_features_argument_drives_step_one(tube_model, forest):
     assert not np.array_equal(mixed, same)
 
 
-def test_environment_and_lighting(forest):
+def test_environment_and_lighting(forest, cli, work):
+    status, text = run([cli, "light", forest, "-o", work / "light.png"])
+    assert status == 0, text
+    rows = [line.split() for line in text.splitlines() if len(line.split()) == 6 and line.split()[0].isdigit()]
+    printed = np.array([[float(v) for v in row[3:]] for row in rows])  # zhskin light prints %.6f
+    assert printed.shape == (16, 3)
+    assert np.abs(zhskin.project_environment(forest) - printed).max() <= 5.1e-7
     env = zhskin.load_environment(forest)
     assert env.ndim == 3 and env.shape[2] == 3 and env.dtype == np.float32 and env.min() >= 0
     lighting = zhskin.project_environment(forest)
