@@ -19,6 +19,28 @@ struct alignas(64) RayPacket16 {
   std::uint32_t mask[16], id[16], flags[16];
 };
 
+// One ray laid out exactly as Embree's RTCRay, for the stream query (RayScene::occluded).
+struct alignas(16) OcclusionRay {
+  float ox, oy, oz, tnear;
+  float dx, dy, dz, time;
+  float tfar;
+  std::uint32_t mask, id, flags;
+};
+
+// How the BVH is built (rtcSetSceneBuildQuality). With the robust flag Embree uses the
+// same primitives and watertight triangle test for low, medium and high, so all three
+// give the same answers; refit keeps one tree and refits its boxes when build() is given
+// new positions for the same triangles (RTC_BUILD_QUALITY_REFIT, two-level scene).
+enum class BvhQuality { low, medium, high, refit };
+
+struct RaySceneOptions {
+  BvhQuality quality = BvhQuality::medium;
+  // RTC_SCENE_FLAG_ROBUST: watertight (Pluecker) triangle test and conservative box tests,
+  // so no ray slips through the shared edge of two triangles. Off: Embree's faster
+  // Moeller-Trumbore test, which can.
+  bool robust = true;
+};
+
 struct RayHit {
   float t = -1;                  // distance; < 0 when nothing was hit
   std::uint32_t triangle = 0;    // index of the hit triangle
@@ -27,18 +49,24 @@ struct RayHit {
 
 class RayScene {
  public:
-  RayScene();
+  explicit RayScene(RaySceneOptions options = {});
   ~RayScene();
   RayScene(const RayScene&) = delete;
   RayScene& operator=(const RayScene&) = delete;
+  RayScene(RayScene&&) noexcept;
+  RayScene& operator=(RayScene&&) noexcept;
 
-  // (Re)builds the BVH over the triangles of the given positions (SoA floats).
+  // (Re)builds the BVH over the triangles of the given positions (SoA floats); with
+  // BvhQuality::refit and the same triangles as the last build, refits it instead.
   // Throws Error on non-finite positions or out-of-range indices.
   void build(const float* px, const float* py, const float* pz, std::size_t vertex_count,
              const std::vector<std::uint32_t>& triangles);
 
   // Occlusion for the rays with valid[k] = -1; an occluded ray gets tfar = -inf.
   void occluded16(const int* valid, RayPacket16& packet) const;
+  // Occlusion of a stream of rays (rtcOccluded1M, incoherent: Embree regroups them into
+  // packets of like direction); an occluded ray gets tfar = -inf.
+  void occluded(OcclusionRay* rays, std::size_t count) const;
   // Single-ray occlusion: true when something lies in (tnear, tfar).
   bool occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, float tnear, float tfar) const;
   // Closest hit.
