@@ -6,7 +6,9 @@
 #include <vector>
 
 #include "zhskin/bake.hpp"
+#include "zhskin/eval_lighting.hpp"
 #include "zhskin/fit.hpp"
+#include "zhskin/lights.hpp"
 #include "zhskin/render.hpp"
 
 namespace zhskin::cli {
@@ -14,8 +16,11 @@ namespace zhskin::cli {
 // zhskin info: what a character file holds (text form), with the --clip sub-clips added.
 void run_info(const std::string& file, const std::vector<std::string>& clips = {});
 
-// zhskin light: prints the 16 RGB SH coefficients of MAP; writes map | reconstruction PNG.
-void run_light(const std::string& map_path, const std::string& png, int width);
+// zhskin light: prints the 16 RGB SH coefficients of MAP; writes map | reconstruction PNG. With
+// lights.lights > 0 it takes out that many dominant lights first, prints them and the residual's
+// SH, and adds the residual's reconstruction to the PNG.
+void run_light(const std::string& map_path, const std::string& png, int width,
+               const LightExtractionSettings& lights = {.lights = 0});
 
 struct BakeSummary {
   double seconds = 0;
@@ -52,9 +57,10 @@ struct EvalSummary {
   std::string table;
   double model_mb = 0, seconds = 0;
 };
+// modes: the shading modes' maps and lights (eval_lighting.hpp); no maps: not measured.
 EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
                      const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
-                     int threads, bool quiet);
+                     int threads, bool quiet, const ShadingModesSettings& modes = {});
 
 // zhskin bench (cmd_bench.cpp): frames per second of the shading paths beside the machine's
 // own limits; model "" = the default character, baked and fitted once into out/bench-cache.
