@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <thread>
 
 #include "command.hpp"
@@ -19,7 +20,7 @@ const char* kEvalDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/f
 
 EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
                      const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
-                     int threads, bool quiet) {
+                     int threads, bool quiet, const ShadingModesSettings& modes) {
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
   const std::string env_file = env_path.empty() ? kEvalDefaultEnv : env_path;
@@ -33,10 +34,17 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
   const EvalReport rep = evaluate(model, double(model_file_bytes(model_path)) / 1e6, bake, env, s);
   EvalSummary sum;
   sum.table = eval_table(rep);
+  std::optional<ShadingModesReport> modes_rep;
+  if (!modes.maps.empty()) {
+    ShadingModesSettings ms = modes;
+    ms.rays = rays, ms.shading_frames = shading_frames, ms.progress = s.progress;
+    modes_rep = evaluate_shading_modes(model, bake, ms);
+    sum.table += "\nShading modes (docs/lighting.md):\n" + shading_modes_table(*modes_rep);
+  }
   sum.model_mb = rep.model_mb;
   sum.seconds = rep.seconds;
   if (!json_path.empty()) {
-    const std::string text = eval_json(rep);
+    const std::string text = modes_rep ? with_shading_modes(eval_json(rep), *modes_rep) : eval_json(rep);
     write_file_atomic(json_path, std::vector<std::uint8_t>(text.begin(), text.end()));
   }
   std::vector<std::string> plots;
@@ -57,11 +65,14 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
 }  // namespace zhskin::cli
 
 namespace {
+const char* kEvalWorldDir = "/usr/share/blender/datafiles/studiolights/world/";
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Evaluate a model: visibility and shading error against ray-traced ground truth");
   struct Args {
     std::string model, bake, env, json, plots;
     int rays = 256, frames = 6, threads = 0;
+    std::vector<std::string> modes = {std::string(kEvalWorldDir) + "forest.exr", std::string(kEvalWorldDir) + "city.exr"};
+    int mode_lights = 1;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("MODEL", a->model, "Model file from `zhskin fit`")->required();
@@ -74,8 +85,16 @@ ZHSKIN_COMMAND([](CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
   cmd->add_option("--threads", a->threads, "Threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--modes", a->modes, "Maps for the shading modes sh, lights, hybrid ('none': skip; docs/lighting.md)")
+      ->capture_default_str();
+  cmd->add_option("--mode-lights", a->mode_lights, "Lights per map for the shading modes")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 16));
   cmd->callback([a] {
-    zhskin::cli::run_eval(a->model, a->bake, a->env, a->json, a->plots, a->rays, a->frames, a->threads, false);
+    zhskin::ShadingModesSettings modes;
+    if (!(a->modes.size() == 1 && a->modes[0] == "none")) modes.maps = a->modes;
+    modes.lights.lights = a->mode_lights;
+    zhskin::cli::run_eval(a->model, a->bake, a->env, a->json, a->plots, a->rays, a->frames, a->threads, false, modes);
   });
 });
 }  // namespace
