@@ -72,7 +72,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     std::string model, bake, env, json, plots;
     int rays = 256, frames = 6, threads = 0;
     std::vector<std::string> modes = {std::string(kEvalWorldDir) + "forest.exr", std::string(kEvalWorldDir) + "city.exr"};
-    int mode_lights = 1;
+    int mode_lights = 1, mode_pieces = 16;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("MODEL", a->model, "Model file from `zhskin fit`")->required();
@@ -90,10 +90,14 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--mode-lights", a->mode_lights, "Lights per map for the shading modes")
       ->capture_default_str()
       ->check(CLI::Range(0, 16));
+  cmd->add_option("--mode-pieces", a->mode_pieces, "Pieces per light for the shading modes (1: a delta)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1024));
   cmd->callback([a] {
     zhskin::ShadingModesSettings modes;
     if (!(a->modes.size() == 1 && a->modes[0] == "none")) modes.maps = a->modes;
     modes.lights.lights = a->mode_lights;
+    modes.lights.max_samples = a->mode_pieces;
     zhskin::cli::run_eval(a->model, a->bake, a->env, a->json, a->plots, a->rays, a->frames, a->threads, false, modes);
   });
 });

@@ -42,6 +42,10 @@ EnvironmentMap load_environment(const std::string& path);
 Vec3 equirect_direction(double u, double v);
 Eigen::Vector2d equirect_uv(const Vec3& s);
 
+// Solid angle of a texel of row `row` (0 = top) in a width x height map:
+// (2π/width)(cos θ_top - cos θ_bottom).
+double equirect_texel_solid_angle(int row, int width, int height);
+
 // Bilinear lookup of the map in direction s (wraps in u, clamps in v).
 Eigen::Vector3f sample_environment(const EnvironmentMap& env, const Vec3& s);
 

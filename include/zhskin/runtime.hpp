@@ -153,6 +153,15 @@ struct ShadeInput {
 // or an eye on a vertex (view-dependent modes).
 std::vector<Eigen::Vector3f> shade_reference(const ShadeInput& input);
 
+// What shade_reference does before step 1 (shared with lit_shading.hpp): checks the model and the
+// pose, skins the mesh for the pose (step 0) and gives step 1's features (input.features, or the
+// pose's). Throws Error as shade_reference.
+struct ShadeSetup {
+  SkinnedMesh mesh;
+  std::vector<double> features;
+};
+ShadeSetup prepare_shade(const ShadeInput& input);
+
 // Steps 2-5 on an already skinned mesh and synthesized lobes (lobes_per_vertex lobes per
 // vertex, vertex after vertex, as PoseModel::synthesize_lobes writes them); with shadows
 // off the lobes are ignored (may be empty). Same errors as above.

@@ -232,6 +232,10 @@ Eigen::Vector2d equirect_uv(const Vec3& s) {
   return {phi / (2.0 * kPi) + 0.5, theta / kPi};
 }
 
+double equirect_texel_solid_angle(int row, int width, int height) {
+  return 2.0 * kPi / width * (std::cos(kPi * row / height) - std::cos(kPi * (row + 1) / height));
+}
+
 Eigen::Vector3f sample_environment(const EnvironmentMap& env, const Vec3& s) {
   const Eigen::Vector2d uv = equirect_uv(s);
   const double fx = uv.x() * env.width - 0.5, fy = std::clamp(uv.y() * env.height - 0.5, 0.0, env.height - 1.0);
@@ -248,11 +252,9 @@ ShLighting project_environment(const EnvironmentMap& env) {
   if (env.width <= 0 || env.height <= 0 || env.rgb.size() != static_cast<std::size_t>(env.width) * env.height * 3)
     throw Error("environment projection: empty or inconsistent map");
   ShLighting L = ShLighting::Zero();
-  const double dphi = 2.0 * kPi / env.width;
   double y[kShCoeffs];
   for (int row = 0; row < env.height; ++row) {
-    const double t0 = kPi * row / env.height, t1 = kPi * (row + 1) / env.height;
-    const double omega = dphi * (std::cos(t0) - std::cos(t1));  // true texel solid angle
+    const double omega = equirect_texel_solid_angle(row, env.width, env.height);  // true texel solid angle
     ShLighting row_sum = ShLighting::Zero();
     for (int col = 0; col < env.width; ++col) {
       const Vec3 s = equirect_direction((col + 0.5) / env.width, (row + 0.5) / env.height);

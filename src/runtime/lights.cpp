@@ -12,10 +12,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-double texel_solid_angle(int row, int width, int height) {
-  return 2.0 * kPi / width * (std::cos(kPi * row / height) - std::cos(kPi * (row + 1) / height));
-}
-
 // The 4-neighbours of texel (x, y): longitude wraps; across a pole the neighbour is the
 // texel half a turn away in the same row.
 template <class F>
@@ -80,7 +76,7 @@ LightExtraction extract_lights(const EnvironmentMap& env, const LightExtractionS
   out.residual = env;
   EnvironmentMap& res = out.residual;
   std::vector<double> omega(H);
-  for (int y = 0; y < H; ++y) omega[y] = texel_solid_angle(y, W, H);
+  for (int y = 0; y < H; ++y) omega[y] = equirect_texel_solid_angle(y, W, H);
   const std::size_t n = std::size_t(W) * H;
   std::vector<double> lum(n);
   for (std::size_t t = 0; t < n; ++t) {

@@ -193,18 +193,10 @@ std::vector<Eigen::Vector3f> shade_lit_mesh(const SkinnedMesh& mesh, std::span<c
 std::vector<Eigen::Vector3f> shade_lit_reference(const ShadeInput& in, const LitEnvironment& env,
                                                  const LitKernel& kernel, LightingMode mode,
                                                  std::span<const float> light_visibility) {
-  if (in.model == nullptr) throw Error("lit shading: no model");
-  const PoseModel& model = *in.model;
-  model.validate("model");
-  const Character& c = model.character;
-  const Pose pose = in.pose.empty() ? rest_pose(c) : in.pose;
-  check_pose(c, pose, "lit shading");
-  SkinnedMesh mesh;
-  Skinner(c).skin_pose(pose, mesh);
-  const std::vector<double> features = in.features.empty() ? pose_features(c, model.feature_spec, pose) : in.features;
+  const ShadeSetup setup = prepare_shade(in);
   std::vector<float> sh;
-  if (in.shadows) model.synthesize_sh(features, sh);
-  return shade_lit_mesh(mesh, sh, env, in.camera.eye, kernel, mode, light_visibility);
+  if (in.shadows) in.model->synthesize_sh(setup.features, sh);
+  return shade_lit_mesh(setup.mesh, sh, env, in.camera.eye, kernel, mode, light_visibility);
 }
 
 }  // namespace zhskin

@@ -137,7 +137,7 @@ PrefilteredEnvironment prefilter_environment(const EnvironmentMap& env, const Ke
   std::vector<float> dx(std::size_t(W) * H), dy(dx.size()), dz(dx.size());
   std::vector<double> omega(H), theta(H);
   for (int y = 0; y < H; ++y) {
-    omega[y] = 2 * kPi / W * (std::cos(kPi * y / H) - std::cos(kPi * (y + 1) / H));
+    omega[y] = equirect_texel_solid_angle(y, W, H);
     theta[y] = kPi * (y + 0.5) / H;
     for (int x = 0; x < W; ++x) {
       const Vec3 d = equirect_direction((x + 0.5) / W, (y + 0.5) / H);

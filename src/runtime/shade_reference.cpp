@@ -237,7 +237,7 @@ std::vector<Eigen::Vector3f> shade_sh_mesh_reference(const SkinnedMesh& mesh, st
   });
 }
 
-std::vector<Eigen::Vector3f> shade_reference(const ShadeInput& in) {
+ShadeSetup prepare_shade(const ShadeInput& in) {
   if (in.model == nullptr) fail("", "shade: no model");
   const PoseModel& model = *in.model;
   model.validate("model");
@@ -247,12 +247,18 @@ std::vector<Eigen::Vector3f> shade_reference(const ShadeInput& in) {
   check_pose(c, pose, "shade");
 
   // Step 0: skin (world-space positions and frames F = [t b n]).
-  SkinnedMesh mesh;
-  Skinner(c).skin_pose(pose, mesh);
+  ShadeSetup out;
+  Skinner(c).skin_pose(pose, out.mesh);
+  out.features = in.features.empty() ? pose_features(c, model.feature_spec, pose) : in.features;
+  return out;
+}
 
+std::vector<Eigen::Vector3f> shade_reference(const ShadeInput& in) {
+  const ShadeSetup setup = prepare_shade(in);
+  const PoseModel& model = *in.model;
+  const SkinnedMesh& mesh = setup.mesh;
+  const std::vector<double>& features = setup.features;
   // Step 1 in the vertex frames (validates the feature length and values), then steps 2-5.
-  const std::vector<double> features =
-      in.features.empty() ? pose_features(c, model.feature_spec, pose) : in.features;
   if (model.target == ModelTarget::sh) {
     std::vector<float> sh;
     model.synthesize_sh(features, sh);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "env_maps.hpp"
 #include "fitted_tube.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
@@ -142,16 +143,11 @@ TEST(LightShadows, BadInputIsAnError) {
 namespace {
 
 EnvironmentMap sky_and_sun(int w) {
-  EnvironmentMap m;
-  m.width = w, m.height = w / 2;
   const Vec3 sun = Vec3(0.3, 0.8, 0.5).normalized();
-  for (int y = 0; y < m.height; ++y)
-    for (int x = 0; x < m.width; ++x) {
-      const Vec3 s = equirect_direction((x + 0.5) / w, (y + 0.5) / m.height);
-      const float c = s.dot(sun) > std::cos(3 * kPi / 180) ? 2000.0f : float(0.4 + 0.3 * s.y());
-      m.rgb.insert(m.rgb.end(), {c, 0.9f * c, 0.8f * c});
-    }
-  return m;
+  return test::map_from(w, [&](const Vec3& s) {
+    const double c = s.dot(sun) > std::cos(3 * kPi / 180) ? 2000.0 : 0.4 + 0.3 * s.y();
+    return Eigen::Vector3d(c, 0.9 * c, 0.8 * c);
+  });
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "env_maps.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/lights.hpp"
@@ -17,9 +18,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-double omega(const EnvironmentMap& m, int y) {
-  return 2 * kPi / m.width * (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
-}
+double omega(const EnvironmentMap& m, int y) { return equirect_texel_solid_angle(y, m.width, m.height); }
 
 struct Disc {
   Vec3 d;
@@ -27,27 +26,17 @@ struct Disc {
   Eigen::Vector3d radiance;
 };
 
-// sky(s) everywhere, plus each disc's radiance on top inside it (texel centres).
+// sky(s) everywhere, the disc's radiance instead inside each disc (texel centres).
 EnvironmentMap map_with(int w, const std::function<Eigen::Vector3d(const Vec3&)>& sky, const std::vector<Disc>& discs) {
-  EnvironmentMap m;
-  m.width = w, m.height = w / 2;
-  for (int y = 0; y < m.height; ++y)
-    for (int x = 0; x < m.width; ++x) {
-      const Vec3 s = equirect_direction((x + 0.5) / m.width, (y + 0.5) / m.height);
-      Eigen::Vector3d c = sky(s);
-      for (const Disc& d : discs)
-        if (s.dot(d.d) > std::cos(d.radius)) c = d.radiance;
-      m.rgb.insert(m.rgb.end(), {float(c.x()), float(c.y()), float(c.z())});
-    }
-  return m;
+  return test::map_from(w, [&](const Vec3& s) {
+    Eigen::Vector3d c = sky(s);
+    for (const Disc& d : discs)
+      if (s.dot(d.d) > std::cos(d.radius)) c = d.radiance;
+    return c;
+  });
 }
 
-Eigen::Vector3d power_of(const EnvironmentMap& m) {
-  Eigen::Vector3d p = Eigen::Vector3d::Zero();
-  for (int y = 0; y < m.height; ++y)
-    for (int x = 0; x < m.width; ++x) p += omega(m, y) * m.texel(x, y).cast<double>();
-  return p;
-}
+Eigen::Vector3d power_of(const EnvironmentMap& m) { return test::map_power(m); }
 
 const Eigen::Vector3d kSky(0.5, 0.6, 0.8);
 Eigen::Vector3d constant_sky(const Vec3&) { return kSky; }

@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "env_maps.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/lit_shading.hpp"
@@ -29,15 +30,9 @@ const double kSunRadius = 0.6 * kPi / 180;
 Eigen::Vector3d sky(const Vec3& s) { return Eigen::Vector3d(0.5 + 0.3 * s.y(), 0.6 + 0.2 * s.y() + 0.1 * s.x(), 0.9 - 0.1 * s.z()); }
 
 EnvironmentMap test_map(int w = 1024) {
-  EnvironmentMap m;
-  m.width = w, m.height = w / 2;
-  for (int y = 0; y < m.height; ++y)
-    for (int x = 0; x < m.width; ++x) {
-      const Vec3 s = equirect_direction((x + 0.5) / w, (y + 0.5) / m.height);
-      const Eigen::Vector3d c = s.dot(kSun) > std::cos(kSunRadius) ? Eigen::Vector3d(3e4, 2.8e4, 2.4e4) : sky(s);
-      m.rgb.insert(m.rgb.end(), {float(c.x()), float(c.y()), float(c.z())});
-    }
-  return m;
+  return test::map_from(w, [](const Vec3& s) {
+    return s.dot(kSun) > std::cos(kSunRadius) ? Eigen::Vector3d(3e4, 2.8e4, 2.4e4) : sky(s);
+  });
 }
 
 // A one-vertex mesh at the origin with frame F = frame_from_z(n).
@@ -59,7 +54,7 @@ Eigen::Vector3d texel_truth(const EnvironmentMap& m, const Visibility& V, const 
                             const Vec3& n, bool horizon = true) {
   Eigen::Vector3d acc = Eigen::Vector3d::Zero();
   for (int y = 0; y < m.height; ++y) {
-    const double om = 2 * kPi / m.width * (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
+    const double om = equirect_texel_solid_angle(y, m.width, m.height);
     for (int x = 0; x < m.width; ++x) {
       const Vec3 s = equirect_direction((x + 0.5) / m.width, (y + 0.5) / m.height);
       double w = s.dot(n) > 0 || !horizon ? V(s) * k.rho(s.dot(a)) : 0.0;
@@ -74,7 +69,7 @@ Eigen::Vector3d texel_truth(const EnvironmentMap& m, const Visibility& V, const 
 Eigen::Vector3d texel_prefilter(const EnvironmentMap& m, const Kernel1D& rho, const Vec3& a) {
   Eigen::Vector3d acc = Eigen::Vector3d::Zero();
   for (int y = 0; y < m.height; ++y) {
-    const double om = 2 * kPi / m.width * (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
+    const double om = equirect_texel_solid_angle(y, m.width, m.height);
     for (int x = 0; x < m.width; ++x)
       acc += om * rho(equirect_direction((x + 0.5) / m.width, (y + 0.5) / m.height).dot(a)) * m.texel(x, y).cast<double>();
   }

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "env_maps.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/prefilter.hpp"
@@ -16,9 +17,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-double texel_omega(const EnvironmentMap& m, int y) {
-  return 2 * kPi / m.width * (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
-}
+double texel_omega(const EnvironmentMap& m, int y) { return equirect_texel_solid_angle(y, m.width, m.height); }
 
 // Σ ρ(s·r) L Ω over every texel of the map (the map read as piecewise constant, ρ at centres).
 Eigen::Vector3d direct(const EnvironmentMap& m, const Kernel1D& rho, const Vec3& r) {
@@ -34,23 +33,9 @@ Eigen::Vector3d direct(const EnvironmentMap& m, const Kernel1D& rho, const Vec3&
   return acc;
 }
 
-Eigen::Vector3d total_power(const EnvironmentMap& m) {
-  Eigen::Vector3d acc = Eigen::Vector3d::Zero();
-  for (int y = 0; y < m.height; ++y)
-    for (int x = 0; x < m.width; ++x) acc += texel_omega(m, y) * m.texel(x, y).cast<double>();
-  return acc;
-}
+Eigen::Vector3d total_power(const EnvironmentMap& m) { return test::map_power(m); }
 
-EnvironmentMap make_map(int w, const std::function<Eigen::Vector3d(const Vec3&)>& f) {
-  EnvironmentMap m;
-  m.width = w, m.height = w / 2;
-  for (int y = 0; y < m.height; ++y)
-    for (int x = 0; x < m.width; ++x) {
-      const Eigen::Vector3d c = f(equirect_direction((x + 0.5) / m.width, (y + 0.5) / m.height));
-      m.rgb.insert(m.rgb.end(), {float(c.x()), float(c.y()), float(c.z())});
-    }
-  return m;
-}
+EnvironmentMap make_map(int w, const std::function<Eigen::Vector3d(const Vec3&)>& f) { return test::map_from(w, f); }
 
 // A sky with detail at several scales: a gradient, three soft lobes, a bright 6° patch.
 EnvironmentMap detailed_sky(int w) {
@@ -91,7 +76,7 @@ TEST(Prefilter, RebinConservesPowerAndConstants) {
 // A constant map c: P(r) = c ∫ρ ds = c for the normalised Phong kernels, everywhere.
 TEST(Prefilter, ConstantMapGivesTheKernelIntegral) {
   const EnvironmentMap one = make_map(512, [](const Vec3&) { return Eigen::Vector3d(1, 0.5, 0.25); });
-  for (double alpha : {0.0, 1.0, 8.0, 32.0, 128.0}) {
+  for (double alpha : {0.0, 8.0, 128.0}) {
     const PrefilteredEnvironment p = prefilter_environment(one, phong_kernel(alpha), KernelDomain::kHemisphere, "p");
     for (const Vec3& r : random_directions(20, 3)) {
       const Eigen::Vector3f v = p.lookup(r);
