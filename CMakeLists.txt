@@ -66,9 +66,33 @@ target_compile_definitions(zhskin_runtime PUBLIC EIGEN_MAX_STATIC_ALIGN_BYTES=16
 target_link_libraries(zhskin_runtime PUBLIC Eigen3::Eigen TBB::tbb
   PRIVATE OpenEXR::OpenEXR PkgConfig::STB)
 set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
-# The fast shading's lane loops call sqrt: without errno it vectorises (#pragma GCC optimize
-# does not reach the builtin; nothing in zhskin reads errno).
-set_source_files_properties(${PROJECT_SOURCE_DIR}/src/runtime/shade_fast_block.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+# The fast CPU kernels (src/runtime/kernels/shade_kernels.cpp: skinning and METHOD.md §5 steps 1-5),
+# compiled once per ISA into the runtime library and chosen at run time (zhskin/isa.hpp; the
+# environment variable ZHSKIN_ISA forces one): scalar (no vector code), avx2 (x86-64-v3) and, where
+# the compiler takes x86-64-v4, avx512 (16 lanes per register). The rest of the library keeps
+# ZHSKIN_ARCH_FLAGS. The lane loops call sqrt: without errno it vectorises (nothing reads errno).
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag("-march=x86-64-v4 -mprefer-vector-width=512" ZHSKIN_CXX_HAS_X86_64_V4)
+set(ZHSKIN_KERNEL_ISAS scalar avx2)
+if(ZHSKIN_CXX_HAS_X86_64_V4)
+  list(APPEND ZHSKIN_KERNEL_ISAS avx512)
+  target_compile_definitions(zhskin_runtime PRIVATE ZHSKIN_HAVE_AVX512_KERNELS=1)
+endif()
+set(ZHSKIN_KERNEL_ISA_scalar 0)
+set(ZHSKIN_KERNEL_ISA_avx2 1)
+set(ZHSKIN_KERNEL_ISA_avx512 2)
+set(ZHSKIN_KERNEL_FLAGS_scalar -fno-tree-vectorize -fno-tree-slp-vectorize)
+set(ZHSKIN_KERNEL_FLAGS_avx2 -march=x86-64-v3)
+set(ZHSKIN_KERNEL_FLAGS_avx512 -march=x86-64-v4 -mprefer-vector-width=512 -Wno-maybe-uninitialized)
+foreach(isa IN LISTS ZHSKIN_KERNEL_ISAS)
+  add_library(zhskin_kernels_${isa} OBJECT ${PROJECT_SOURCE_DIR}/src/runtime/kernels/shade_kernels.cpp)
+  target_include_directories(zhskin_kernels_${isa} PRIVATE ${PROJECT_SOURCE_DIR}/include)
+  target_compile_definitions(zhskin_kernels_${isa} PRIVATE ZHSKIN_KERNEL_ISA=${ZHSKIN_KERNEL_ISA_${isa}}
+    EIGEN_MAX_STATIC_ALIGN_BYTES=16)
+  target_compile_options(zhskin_kernels_${isa} PRIVATE -fno-math-errno ${ZHSKIN_KERNEL_FLAGS_${isa}})
+  target_link_libraries(zhskin_kernels_${isa} PRIVATE Eigen3::Eigen TBB::tbb)
+  target_sources(zhskin_runtime PRIVATE $<TARGET_OBJECTS:zhskin_kernels_${isa}>)
+endforeach()
 
 set(ZHSKIN_EXPORT_TARGETS zhskin_runtime)
 

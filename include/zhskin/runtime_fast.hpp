@@ -1,7 +1,8 @@
 // The fast single-precision CPU shading (METHOD.md §5 steps 0-5 and §6): the same shade as
 // runtime.hpp's scalar reference (shade_reference), to float rounding, in structure-of-arrays
-// blocks of kShadeLanes vertices vectorised by the compiler (AVX2 with -march=x86-64-v3) and
-// threaded with oneTBB over blocks. docs/runtime.md states the method and the measured figures.
+// blocks of kShadeLanes vertices, compiled once per ISA (scalar, AVX2, AVX-512) and dispatched at run
+// time (isa.hpp), threaded with oneTBB over a fixed split of the blocks. docs/runtime.md states the
+// method and the measured figures.
 //
 // Per vertex (F = [t b n], Q = R Fᵀ the world -> lobe-frame rotation of runtime.hpp):
 //   step 1  params = Σ_{j ∈ J_p} u_j X_p[j] over the step-1 inputs u (the clamped features x, or
@@ -26,10 +27,14 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <memory>
+#include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "zhskin/character.hpp"
+#include "zhskin/isa.hpp"
 #include "zhskin/lighting.hpp"
 #include "zhskin/model.hpp"
 #include "zhskin/runtime.hpp"
@@ -96,6 +101,7 @@ struct FrameConsts {
   float w2[3][5];
   float w3[3][7];
   float back[3][16];  // translucency: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)
+  float hemisphere_g[4];  // shadows off: the unoccluded hemisphere's zonal coefficients (runtime.hpp)
   int lobes = 2, d = 11;
   ZhAxisEncoding encoding = ZhAxisEncoding::kHemisphereXY;
 };
@@ -105,102 +111,188 @@ FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& frame, ShR
 
 }  // namespace fast
 
-// Precomputes from a PoseModel (kept by pointer: it must outlive the engine, unchanged) the
-// skinner, the BRDF-independent tables and per-frame workspaces. shade() allocates nothing
-// once warmed up (same vertex count). Not thread-safe for concurrent calls on one engine
-// (it owns its workspaces); use one engine per thread, or the parallel mode.
-// Step 1 reads the coefficients as float32 or float16 (CoefficientStorage, model.hpp; F16C
-// in the block loop): half the bytes per frame (docs/runtime.md has the measured effect). By
-// default as the model file stores them: an f16 model's coefficients are exact halves.
-class ShadeEngine {
- public:
-  // Validates the model (Error naming the problem).
-  explicit ShadeEngine(const PoseModel& model) : ShadeEngine(model, model.storage) {}
-  ShadeEngine(const PoseModel& model, CoefficientStorage storage);
-  CoefficientStorage storage() const { return storage_; }
+namespace fast {
+struct RowTables;
+struct SkinBlocks;
+// One character of a frame, as the kernels take it (src/runtime/shade_kernels.hpp): its vertices
+// skinned in the block loop from `mats` (bones × 12 floats, 3x4 row-major) or read from `mesh`; its
+// step-1 inputs u, or given parameters (n × d, the model's form); its shades (n × 3 floats).
+struct CharacterJob {
+  const float* mats = nullptr;
+  const SkinnedMesh* mesh = nullptr;
+  const float* inputs = nullptr;
+  const float* params = nullptr;
+  float* rgb = nullptr;
+};
+}  // namespace fast
 
+// The caller-owned per-call workspaces of ShadeTables' frame functions: skinning matrices, pose
+// features, step-1 inputs, a crowd's inputs and bone matrices. Grown on first use, then reused: a
+// frame allocates nothing once warmed up (same crowd size). One per thread; any number can share
+// one ShadeTables.
+struct ShadeScratch {
+  std::vector<Mat4> globals, skinning;
+  std::vector<double> pose_features;
+  InputScratch inputs;
+  std::vector<float> mats;    // K × bones × 12: float 3x4 bone matrices per character
+  std::vector<float> crowd_inputs;  // K × input_count()
+  std::vector<fast::CharacterJob> jobs;
+};
+
+// Options of ShadeTables / ShadeEngine. Unset: as the model file stores the coefficients, and
+// default_isa() (the best this CPU runs, or ZHSKIN_ISA).
+struct ShadeOptions {
+  std::optional<CoefficientStorage> storage;
+  std::optional<Isa> isa;
+};
+
+// The immutable, model-sized part of the fast shading, built once per model, storage and ISA and
+// shared (const, e.g. through std::shared_ptr) by any number of threads and engines: the skinner's
+// block tables, step 1's coefficients re-laid for the block loop, the chosen ISA's kernels. Every
+// frame function is const and takes the caller's ShadeScratch; concurrent calls with distinct
+// scratches are safe. Keeps the PoseModel by pointer: it must outlive the tables, unchanged.
+// Step 1 reads the coefficients as float32 or float16 (CoefficientStorage, model.hpp): half the
+// bytes per frame (docs/runtime.md has the measured effect).
+class ShadeTables {
+ public:
+  // Validates the model (Error naming the problem); Error for an ISA this CPU cannot run.
+  explicit ShadeTables(const PoseModel& model, ShadeOptions options = {});
+  ~ShadeTables();
+  ShadeTables(const ShadeTables&) = delete;
+  ShadeTables& operator=(const ShadeTables&) = delete;
+
+  CoefficientStorage storage() const { return storage_; }
+  Isa isa() const { return isa_; }
   std::size_t vertex_count() const { return n_; }
   std::size_t feature_count() const { return model_->feature_count(); }
   const PoseModel& model() const { return *model_; }
+
+  // ShadeEngine's frame functions (below) with the caller's scratch.
+  void shade(ShadeScratch& s, const Pose& pose, std::span<const double> features, const FastShadeFrame& frame,
+             std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel) const;
+  void shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
+                     std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel) const;
+  void shade_params(const SkinnedMesh& mesh, std::span<const float> params, const FastShadeFrame& frame,
+                    std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel) const;
+  void shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std::span<const std::vector<double>> features,
+                   const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
+                   Threading threading = Threading::parallel) const;
+  void synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
+                        Threading threading = Threading::parallel) const;
+
+  double model_bytes_per_frame() const;
+  double character_bytes_per_frame() const;
+
+ private:
+  // Steps 0 (fused per block, or from given meshes) to 5 for the jobs in s.jobs.
+  void run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame, Threading threading) const;
+  // Checks a pose (crowd_index names it in errors; SIZE_MAX: a single character), then its features
+  // (or pose_features) into u and its bone matrices into mats.
+  void prepare_character(ShadeScratch& s, const Pose& pose, std::span<const double> features, float* u, float* mats,
+                         std::size_t crowd_index) const;
+
+  const PoseModel* model_;
+  std::size_t n_ = 0;
+  std::unique_ptr<fast::SkinBlocks> skin_;  // step 0, fused into the block loop
+  Pose rest_pose_;  // for an empty pose
+  CoefficientStorage storage_ = CoefficientStorage::f32;
+  Isa isa_ = Isa::avx2;
+  const void* kernels_ = nullptr;  // fast::Kernels of isa_
+  // Step 1 coefficients re-laid once for the block loop (block_row_layout with kShadeLanes, grouped
+  // by the ISA's parameter group): block b uses the rows [block_rows_[b], block_rows_[b+1]) (input
+  // block_inputs_[row]); each row holds d × kShadeLanes values, lane-contiguous (zero for a lane
+  // whose vertex does not use that input). SH targets: rows stored as (v_0, v_1, w_2, w_3), the
+  // zonal weights that step 3's rotation consumes (ShRows::zonal).
+  std::vector<std::uint32_t> block_rows_;
+  std::vector<std::uint16_t> block_inputs_;
+  std::unique_ptr<fast::RowTables> rows_;
+  std::shared_ptr<void> coeffs_;  // aligned float or half storage behind rows_
+  bool zonal_rows_ = false;
+};
+
+// One ShadeTables (shared or its own) and one ShadeScratch: the convenient single-caller engine.
+// shade() allocates nothing once warmed up (same vertex count; tests/runtime/shade_alloc_test.cpp).
+// Not thread-safe for concurrent calls on one engine (it owns its scratch); use one engine per
+// thread (they can share tables), or the parallel mode.
+class ShadeEngine {
+ public:
+  // Validates the model (Error naming the problem). Coefficients as the model file stores them
+  // (an f16 model's coefficients are exact halves), the best ISA of this CPU (or ZHSKIN_ISA).
+  explicit ShadeEngine(const PoseModel& model) : ShadeEngine(model, ShadeOptions{}) {}
+  ShadeEngine(const PoseModel& model, CoefficientStorage storage) : ShadeEngine(model, ShadeOptions{storage, {}}) {}
+  ShadeEngine(const PoseModel& model, ShadeOptions options)
+      : tables_(std::make_shared<const ShadeTables>(model, options)) {}
+  // Shares tables built elsewhere (e.g. one per model for many threads or engines).
+  explicit ShadeEngine(std::shared_ptr<const ShadeTables> tables);
+
+  const std::shared_ptr<const ShadeTables>& tables() const { return tables_; }
+  CoefficientStorage storage() const { return tables_->storage(); }
+  Isa isa() const { return tables_->isa(); }  // the ISA whose kernels run
+  std::size_t vertex_count() const { return tables_->vertex_count(); }
+  std::size_t feature_count() const { return tables_->feature_count(); }
+  const PoseModel& model() const { return tables_->model(); }
 
   // Steps 0-5 for one pose: skin, synthesize, shade. features empty = pose_features(pose).
   // rgb is resized to vertex_count() (welded vertex order). Throws Error for a pose with the
   // wrong joint count or non-finite values, features of the wrong length or non-finite,
   // non-finite lighting or eye, a null brdf. (An eye exactly on a vertex gives NaN there.)
   void shade(const Pose& pose, std::span<const double> features, const FastShadeFrame& frame,
-             std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel);
+             std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel) {
+    tables_->shade(scratch_, pose, features, frame, rgb, threading);
+  }
 
   // Steps 1-5 on an already skinned mesh (mesh.count == vertex_count()) with the step-1 inputs
   // u (input_count() values: checked_inputs, PoseModel::inputs; unchecked beyond the length).
   void shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
-                     std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel);
+                     std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel) {
+    tables_->shade_skinned(mesh, inputs, frame, rgb, threading);
+  }
 
   // Steps 2-5 from given lobe parameters (vertex_count() × d floats, PoseModel::synthesize's
   // layout), for tests and for engines that synthesize elsewhere.
   void shade_params(const SkinnedMesh& mesh, std::span<const float> params, const FastShadeFrame& frame,
-                    std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel);
+                    std::vector<Eigen::Vector3f>& rgb, Threading threading = Threading::parallel) {
+    tables_->shade_params(mesh, params, frame, rgb, threading);
+  }
 
-  // A crowd of K characters of this model in K poses: step 0 per character, then per vertex block
-  // steps 1-5 for every character, the block's coefficient rows read from memory once and shared
-  // from registers and cache by several characters at a time (the same sums as shade(): character
-  // k's shade equals shade() of pose k bit for bit). rgb[k] is character k's shade. poses.size() =
-  // K >= 1; features empty or K vectors (empty entries = pose_features). Same errors as shade().
+  // A crowd of K characters of this model in K poses: per vertex block steps 0-5 for every
+  // character, the block's coefficient rows read from memory once and shared from registers and
+  // cache by several characters at a time (the same sums as shade(): character k's shade equals
+  // shade() of pose k bit for bit). rgb[k] is character k's shade. poses.size() = K >= 1; features
+  // empty or K vectors (empty entries = pose_features). Same errors as shade().
   void shade_crowd(std::span<const Pose> poses, std::span<const std::vector<double>> features,
                    const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
-                   Threading threading = Threading::parallel);
+                   Threading threading = Threading::parallel) {
+    tables_->shade_crowd(scratch_, poses, features, frame, rgb, threading);
+  }
 
   // Step 1 alone for K input vectors (inputs_km: K × input_count() floats from checked_inputs,
   // character after character) into params_kp (K × vertex_count() × d floats, the model's own
   // form: SH coefficients for SH targets), one matrix-matrix product over the model's CSR rows
   // (the GPU engine's step 1 with Synthesis::cpu).
   void synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
-                        Threading threading = Threading::parallel) const;
+                        Threading threading = Threading::parallel) const {
+    tables_->synthesize_crowd(inputs_km, K, params_kp, threading);
+  }
 
   // Floating-point work per frame (counted multiply-adds as 2), for the bench: step 1 per
   // character and steps 2-5 per vertex for this BRDF (the free functions above).
-  double synthesis_flops() const { return zhskin::synthesis_flops(*model_); }
+  double synthesis_flops() const { return zhskin::synthesis_flops(model()); }
   double shading_flops_per_vertex(const Brdf& brdf, bool shadows = true) const {
-    return zhskin::shading_flops_per_vertex(*model_, brdf, shadows);
+    return zhskin::shading_flops_per_vertex(model(), brdf, shadows);
   }
   // Bytes moved per frame of shade(): step 1's coefficient tables as stored (float32 or float16)
-  // plus the per-character traffic (skinned mesh written and read, shades written).
+  // plus the per-character traffic (rest mesh and skinning tables read, shades written).
   double bytes_per_frame() const { return model_bytes_per_frame() + character_bytes_per_frame(); }
-  double model_bytes_per_frame() const;
-  double character_bytes_per_frame() const;
+  double model_bytes_per_frame() const { return tables_->model_bytes_per_frame(); }
+  double character_bytes_per_frame() const { return tables_->character_bytes_per_frame(); }
   // Bytes moved per frame of shade_crowd() for K characters: step 1's tables read once (each
-  // block's rows serve every character from cache), and per character the mesh and the shades.
+  // block's rows serve every character from cache), and per character the shades.
   double crowd_bytes_per_frame(std::size_t K) const;
 
  private:
-  // Step 0 into mesh, with the engine's scratch matrices (no allocation once warmed up).
-  void skin(const Pose& pose, SkinnedMesh& mesh, Threading threading);
-  // Steps 1-5 for K = meshes.size() characters (inputs_km: K × input_count(), rgb: K outputs).
-  void shade_blocks(std::span<const SkinnedMesh> meshes, std::span<const float> inputs_km, const FastShadeFrame& frame,
-                    std::vector<Eigen::Vector3f>* rgb, Threading threading);
-
-  const PoseModel* model_;
-  std::size_t n_ = 0;
-  Skinner skinner_;
-  Pose rest_pose_;                           // for an empty pose
-  std::vector<Mat4> globals_, skinning_;     // step 0 scratch
-  SkinnedMesh mesh_;
-  std::vector<double> pose_features_;
-  InputScratch inputs_;
-  // Step 1 coefficients re-laid once for the block loop (block_row_layout with kShadeLanes):
-  // block b uses the rows [block_rows_[b], block_rows_[b+1]) (input block_features_[row]); each
-  // row holds d × kShadeLanes values, lane-contiguous (zero for a lane whose vertex does not use
-  // that input), grouped by parameter quads within the block (shade_fast.cpp).
-  std::vector<std::uint32_t> block_rows_;
-  std::vector<std::uint16_t> block_features_;
-  CoefficientStorage storage_ = CoefficientStorage::f32;
-  std::vector<float> block_coeffs_;            // storage_ == f32
-  std::vector<std::uint16_t> block_coeffs16_;  // storage_ == f16 (IEEE half)
-  // SH targets: rows stored as (v_0, v_1, w_2, w_3), the zonal weights that step 3's rotation
-  // consumes (shade_fast_block.hpp, ShRows::zonal).
-  bool zonal_rows_ = false;
-  std::vector<SkinnedMesh> crowd_meshes_;
-  std::vector<float> crowd_inputs_;
+  std::shared_ptr<const ShadeTables> tables_;
+  ShadeScratch scratch_;
 };
-
 
 }  // namespace zhskin

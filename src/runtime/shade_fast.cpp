@@ -1,127 +1,66 @@
-// The fast float shading (runtime_fast.hpp, docs/runtime.md): the engine's tables, step 1 fused
-// into the block loop, and the frame entry points. Steps 2-5 of a block are shade_fast_block.cpp's.
+// The fast float shading (runtime_fast.hpp, docs/runtime.md): the tables built once per model,
+// storage and ISA, the frame entry points and the fixed split over threads. The per-ISA kernels of
+// steps 0-5 are kernels/shade_kernels.cpp.
 #include <immintrin.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
 
-#include "shade_fast_block.hpp"
+#include "shade_kernels.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/runtime_fast.hpp"
 #include "zhskin/sh_axes.hpp"
 
 namespace zhskin {
+
+namespace fast {
+
+const Kernels& kernels(Isa isa) {
+  switch (isa) {
+    case Isa::scalar: return kernels_scalar();
+    case Isa::avx2: return kernels_avx2();
+    case Isa::avx512:
+#ifdef ZHSKIN_HAVE_AVX512_KERNELS
+      return kernels_avx512();
+#else
+      break;
+#endif
+  }
+  fail("", std::string("shade: no kernels for ISA ") + isa_name(isa) + " in this build");
+}
+
+void for_block_ranges(std::size_t blocks, Threading threading, void (*body)(const void*, std::size_t, std::size_t),
+                      const void* ctx) {
+  std::size_t T = 1;
+  if (threading == Threading::parallel) {
+    T = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+    T = std::min<std::size_t>(T, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    T = std::min<std::size_t>(T, blocks / 2);  // at least two blocks per range
+  }
+  if (T <= 1) return body(ctx, 0, blocks);
+  // A fixed split: T equal ranges, one task each, spread over the arena's threads by the static
+  // partitioner (no stealing of sub-ranges, no allocation beyond oneTBB's own task pool).
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, T, 1),
+      [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t t = r.begin(); t != r.end(); ++t) body(ctx, blocks * t / T, blocks * (t + 1) / T);
+      },
+      tbb::static_partitioner());
+}
+
+}  // namespace fast
+
 namespace {
 
 using fast::kMaxParams;
-using fast::ParamBlock;
 using fast::W;
-
-// Step 1's block layout (ShadeEngine's tables): block b's rows (its vertices' union of inputs)
-// hold d × W floats each, grouped by parameter quads: for the group of parameters [q0, q0 + nq),
-// nq = min(4, d - q0), every row's nq × W lanes follow each other, so the group's pass over the
-// rows reads one contiguous span and keeps its 2·nq accumulators in registers.
-std::size_t block_layout_index(std::size_t block_base, std::size_t rows, int d, std::size_t row, int q, int lane) {
-  const int q0 = q / 4 * 4, nq = std::min(4, d - q0);
-  return block_base + (std::size_t(q0) * rows + row * nq + std::size_t(q - q0)) * W + std::size_t(lane);
-}
-
-inline __m256 load8(const float* x) { return _mm256_loadu_ps(x); }
-inline __m256 load8(const std::uint16_t* x) {
-  return _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x)));
-}
-
-// One pass of step 1 over a block's rows: P_c[q + t][lane] += ... for NQ parameters starting at q
-// and KC characters c: P_c[q + t][lane] = Σ_r u_c[j_r] X[r][q + t][lane]. X points at row 0's
-// parameter q, rows are `stride` values apart. 16 lanes as two AVX2 halves; the 2·NQ·KC
-// accumulators stay in registers, each coefficient load serves KC characters.
-template <int NQ, int KC, class T>
-void synthesize_pass(const T* X, std::size_t stride, const std::uint16_t* inputs, std::size_t rows,
-                     const float* const* u, ParamBlock* const* P, int q) {
-  static_assert(W == 16, "two groups of 8 lanes");
-  __m256 acc[KC][NQ][2];
-  for (int c = 0; c < KC; ++c)
-    for (int t = 0; t < NQ; ++t) acc[c][t][0] = acc[c][t][1] = _mm256_setzero_ps();
-  for (std::size_t r = 0; r < rows; ++r) {
-    const T* x = X + r * stride;
-    __m256 xv[NQ][2];
-    for (int t = 0; t < NQ; ++t) xv[t][0] = load8(x + t * W), xv[t][1] = load8(x + t * W + 8);
-    for (int c = 0; c < KC; ++c) {
-      const __m256 uj = _mm256_set1_ps(u[c][inputs[r]]);
-      for (int t = 0; t < NQ; ++t) {
-        acc[c][t][0] = _mm256_fmadd_ps(uj, xv[t][0], acc[c][t][0]);
-        acc[c][t][1] = _mm256_fmadd_ps(uj, xv[t][1], acc[c][t][1]);
-      }
-    }
-  }
-  for (int c = 0; c < KC; ++c)
-    for (int t = 0; t < NQ; ++t) {
-      _mm256_storeu_ps(&P[c]->p[q + t][0], acc[c][t][0]);
-      _mm256_storeu_ps(&P[c]->p[q + t][8], acc[c][t][1]);
-    }
-}
-
-// Step 1 for one block and KC characters: params_p = Σ_{j ∈ J_p} u_j X_p[j] (model.hpp), from the
-// block layout (X at the block's first row). One character: a pass per parameter group (8
-// accumulators); several: a pass per parameter, every load shared by the KC characters.
-template <int KC, class T>
-void synthesize_block(const T* X, const std::uint16_t* inputs, std::size_t rows, int d, const float* const* u,
-                      ParamBlock* const* P) {
-  for (int q0 = 0; q0 < d; q0 += 4) {
-    const int nq = std::min(4, d - q0);
-    const T* group = X + std::size_t(q0) * rows * W;
-    const std::size_t stride = std::size_t(nq) * W;
-    if constexpr (KC == 1) {
-      switch (nq) {
-        case 4: synthesize_pass<4, 1>(group, stride, inputs, rows, u, P, q0); break;
-        case 3: synthesize_pass<3, 1>(group, stride, inputs, rows, u, P, q0); break;
-        case 2: synthesize_pass<2, 1>(group, stride, inputs, rows, u, P, q0); break;
-        default: synthesize_pass<1, 1>(group, stride, inputs, rows, u, P, q0); break;
-      }
-    } else {
-      for (int t = 0; t < nq; ++t) synthesize_pass<1, KC>(group + t * W, stride, inputs, rows, u, P, q0 + t);
-    }
-  }
-}
-
-// Characters per step-1 pass in a crowd (2·KC accumulators and 2 coefficient registers).
-constexpr int kCrowdChunk = 6;
-
-// Step 1 for kc <= kCrowdChunk characters (a crowd's chunk, or one character).
-template <class T>
-void synthesize_characters(int kc, const T* X, const std::uint16_t* inputs, std::size_t rows, int d,
-                           const float* const* u, ParamBlock* const* P) {
-  switch (kc) {
-    case 1: return synthesize_block<1>(X, inputs, rows, d, u, P);
-    case 2: return synthesize_block<2>(X, inputs, rows, d, u, P);
-    case 3: return synthesize_block<3>(X, inputs, rows, d, u, P);
-    case 4: return synthesize_block<4>(X, inputs, rows, d, u, P);
-    case 5: return synthesize_block<5>(X, inputs, rows, d, u, P);
-    default: return synthesize_block<6>(X, inputs, rows, d, u, P);
-  }
-}
-static_assert(kCrowdChunk == 6, "synthesize_characters dispatches 1..6");
-
-void gather_block(const float* params, int d, std::size_t n, std::size_t base, ParamBlock& P) {
-  for (int i = 0; i < W; ++i) {
-    const std::size_t p = std::min(base + std::size_t(i), n - 1);
-    for (int q = 0; q < d; ++q) P.p[q][i] = params[p * d + q];
-  }
-}
-
-template <class F>
-void for_blocks(std::size_t blocks, Threading threading, F&& body) {
-  if (threading == Threading::serial || blocks < 4) {
-    for (std::size_t b = 0; b < blocks; ++b) body(b);
-    return;
-  }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 4), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t b = r.begin(); b != r.end(); ++b) body(b);
-  });
-}
 
 const PoseModel& validated(const PoseModel& m) {
   m.validate("model");
@@ -138,6 +77,16 @@ void stored_row(const PoseModel& m, std::size_t r, bool zonal, double* out) {
   if (zonal) fast::sh_rows_to_zonal(v, out);
   else std::copy_n(v, d, out);
 }
+
+Isa chosen_isa(const ShadeOptions& o) {
+  if (!o.isa) return default_isa();
+  if (!isa_supported(*o.isa))
+    fail("", std::string("shade: ISA ") + isa_name(*o.isa) +
+                 (isa_compiled(*o.isa) ? " is not supported by this CPU" : " is not compiled into this build"));
+  return *o.isa;
+}
+
+const fast::Kernels& kernels_of(const void* k) { return *static_cast<const fast::Kernels*>(k); }
 
 }  // namespace
 
@@ -180,19 +129,23 @@ const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const
   return s.inputs;
 }
 
-ShadeEngine::ShadeEngine(const PoseModel& model, CoefficientStorage storage)
+ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
     : model_(&validated(model)),
       n_(model.vertex_count()),
-      skinner_(model.character),
+      skin_(std::make_unique<fast::SkinBlocks>(fast::make_skin_blocks(model.character))),
       rest_pose_(rest_pose(model.character)),
-      storage_(storage),
+      storage_(options.storage.value_or(model.storage)),
+      isa_(chosen_isa(options)),
+      kernels_(&fast::kernels(isa_)),
       zonal_rows_(model.target == ModelTarget::sh) {
   (void)sh_zonal_axes();  // build the tables once, outside the first frame
-  const int d = model.params_per_vertex;
+  (void)fast::zonal_tables();
+  const int d = model.params_per_vertex, group = kernels_of(kernels_).group;
   BlockRowLayout layout = block_row_layout(model, W);
   block_rows_ = std::move(layout.rows);
-  block_features_ = std::move(layout.inputs);
-  std::vector<float> coeffs(block_features_.size() * d * W, 0.0f);
+  block_inputs_ = std::move(layout.inputs);
+  const std::size_t values = block_inputs_.size() * d * W;
+  auto coeffs = std::make_shared<fast::AlignedVector<float>>(values, 0.0f);
   double row[kMaxParams];
   for (std::size_t p = 0; p < n_; ++p) {
     const std::size_t b = p / W;
@@ -200,91 +153,124 @@ ShadeEngine::ShadeEngine(const PoseModel& model, CoefficientStorage storage)
     for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r) {
       stored_row(model, r, zonal_rows_, row);
       for (int q = 0; q < d; ++q)
-        coeffs[block_layout_index(base, rows, d, layout.row_of[r] - block_rows_[b], q, int(p % W))] = float(row[q]);
+        (*coeffs)[fast::row_layout_index(base, rows, d, group, layout.row_of[r] - block_rows_[b], q, int(p % W))] =
+            float(row[q]);
     }
   }
+  rows_ = std::make_unique<fast::RowTables>();
+  rows_->rows = block_rows_.data();
+  rows_->inputs = block_inputs_.data();
+  rows_->d = d;
+  rows_->group = group;
   if (storage_ == CoefficientStorage::f16) {
-    block_coeffs16_.resize(coeffs.size());
-    for (std::size_t i = 0; i < coeffs.size(); ++i)
-      block_coeffs16_[i] = static_cast<std::uint16_t>(_cvtss_sh(coeffs[i], _MM_FROUND_TO_NEAREST_INT));
+    auto halves = std::make_shared<fast::AlignedVector<std::uint16_t>>(values);
+    for (std::size_t i = 0; i < values; ++i)
+      (*halves)[i] = static_cast<std::uint16_t>(_cvtss_sh((*coeffs)[i], _MM_FROUND_TO_NEAREST_INT));
+    rows_->f16 = halves->data();
+    coeffs_ = std::move(halves);
   } else {
-    block_coeffs_ = std::move(coeffs);
+    rows_->f32 = coeffs->data();
+    coeffs_ = std::move(coeffs);
   }
 }
 
-void ShadeEngine::skin(const Pose& pose, SkinnedMesh& mesh, Threading threading) {
-  global_matrices(model_->character, pose, globals_);  // into the engine's scratch: no allocation
-  skinning_matrices(model_->character, globals_, skinning_);
-  skinner_.skin(skinning_, mesh, threading);
+ShadeTables::~ShadeTables() = default;
+
+ShadeEngine::ShadeEngine(std::shared_ptr<const ShadeTables> tables) : tables_(std::move(tables)) {
+  if (!tables_) fail("", "shade: no tables");
 }
 
-void ShadeEngine::shade(const Pose& pose_in, std::span<const double> features, const FastShadeFrame& frame,
-                        std::vector<Eigen::Vector3f>& rgb, Threading threading) {
+void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::span<const double> features, float* u,
+                                    float* mats, std::size_t crowd_index) const {
   const Character& c = model_->character;
   const Pose& pose = pose_in.empty() ? rest_pose_ : pose_in;
-  check_pose(c, pose, "shade");
+  bool ok = pose.size() == c.joints.size();
+  for (std::size_t j = 0; ok && j < pose.size(); ++j)
+    ok = pose[j].translation.allFinite() && pose[j].rotation.coeffs().allFinite() && pose[j].scale.allFinite();
+  if (!ok)  // the message (an allocation) only for a bad pose
+    check_pose(c, pose, crowd_index == SIZE_MAX ? "shade" : "shade: crowd pose " + std::to_string(crowd_index));
   if (features.empty()) {
-    pose_features_.resize(model_->feature_count());
-    pose_features(c, model_->feature_spec, pose, pose_features_.data());
-    features = pose_features_;
+    s.pose_features.resize(model_->feature_count());
+    pose_features(c, model_->feature_spec, pose, s.pose_features.data());
+    features = s.pose_features;
   }
-  checked_inputs(*model_, features, inputs_);
-  skin(pose, mesh_, threading);
-  shade_skinned(mesh_, inputs_.inputs, frame, rgb, threading);
+  const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
+  std::copy(in.begin(), in.end(), u);
+  global_matrices(c, pose, s.globals);  // into the caller's scratch: no allocation
+  skinning_matrices(c, s.globals, s.skinning);
+  fast::pack_bone_matrices(s.skinning, mats);
 }
 
-void ShadeEngine::shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
-                                std::vector<Eigen::Vector3f>& rgb, Threading threading) {
+void ShadeTables::shade(ShadeScratch& s, const Pose& pose, std::span<const double> features,
+                        const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb, Threading threading) const {
+  const std::size_t bones = model_->character.bones.size(), F = model_->input_count();
+  s.mats.resize(bones * 12);
+  s.crowd_inputs.resize(F);
+  prepare_character(s, pose, features, s.crowd_inputs.data(), s.mats.data(), SIZE_MAX);
+  rgb.resize(n_);
+  s.jobs.assign(1, fast::CharacterJob{.mats = s.mats.data(), .inputs = s.crowd_inputs.data(),
+                                      .rgb = reinterpret_cast<float*>(rgb.data())});
+  run_blocks(s.jobs, frame, threading);
+}
+
+void ShadeTables::shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
+                                std::vector<Eigen::Vector3f>& rgb, Threading threading) const {
   if (mesh.count != n_) fail("", "shade: skinned mesh has the wrong vertex count");
   if (inputs.size() != model_->input_count()) fail("", "shade: step-1 inputs of the wrong length");
-  shade_blocks(std::span<const SkinnedMesh>(&mesh, 1), inputs, frame, &rgb, threading);
-}
-
-void ShadeEngine::shade_blocks(std::span<const SkinnedMesh> meshes, std::span<const float> inputs_km,
-                               const FastShadeFrame& frame, std::vector<Eigen::Vector3f>* rgb, Threading threading) {
-  const fast::FrameConsts consts =
-      fast::make_consts(*model_, frame, zonal_rows_ ? fast::ShRows::zonal : fast::ShRows::visibility);
-  const std::size_t K = meshes.size(), F = model_->input_count(), blocks = (n_ + W - 1) / W;
-  for (std::size_t k = 0; k < K; ++k) rgb[k].resize(n_);
-  const int d = model_->params_per_vertex;
-  // Blocks outer (threads), characters inner: a block's step-1 rows come from memory once per
-  // frame and from cache for every further character of a crowd, kCrowdChunk characters a pass.
-  for_blocks(blocks, threading, [&](std::size_t b) {
-    const std::size_t base = b * W, r0 = block_rows_[b], rows = block_rows_[b + 1] - r0;
-    const int count = int(std::min<std::size_t>(W, n_ - base));
-    for (std::size_t k0 = 0; k0 < K; k0 += kCrowdChunk) {
-      const int kc = int(std::min<std::size_t>(kCrowdChunk, K - k0));
-      ParamBlock P[kCrowdChunk];
-      ParamBlock* Pk[kCrowdChunk];
-      const float* u[kCrowdChunk];
-      for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = inputs_km.data() + (k0 + j) * F;
-      if (!consts.hemisphere) {
-        if (storage_ == CoefficientStorage::f16)
-          synthesize_characters(kc, block_coeffs16_.data() + r0 * d * W, block_features_.data() + r0, rows, d, u, Pk);
-        else
-          synthesize_characters(kc, block_coeffs_.data() + r0 * d * W, block_features_.data() + r0, rows, d, u, Pk);
-      }
-      for (int j = 0; j < kc; ++j) fast::shade_block(consts, meshes[k0 + j], base, count, P[j], rgb[k0 + j].data());
-    }
-  });
-}
-
-void ShadeEngine::shade_params(const SkinnedMesh& mesh, std::span<const float> params, const FastShadeFrame& frame,
-                               std::vector<Eigen::Vector3f>& rgb, Threading threading) {
-  if (mesh.count != n_) fail("", "shade: skinned mesh has the wrong vertex count");
-  const int d = model_->params_per_vertex;
-  if (params.size() != n_ * std::size_t(d)) fail("", "shade: lobe parameters of the wrong length");
-  // The given parameters are in the model's own form (SH coefficients for SH targets).
-  const fast::FrameConsts c = fast::make_consts(*model_, frame, fast::ShRows::visibility);
   rgb.resize(n_);
-  const std::size_t blocks = (n_ + W - 1) / W;
-  for_blocks(blocks, threading, [&](std::size_t b) {
-    const std::size_t base = b * W;
-    const int count = int(std::min<std::size_t>(W, n_ - base));
-    ParamBlock P;
-    if (!c.hemisphere) gather_block(params.data(), d, n_, base, P);
-    fast::shade_block(c, mesh, base, count, P, rgb.data());
-  });
+  const fast::CharacterJob job{.mesh = &mesh, .inputs = inputs.data(), .rgb = reinterpret_cast<float*>(rgb.data())};
+  run_blocks(std::span<const fast::CharacterJob>(&job, 1), frame, threading);
+}
+
+void ShadeTables::shade_params(const SkinnedMesh& mesh, std::span<const float> params, const FastShadeFrame& frame,
+                               std::vector<Eigen::Vector3f>& rgb, Threading threading) const {
+  if (mesh.count != n_) fail("", "shade: skinned mesh has the wrong vertex count");
+  if (params.size() != n_ * std::size_t(model_->params_per_vertex)) fail("", "shade: lobe parameters of the wrong length");
+  rgb.resize(n_);
+  const fast::CharacterJob job{.mesh = &mesh, .params = params.data(), .rgb = reinterpret_cast<float*>(rgb.data())};
+  run_blocks(std::span<const fast::CharacterJob>(&job, 1), frame, threading);
+}
+
+void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std::span<const std::vector<double>> features,
+                              const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
+                              Threading threading) const {
+  const std::size_t K = poses.size();
+  if (K == 0) fail("", "shade: empty crowd");
+  if (!features.empty() && features.size() != K)
+    fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
+                 " feature vectors");
+  const std::size_t bones = model_->character.bones.size(), F = model_->input_count();
+  s.crowd_inputs.resize(K * F);
+  s.mats.resize(K * bones * 12);
+  rgb.resize(K);
+  s.jobs.resize(K);
+  for (std::size_t k = 0; k < K; ++k) {
+    const std::span<const double> x = features.empty() ? std::span<const double>() : std::span<const double>(features[k]);
+    prepare_character(s, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k);
+    rgb[k].resize(n_);
+    s.jobs[k] = fast::CharacterJob{.mats = s.mats.data() + k * bones * 12, .inputs = s.crowd_inputs.data() + k * F,
+                                   .rgb = reinterpret_cast<float*>(rgb[k].data())};
+  }
+  run_blocks(s.jobs, frame, threading);
+}
+
+void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame,
+                             Threading threading) const {
+  const bool given_params = jobs[0].params != nullptr;
+  // Given parameters are in the model's own form (SH coefficients for SH targets).
+  const fast::FrameConsts consts = fast::make_consts(
+      *model_, frame, zonal_rows_ && !given_params ? fast::ShRows::zonal : fast::ShRows::visibility);
+  fast::BlockJob job;
+  job.c = &consts;
+  job.z = &fast::zonal_tables();
+  job.skin = skin_.get();
+  job.rows = *rows_;
+  job.n = n_;
+  job.chars = jobs.data();
+  job.K = jobs.size();
+  const fast::Kernels& k = kernels_of(kernels_);
+  fast::for_block_ranges((n_ + W - 1) / W, threading,
+                         [&](std::size_t b0, std::size_t b1) { k.shade_blocks(job, b0, b1); });
 }
 
 }  // namespace zhskin

@@ -1,7 +1,7 @@
-// Crowds (runtime_fast.hpp): K characters of one model in K poses. Step 1 is one
-// matrix-matrix product per vertex, params_p[q][k] = Σ_r X_p[r][q] f_k[j_r], register-tiled
-// with AVX2 FMAs (4 parameters × 16 characters per tile), so that every coefficient row is
-// read once for all K characters; steps 2-5 per character reuse the single-character path.
+// Step 1 alone for crowds as one matrix-matrix product (ShadeTables::synthesize_crowd, the GPU
+// engine's Synthesis::cpu): per vertex params_p[q][k] = Σ_r X_p[r][q] f_k[j_r], register-tiled with
+// AVX2 FMAs (4 parameters × 16 characters per tile), every coefficient row read once for all K
+// characters. Plus the flop and byte model of the bench.
 #include <immintrin.h>
 
 #include <algorithm>
@@ -10,6 +10,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "shade_kernels.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/runtime_fast.hpp"
 
@@ -42,7 +43,7 @@ void tile(const float* X, int d, std::uint32_t r0, std::uint32_t r1, const std::
 
 }  // namespace
 
-void ShadeEngine::synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
+void ShadeTables::synthesize_crowd(std::span<const float> inputs_km, std::size_t K, std::vector<float>& params_kp,
                                    Threading threading) const {
   const std::size_t F = model_->input_count();
   const int d = model_->params_per_vertex;
@@ -84,40 +85,6 @@ void ShadeEngine::synthesize_crowd(std::span<const float> inputs_km, std::size_t
   }
 }
 
-void ShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const std::vector<double>> features,
-                              const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
-                              Threading threading) {
-  const std::size_t K = poses.size();
-  if (K == 0) fail("", "shade: empty crowd");
-  if (!features.empty() && features.size() != K)
-    fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
-                 " feature vectors");
-  const Character& c = model_->character;
-  const std::size_t F = model_->input_count();
-  crowd_inputs_.resize(K * F);
-  crowd_meshes_.resize(K);
-  for (std::size_t k = 0; k < K; ++k) {
-    const Pose& pose = poses[k].empty() ? rest_pose_ : poses[k];
-    if (pose.size() != c.joints.size()) fail("", "shade: crowd pose " + std::to_string(k) + " has the wrong joint count");
-    std::span<const double> x;
-    if (features.empty() || features[k].empty()) {
-      pose_features_.resize(model_->feature_count());
-      pose_features(c, model_->feature_spec, pose, pose_features_.data());
-      x = pose_features_;
-    } else {
-      x = features[k];
-    }
-    const std::vector<float>& u = checked_inputs(*model_, x, inputs_);
-    std::copy(u.begin(), u.end(), crowd_inputs_.begin() + k * F);
-    for (const Transform& t : pose)
-      if (!t.translation.allFinite() || !t.rotation.coeffs().allFinite() || !t.scale.allFinite())
-        fail("", "shade: crowd pose " + std::to_string(k) + " is not finite");
-    skin(pose, crowd_meshes_[k], threading);
-  }
-  rgb.resize(K);
-  shade_blocks(crowd_meshes_, crowd_inputs_, frame, rgb.data(), threading);
-}
-
 double synthesis_flops(const PoseModel& model) {
   return 2.0 * double(model.feature_index.size()) * double(model.params_per_vertex) + 2.0 * model.code.multiply_adds();
 }
@@ -139,21 +106,24 @@ double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool s
   return reflection_frame + visibility + op + q + light + back;
 }
 
-double ShadeEngine::model_bytes_per_frame() const {
+double ShadeTables::model_bytes_per_frame() const {
   const double value = storage_ == CoefficientStorage::f16 ? 2 : 4;
-  return double(block_features_.size()) * (model_->params_per_vertex * kShadeLanes * value + 2) +
+  return double(block_inputs_.size()) * (model_->params_per_vertex * kShadeLanes * value + 2) +
          double(block_rows_.size()) * 4;
 }
 
-double ShadeEngine::character_bytes_per_frame() const {
-  const double mesh = double(n_) * 12 * 4 * 2;  // skinner writes, shader reads
-  const double out = double(n_) * 12;
-  return mesh + out;
+double ShadeTables::character_bytes_per_frame() const {
+  // Step 0 runs inside the block loop: the skinning tables are read (rest attributes, bone rows
+  // and lane weights) and the shades written; no skinned mesh goes through memory.
+  const fast::SkinBlocks& s = *skin_;
+  const double skin = double(s.rest.size() + s.weight.size() + s.bone.size() + s.bone_rows.size()) * 4;
+  return skin + double(n_) * 12;
 }
 
 double ShadeEngine::crowd_bytes_per_frame(std::size_t K) const {
-  // shade_crowd reads each block's step-1 rows once for all K characters (shade_blocks).
-  return model_bytes_per_frame() + double(K) * character_bytes_per_frame();
+  // shade_crowd reads each block's step-1 rows and skinning tables once for all K characters.
+  const ShadeTables& t = *tables_;
+  return t.model_bytes_per_frame() + t.character_bytes_per_frame() + double(K - 1) * double(t.vertex_count()) * 12;
 }
 
 }  // namespace zhskin

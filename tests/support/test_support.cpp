@@ -4,14 +4,32 @@
 #include <unistd.h>
 
 #include <array>
+#include <cstdlib>
+#include <optional>
 #include <cstdio>
 #include <filesystem>
 
 #include <gtest/gtest.h>
 
 #include "zhskin/error.hpp"
+#include "zhskin/isa.hpp"
 
 namespace zhskin::test {
+
+namespace {
+// A test binary run with ZHSKIN_ISA naming kernels this CPU (or build) lacks skips every test
+// (tests/CMakeLists.txt runs the shading tests once per compiled ISA).
+class IsaEnvironment : public ::testing::Environment {
+ public:
+  void SetUp() override {
+    const char* env = std::getenv("ZHSKIN_ISA");
+    if (env == nullptr || *env == '\0' || std::string(env) == "auto") return;
+    const std::optional<Isa> isa = parse_isa(env);
+    if (isa && !isa_supported(*isa)) GTEST_SKIP() << "ZHSKIN_ISA=" << env << ": not available on this machine";
+  }
+};
+[[maybe_unused]] ::testing::Environment* const isa_environment = ::testing::AddGlobalTestEnvironment(new IsaEnvironment);
+}  // namespace
 
 std::string source_dir() { return ZHSKIN_SOURCE_DIR; }
 std::string binary_dir() { return ZHSKIN_BINARY_DIR; }

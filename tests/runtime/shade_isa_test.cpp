@@ -1,0 +1,191 @@
+// Run-time ISA dispatch (zhskin/isa.hpp) and the tables/scratch split of the fast shading
+// (runtime_fast.hpp): every ISA compiled in and supported here against the double reference
+// shade_reference (itself tested against quadrature), float16 against float32 on every ISA, the
+// ISA an engine reports, ZHSKIN_ISA, and one ShadeTables shared by threads with their own scratch
+// (bit for bit the results of one engine shading alone). tests/CMakeLists.txt also runs
+// shade_fast_test, shade_alloc_test and skinning_test once per compiled ISA.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <random>
+#include <string>
+#include <thread>
+
+#include "shading_cases.hpp"
+#include "zhskin/error.hpp"
+#include "zhskin/isa.hpp"
+#include "zhskin/runtime_fast.hpp"
+
+using namespace zhskin;
+
+namespace {
+
+ShLighting random_lighting(std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShLighting L;
+  for (int i = 0; i < 16; ++i)
+    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.5 : 0.0) + U(rng);
+  return L;
+}
+
+// max_p |a_p - b_p|_∞ / max_p |b_p|_∞
+double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double e = 0, m = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    e = std::max(e, double((a[i] - b[i]).cwiseAbs().maxCoeff()));
+    m = std::max(m, double(b[i].cwiseAbs().maxCoeff()));
+  }
+  return e / m;
+}
+
+// The models of the fast path: the paper's linear lobes, SH, the SH pose code (the default shape).
+std::vector<std::pair<std::string, PoseModel>> models() {
+  SyntheticModelOptions lobes;
+  lobes.target = ModelTarget::lobes;
+  lobes.slope = 0.2;
+  return {{"lobes", synthetic_model(make_bending_tube({.segments = 12, .rings = 9}).character, lobes)},
+          {"sh", test::sh_tube_model(0)},
+          {"sh pose code", test::sh_tube_model(7)}};
+}
+
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old, had_ = true;
+    if (value) setenv(name, value, 1);
+    else unsetenv(name);
+  }
+  ~ScopedEnv() {
+    if (had_) setenv(name_, old_.c_str(), 1);
+    else unsetenv(name_);
+  }
+
+ private:
+  const char* name_;
+  std::string old_;
+  bool had_ = false;
+};
+
+}  // namespace
+
+TEST(Isa, NamesTheAvailableKernels) {
+  for (Isa isa : {Isa::scalar, Isa::avx2, Isa::avx512}) EXPECT_EQ(parse_isa(isa_name(isa)), isa);
+  EXPECT_FALSE(parse_isa("sse9"));
+  const std::vector<Isa> isas = available_isas();
+  ASSERT_FALSE(isas.empty());
+  EXPECT_EQ(isas.front(), Isa::scalar);
+  EXPECT_TRUE(isa_compiled(Isa::avx2));
+  {
+    const ScopedEnv env("ZHSKIN_ISA", nullptr);
+    EXPECT_EQ(default_isa(), isas.back());  // the best this CPU runs
+  }
+  for (Isa isa : isas) {
+    const ScopedEnv env("ZHSKIN_ISA", isa_name(isa));
+    EXPECT_EQ(default_isa(), isa);
+    const PoseModel model = test::sh_tube_model(3);
+    EXPECT_EQ(ShadeEngine(model).isa(), isa);  // what the engine runs is what it reports
+  }
+  {
+    const ScopedEnv env("ZHSKIN_ISA", "sse9");
+    try {
+      (void)default_isa();
+      ADD_FAILURE() << "no error for an unknown ISA";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("unknown ISA"), std::string::npos) << e.what();
+    }
+  }
+  if (!isa_supported(Isa::avx512)) {
+    const PoseModel model = test::sh_tube_model(0);
+    EXPECT_THROW(ShadeEngine(model, ShadeOptions{.storage = {}, .isa = Isa::avx512}), Error);
+  }
+}
+
+// Every ISA against the double reference, every mode of shading_modes(), three poses and views,
+// both storages (float16: within 1e-3 of the reference and of float32).
+TEST(Isa, EveryIsaMatchesTheReference) {
+  const std::vector<Vec3> eyes = {Vec3(0.7, -2.5, 1.4), Vec3(-3, 0.5, 0.2), Vec3(0.1, 0.2, 4)};
+  for (const auto& [name, model] : models()) {
+    const Character& c = model.character;
+    for (Isa isa : available_isas()) {
+      ShadeEngine e32(model, ShadeOptions{CoefficientStorage::f32, isa});
+      ShadeEngine e16(model, ShadeOptions{CoefficientStorage::f16, isa});
+      ASSERT_EQ(e32.isa(), isa);
+      double worst32 = 0, worst16 = 0, worst16_32 = 0;
+      for (const test::BrdfCase& cs : test::shading_modes()) {
+        for (int view = 0; view < 3; ++view) {
+          const ShadeInput in = test::shade_input(model, sample_clip(c, c.clip("bend"), 0.2 + 0.3 * view),
+                                                  random_lighting(100 + view), eyes[view], cs.brdf, cs.shadows);
+          const std::vector<Eigen::Vector3f> ref = shade_reference(in);
+          const FastShadeFrame frame{.lighting = in.lighting, .eye = in.camera.eye, .brdf = &cs.brdf, .shadows = cs.shadows};
+          std::vector<Eigen::Vector3f> a, b;
+          e32.shade(in.pose, {}, frame, a);
+          e16.shade(in.pose, {}, frame, b);
+          worst32 = std::max(worst32, relative_error(a, ref));
+          worst16 = std::max(worst16, relative_error(b, ref));
+          worst16_32 = std::max(worst16_32, relative_error(b, a));
+        }
+      }
+      const double bound = name == "lobes" ? 1e-4 : 1e-5;
+      EXPECT_LT(worst32, bound) << name << " " << isa_name(isa);
+      EXPECT_LT(worst16, 1e-3) << name << " " << isa_name(isa);
+      EXPECT_LT(worst16_32, 1e-3) << name << " " << isa_name(isa);
+      std::printf("%-13s %-7s float32 %.3g, float16 %.3g (vs float32 %.3g) relative to the reference\n", name.c_str(),
+                  isa_name(isa), worst32, worst16, worst16_32);
+    }
+  }
+}
+
+// The ISAs agree with each other to float rounding, crowds included.
+TEST(Isa, IsasAgreeOnCrowds) {
+  const PoseModel model = test::sh_tube_model(7);
+  const Character& c = model.character;
+  const Brdf brdf = phong_brdf(9);
+  const FastShadeFrame frame{.lighting = random_lighting(3), .eye = Vec3(0.4, -2.5, 1.0), .brdf = &brdf};
+  std::vector<Pose> poses;
+  for (int k = 0; k < 9; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 8.0));
+  std::vector<std::vector<Eigen::Vector3f>> first;
+  for (Isa isa : available_isas()) {
+    ShadeEngine engine(model, ShadeOptions{.storage = {}, .isa = isa});
+    std::vector<std::vector<Eigen::Vector3f>> crowd;
+    engine.shade_crowd(poses, {}, frame, crowd);
+    if (first.empty()) first = crowd;
+    for (std::size_t k = 0; k < poses.size(); ++k) EXPECT_LT(relative_error(crowd[k], first[k]), 1e-5) << isa_name(isa);
+  }
+}
+
+// One ShadeTables shared by two threads, each with its own engine (scratch): every frame equals, bit
+// for bit, the same frame shaded by a lone engine.
+TEST(ShadeTables, SharedByThreadsWithTheirOwnScratch) {
+  const PoseModel model = test::sh_tube_model(7);
+  const Character& c = model.character;
+  const auto tables = std::make_shared<const ShadeTables>(model);
+  const Brdf brdf = phong_brdf(5);
+  const auto frame_of = [&](int f) {
+    return FastShadeFrame{.lighting = random_lighting(f), .eye = Vec3(0.5, -2.5 + 0.1 * f, 1), .brdf = &brdf};
+  };
+  constexpr int kFrames = 12;
+  std::vector<std::vector<Eigen::Vector3f>> expect(kFrames);
+  {
+    ShadeEngine alone(model);
+    for (int f = 0; f < kFrames; ++f) alone.shade(sample_clip(c, c.clip("bend"), f / 11.0), {}, frame_of(f), expect[f]);
+  }
+  std::vector<std::vector<Eigen::Vector3f>> got[2];
+  const auto worker = [&](int t) {
+    ShadeEngine engine(tables);
+    got[t].resize(kFrames);
+    for (int i = 0; i < kFrames; ++i) {
+      const int f = t == 0 ? i : kFrames - 1 - i;
+      engine.shade(sample_clip(c, c.clip("bend"), f / 11.0), {}, frame_of(f), got[t][f], Threading::serial);
+    }
+  };
+  std::thread a(worker, 0), b(worker, 1);
+  a.join();
+  b.join();
+  for (int t = 0; t < 2; ++t)
+    for (int f = 0; f < kFrames; ++f) {
+      ASSERT_EQ(got[t][f].size(), expect[f].size());
+      for (std::size_t i = 0; i < expect[f].size(); ++i) ASSERT_EQ(got[t][f][i], expect[f][i]) << t << " " << f << " " << i;
+    }
+}
