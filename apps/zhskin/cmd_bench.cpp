@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -26,6 +27,7 @@
 #include "stages.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
+#include "zhskin/isa.hpp"
 #include "zhskin/raycast.hpp"
 #include "zhskin/runtime_fast.hpp"
 #ifdef ZHSKIN_HAVE_GL
@@ -58,29 +60,68 @@ double stream_triad_gbps(int threads) {
   return 3.0 * 4.0 * double(n) / best / 1e9;
 }
 
-// Independent AVX2 FMA chains per thread: GFLOP/s (an FMA = 2 flops × 8 lanes).
-double fma_gflops(int threads) {
+// Independent FMA chains per thread: GFLOP/s (an FMA = 2 flops per lane), in the widest registers
+// of the ISA the shading runs (AVX-512: 16 lanes, else AVX2: 8; scalar is measured as AVX2, the
+// machine's own FMA peak for a build without vector code).
+template <class Loop>
+double fma_gflops_with(int threads, int lanes, Loop loop) {
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
   const long iters = 20'000'000;
   double best = 1e300;
   for (int rep = 0; rep < 3; ++rep) {
     const auto t0 = Clock::now();
-    tbb::parallel_for(0, threads, [&](int) {
-      __m256 acc[10];
-      for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(float(k));
-      const __m256 m = _mm256_set1_ps(0.999999f), ad = _mm256_set1_ps(1e-7f);
-      for (long i = 0; i < iters; ++i)
-        for (int k = 0; k < 10; ++k) acc[k] = _mm256_fmadd_ps(acc[k], m, ad);
-      float out[8];
-      __m256 s = acc[0];
-      for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
-      _mm256_storeu_ps(out, s);
-      volatile float sink = out[0];
-      (void)sink;
-    });
+    tbb::parallel_for(0, threads, [&](int) { loop(iters); });
     best = std::min(best, seconds_since(t0));
   }
-  return double(threads) * iters * 10 * 16 / best / 1e9;
+  return double(threads) * iters * 10 * 2 * lanes / best / 1e9;
+}
+
+void fma_loop_avx2(long iters) {
+  __m256 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(float(k));
+  const __m256 m = _mm256_set1_ps(0.999999f), ad = _mm256_set1_ps(1e-7f);
+  for (long i = 0; i < iters; ++i)
+    for (int k = 0; k < 10; ++k) acc[k] = _mm256_fmadd_ps(acc[k], m, ad);
+  float out[8];
+  __m256 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
+  _mm256_storeu_ps(out, s);
+  volatile float sink = out[0];
+  (void)sink;
+}
+
+[[gnu::target("avx512f")]] void fma_loop_avx512(long iters) {
+  __m512 acc[10];
+  for (int k = 0; k < 10; ++k) acc[k] = _mm512_set1_ps(float(k));
+  const __m512 m = _mm512_set1_ps(0.999999f), ad = _mm512_set1_ps(1e-7f);
+  for (long i = 0; i < iters; ++i)
+    for (int k = 0; k < 10; ++k) acc[k] = _mm512_fmadd_ps(acc[k], m, ad);
+  __m512 s = acc[0];
+  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
+  volatile float sink = _mm512_reduce_add_ps(s);
+  (void)sink;
+}
+
+double fma_gflops(int threads, Isa isa) {
+  if (isa == Isa::avx512) return fma_gflops_with(threads, 16, fma_loop_avx512);
+  return fma_gflops_with(threads, 8, fma_loop_avx2);
+}
+
+// The machine's two roofs for one thread count and ISA (same run): STREAM triad GB/s, FMA GFLOP/s.
+struct Roofs {
+  double gbps = 0, gflops = 0;
+};
+
+// A case's bounds from its bytes and flops per frame: fps at STREAM speed, fps at the FMA peak, and
+// the achieved fraction of the lower.
+nlohmann::json bounds_json(double bytes, double flops, double fps, const Roofs& roof) {
+  const double bw = roof.gbps * 1e9 / bytes, fl = roof.gflops * 1e9 / flops, lower = std::min(bw, fl);
+  return {{"bandwidth_bound_fps", bw},
+          {"flop_bound_fps", fl},
+          {"bound", bw < fl ? "bandwidth" : "flops"},
+          {"fraction_of_bound", fps / lower},
+          {"roof_gbps", roof.gbps},
+          {"roof_gflops", roof.gflops}};
 }
 
 struct Scenario {
@@ -294,9 +335,110 @@ std::pair<CaseResult, CaseResult> run_side_by_side(ShadeEngine& a, Scenario& sa,
   return {median(ra), median(rb)};
 }
 
-}  // namespace
 
-void run_bench(const BenchArgs& a) {
+// The roofline of a bench JSON as SVG: per case (CPU) its arithmetic intensity (flops / bytes per
+// frame) against its achieved GFLOP/s, under the roofs min(FMA, STREAM × intensity) of the same run
+// for each thread count and ISA measured.
+void write_roofline_svg(const nlohmann::json& j, const std::string& path) {
+  struct Point {
+    double x, y;
+    std::string label, colour;
+    bool baseline;
+  };
+  std::vector<Point> points;
+  std::vector<std::tuple<double, double, std::string>> roofs;  // gbps, gflops, label
+  const auto colour_of = [](const std::string& isa) {
+    return isa == "avx512" ? std::string("#c0392b") : isa == "avx2" ? std::string("#2471a3") : std::string("#7d7d7d");
+  };
+  for (const auto& c : j.at("cases")) {
+    if (c.value("path", "") != "cpu" || !c.contains("roof_gbps")) continue;
+    const std::string isa = c.value("isa", "avx2"), t = std::to_string(c["threads"].get<int>());
+    const std::string label = c["name"].get<std::string>() + " " + t + "t " + isa;
+    points.push_back({c["flops_per_frame"].get<double>() / c["bytes_per_frame"].get<double>(),
+                      c["achieved_gflops"].get<double>(), label, colour_of(isa), false});
+    if (c.contains("baseline_fps"))
+      points.push_back({c["baseline_flops_per_frame"].get<double>() / c["baseline_bytes_per_frame"].get<double>(),
+                        c["baseline_fps"].get<double>() * c["baseline_flops_per_frame"].get<double>() / 1e9,
+                        label + " (baseline)", colour_of(isa), true});
+    const std::tuple<double, double, std::string> roof{c["roof_gbps"].get<double>(), c["roof_gflops"].get<double>(),
+                                                       t + " thread" + (t == "1" ? "" : "s") + ", " + isa};
+    if (std::find(roofs.begin(), roofs.end(), roof) == roofs.end()) roofs.push_back(roof);
+  }
+  if (points.empty()) fail(path, "roofline: the bench JSON has no CPU cases with bounds");
+  double x0 = 1e300, x1 = 0, y0 = 1e300, y1 = 0;
+  for (const Point& p : points) x0 = std::min(x0, p.x), x1 = std::max(x1, p.x), y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+  for (const auto& [bw, fl, l] : roofs) x0 = std::min(x0, fl / bw), x1 = std::max(x1, fl / bw), y1 = std::max(y1, fl);
+  x0 = std::pow(10, std::floor(std::log10(x0)) - 0.3), x1 = std::pow(10, std::ceil(std::log10(x1)) + 0.3);
+  y0 = std::pow(10, std::floor(std::log10(y0))), y1 = std::pow(10, std::ceil(std::log10(y1)));
+  const double W = 860, H = 540, L = 70, R = 300, T = 40, B = 60;
+  const auto X = [&](double x) { return L + (W - L - R) * std::log10(x / x0) / std::log10(x1 / x0); };
+  const auto Y = [&](double y) { return H - B - (H - T - B) * std::log10(y / y0) / std::log10(y1 / y0); };
+  std::string svg;
+  char buf[512];
+  const auto add = [&](const char* fmt, auto... args) {
+    std::snprintf(buf, sizeof buf, fmt, args...);
+    svg += buf;
+  };
+  add("<svg xmlns='http://www.w3.org/2000/svg' width='%.0f' height='%.0f' font-family='sans-serif' font-size='11'>\n", W, H);
+  add("<rect width='100%%' height='100%%' fill='white'/>\n");
+  add("<text x='%.0f' y='22' font-size='14'>Roofline: %s %s model, %s (STREAM %.1f GB/s, FMA %.1f GFLOP/s, same run)</text>\n",
+      L, j.value("kind", "").c_str(), j.value("target", "").c_str(), j.value("storage", "").c_str(),
+      j["machine"].value("stream_gbps", 0.0), j["machine"].value("fma_gflops", 0.0));
+  for (double d = x0; d <= x1 * 1.0001; d *= 10) {
+    add("<line x1='%.1f' y1='%.0f' x2='%.1f' y2='%.0f' stroke='#ddd'/>\n", X(d), T, X(d), H - B);
+    add("<text x='%.1f' y='%.0f' text-anchor='middle'>%g</text>\n", X(d), H - B + 16, d);
+  }
+  for (double d = y0; d <= y1 * 1.0001; d *= 10) {
+    add("<line x1='%.0f' y1='%.1f' x2='%.0f' y2='%.1f' stroke='#ddd'/>\n", L, Y(d), W - R, Y(d));
+    add("<text x='%.0f' y='%.1f' text-anchor='end'>%g</text>\n", L - 6, Y(d) + 4, d);
+  }
+  add("<text x='%.0f' y='%.0f' text-anchor='middle'>arithmetic intensity (flop / byte per frame)</text>\n", (L + W - R) / 2,
+      H - 18);
+  add("<text x='16' y='%.0f' transform='rotate(-90 16 %.0f)' text-anchor='middle'>GFLOP/s</text>\n", (T + H - B) / 2,
+      (T + H - B) / 2);
+  double ly = T + 10;
+  for (const auto& [bw, fl, label] : roofs) {
+    const double ridge = fl / bw;
+    const bool dashed = label.rfind("1 thread,", 0) == 0;
+    add("<polyline fill='none' stroke='#333' stroke-width='1.5' %s points='%.1f,%.1f %.1f,%.1f %.1f,%.1f'/>\n",
+        dashed ? "stroke-dasharray='5,4'" : "", X(x0), Y(std::max(y0, bw * x0)), X(ridge), Y(fl), X(x1), Y(fl));
+    add("<text x='%.1f' y='%.1f'>%s: %.0f GFLOP/s</text>\n", X(x1) - 150, Y(fl) - 4, label.c_str(), fl);
+  }
+  for (const Point& p : points) {
+    if (p.baseline)
+      add("<rect x='%.1f' y='%.1f' width='8' height='8' fill='none' stroke='%s' stroke-width='1.5'/>\n", X(p.x) - 4,
+          Y(p.y) - 4, p.colour.c_str());
+    else add("<circle cx='%.1f' cy='%.1f' r='4.5' fill='%s'/>\n", X(p.x), Y(p.y), p.colour.c_str());
+    add("<text x='%.0f' y='%.0f' fill='%s'>%s: %.1f GFLOP/s</text>\n", W - R + 12, ly, p.colour.c_str(), p.label.c_str(), p.y);
+    add("<line x1='%.1f' y1='%.1f' x2='%.0f' y2='%.0f' stroke='%s' stroke-opacity='0.25'/>\n", X(p.x), Y(p.y), W - R + 10,
+        ly - 4, p.colour.c_str());
+    ly += 14;
+  }
+  add("<text x='%.0f' y='%.0f'>dots: the model; squares: the baseline; dashed roofs: 1 thread</text>\n", L, H - 4);
+  svg += "</svg>\n";
+  write_file_atomic(path, std::vector<std::uint8_t>(svg.begin(), svg.end()));
+  std::printf("wrote %s\n", path.c_str());
+}
+
+// zhskin bench's options beyond BenchArgs (stages.hpp, shared with zhskin demo).
+struct BenchOptions {
+  std::string isa;         // kernels to measure ("" = default_isa(), "all", or a comma list)
+  std::string plot, from;  // roofline SVG to write; a saved bench JSON to plot instead of measuring
+};
+
+void run_bench(const BenchArgs& a, const BenchOptions& o) {
+  if (!o.from.empty()) {  // replot a saved bench JSON, measure nothing
+    if (o.plot.empty()) fail("", "bench: --from needs --plot");
+    const std::vector<std::uint8_t> bytes = read_file(o.from);
+    nlohmann::json saved;
+    try {
+      saved = nlohmann::json::parse(bytes.begin(), bytes.end());
+    } catch (const std::exception& e) {
+      fail(o.from, std::string("not a bench JSON: ") + e.what());
+    }
+    write_roofline_svg(saved, o.plot);
+    return;
+  }
   bool want_cpu = false, want_gpu = false;
   for (std::size_t b = 0; b <= a.paths.size();) {
     const std::size_t e = std::min(a.paths.find(',', b), a.paths.size());
@@ -317,109 +459,144 @@ void run_bench(const BenchArgs& a) {
   }
   const EnvironmentMap env = load_environment(a.env);  // every input read before the machine is measured
   const int all = tbb::info::default_concurrency();
+  // The ISAs to measure: --isa (a list, or all), else the one the engine picks (ZHSKIN_ISA or the best).
+  std::vector<Isa> isas;
+  if (o.isa.empty()) {
+    isas.push_back(default_isa());
+  } else if (o.isa == "all") {
+    for (Isa isa : available_isas()) isas.insert(isas.begin(), isa);  // best first
+  } else {
+    for (std::size_t b = 0; b <= o.isa.size();) {
+      const std::size_t e = std::min(o.isa.find(',', b), o.isa.size());
+      const std::string name = o.isa.substr(b, e - b);
+      const std::optional<Isa> isa = parse_isa(name);
+      if (!isa) fail("", "bench: unknown ISA '" + name + "' in --isa (expected scalar, avx2, avx512 or all)");
+      if (!isa_supported(*isa)) fail("", "bench: ISA " + name + " is not available on this machine");
+      isas.push_back(*isa);
+      b = e + 1;
+    }
+  }
   nlohmann::json j;
   std::printf("machine: measuring STREAM triad and FMA throughput (%d threads)...\n", all);
   const double stream = stream_triad_gbps(all), stream1 = stream_triad_gbps(1);
-  const double fma = fma_gflops(all), fma1 = fma_gflops(1);
+  const double fma = fma_gflops(all, Isa::avx2), fma1 = fma_gflops(1, Isa::avx2);
+  std::vector<std::string> available;
+  for (Isa isa : available_isas()) available.push_back(isa_name(isa));
   j["machine"] = {{"threads", all}, {"stream_gbps", stream}, {"stream_gbps_1thread", stream1},
-                  {"fma_gflops", fma}, {"fma_gflops_1thread", fma1}, {"isa", "avx2+fma (x86-64-v3)"}};
-  std::printf("  stream %.1f GB/s (1 thread %.1f), FMA %.1f GFLOP/s (1 thread %.1f)\n", stream, stream1, fma, fma1);
+                  {"fma_gflops", fma}, {"fma_gflops_1thread", fma1}, {"isa", isa_name(isas.front())},
+                  {"isas_available", available}, {"baseline_isa", "x86-64-v3"}};
+  double fma512 = 0, fma512_1 = 0;
+  if (isa_supported(Isa::avx512)) {
+    fma512 = fma_gflops(all, Isa::avx512), fma512_1 = fma_gflops(1, Isa::avx512);
+    j["machine"]["fma512_gflops"] = fma512;
+    j["machine"]["fma512_gflops_1thread"] = fma512_1;
+  }
+  std::printf("  stream %.1f GB/s (1 thread %.1f), FMA (AVX2) %.1f GFLOP/s (1 thread %.1f)", stream, stream1, fma, fma1);
+  if (fma512 > 0) std::printf(", FMA (AVX-512) %.1f GFLOP/s (1 thread %.1f)", fma512, fma512_1);
+  std::printf("\n");
+  const auto roofs = [&](int threads, Isa isa) {
+    const bool one = threads == 1;
+    return Roofs{one ? stream1 : stream, isa == Isa::avx512 ? (one ? fma512_1 : fma512) : (one ? fma1 : fma)};
+  };
   j["model_mb"] = double(model_file_bytes(model_path)) / 1e6;  // file bytes / 1e6, as everywhere
   j["vertices"] = model.vertex_count();
   j["target"] = model_target_name(model.target);
   j["kind"] = model.kind_name();
+  j["storage"] = model.storage == CoefficientStorage::f16 ? "f16" : "f32";
   j["lobes"] = model.lobes;
   j["features"] = model.feature_count();
   j["inputs"] = model.input_count();  // step-1 inputs u: the features, or [g(x); 1]
   j["params_per_vertex"] = model.params_per_vertex;
-  std::printf("model: %s target, %s, %zu vertices, %zu step-1 inputs x %d parameters per vertex\n",
+  std::printf("model: %s target, %s, %zu vertices, %zu step-1 inputs x %d parameters per vertex, %s coefficients\n",
               model_target_name(model.target), model.kind_name(), model.vertex_count(), model.input_count(),
-              model.params_per_vertex);
+              model.params_per_vertex, j["storage"].get<std::string>().c_str());
 
   Scenario sc;
   sc.model = &model;
   sc.base = project_environment(env);
   sc.box = bounding_box(model.character.rest_positions);
-  ShadeEngine engine(model);
-  j["model_coefficient_mb"] = engine.model_bytes_per_frame() / 1e6;  // step 1's tables as the engine reads them
   const double n = double(model.vertex_count());
   const Brdf probe = phong_brdf(16);
-  const double shade_flops_v = engine.shading_flops_per_vertex(probe, true);
   const double rt = raytrace_frame_seconds(model, sc);
   j["raytrace_frame_ms"] = rt * 1e3;
   std::printf("ray-traced visibility (Embree, 256 rays/vertex): %.2f ms per character frame\n", rt * 1e3);
 
   j["cases"] = nlohmann::json::array();
-  // The baseline (the paper's linear model): every CPU case measured alternately with the model.
-  std::unique_ptr<ShadeEngine> base_engine;
   Scenario base_sc = sc;
   if (baseline) {
-    base_engine = std::make_unique<ShadeEngine>(*baseline);
     base_sc.model = baseline.get();
     j["baseline"] = {{"file", baseline_path}, {"model_mb", double(model_file_bytes(baseline_path)) / 1e6},
                      {"kind", baseline->kind_name()}, {"target", model_target_name(baseline->target)},
-                     {"inputs", baseline->input_count()}, {"params_per_vertex", baseline->params_per_vertex}};
+                     {"inputs", baseline->input_count()}, {"params_per_vertex", baseline->params_per_vertex},
+                     {"storage", baseline->storage == CoefficientStorage::f16 ? "f16" : "f32"}};
   }
   const std::vector<std::size_t> cpu_crowds = want_cpu ? std::vector<std::size_t>{1, 16, 256} : std::vector<std::size_t>{};
-  for (std::size_t K : cpu_crowds) {
-    for (int threads : {1, all}) {
-      const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
-      CaseResult r, rb;
-      if (base_engine) std::tie(r, rb) = run_side_by_side(engine, sc, *base_engine, base_sc, K, threads, secs);
-      else r = run_case(engine, sc, K, threads, secs, true);
-      const CaseResult u = run_case(engine, sc, K, threads, secs / 2, false);
-      const double bytes = K == 1 ? engine.bytes_per_frame() : engine.crowd_bytes_per_frame(K);
-      const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
-      // The ray-traced frame, per character, plus our shading of it (same steps 2-5).
-      const double rt_frame = double(K) * rt + 1.0 / r.fps;
-      nlohmann::json cj = {{"name", K == 1 ? std::string("character") : "crowd_" + std::to_string(K)},
-                           {"characters", K},
-                           {"path", "cpu"},
-                           {"threads", threads},
-                           {"frames", r.frames},
-                           {"fps", r.fps},
-                           {"vertex_shades_per_s", r.fps * n * double(K)},
-                           {"bytes_per_frame", bytes},
-                           {"achieved_gbps", bytes * r.fps / 1e9},
-                           {"flops_per_frame", flops},
-                           {"achieved_gflops", flops * r.fps / 1e9},
-                           {"speedup_vs_raytrace", rt_frame * r.fps},
-                           {"unshadowed_fps", u.fps},
-                           {"cost_over_unshadowed", u.fps / r.fps}};
-      std::printf("%-10s K=%3zu threads=%d: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s, %.1f GFLOP/s, %.0fx vs "
-                  "ray tracing, %.2fx the unshadowed cost\n",
-                  cj["name"].get<std::string>().c_str(), K, threads, r.fps, r.fps * n * double(K),
-                  bytes * r.fps / 1e9, flops * r.fps / 1e9, rt_frame * r.fps, u.fps / r.fps);
-      if (base_engine) {
-        cj["baseline_fps"] = rb.fps;
-        cj["fps_over_baseline"] = r.fps / rb.fps;
-        std::printf("%-10s K=%3zu threads=%d: %9.1f fps the baseline (%s, %s): the model runs at %.2fx its rate\n", "",
-                    K, threads, rb.fps, baseline->kind_name(), model_target_name(baseline->target), r.fps / rb.fps);
+  for (Isa isa : isas) {
+    const ShadeOptions options{.storage = {}, .isa = isa};
+    ShadeEngine engine(model, options);
+    if (isa == isas.front()) j["model_coefficient_mb"] = engine.model_bytes_per_frame() / 1e6;  // as the engine reads them
+    const double shade_flops_v = engine.shading_flops_per_vertex(probe, true);
+    // The baseline (the paper's linear model): every CPU case measured alternately with the model.
+    std::unique_ptr<ShadeEngine> base_engine;
+    if (baseline) base_engine = std::make_unique<ShadeEngine>(*baseline, options);
+    for (std::size_t K : cpu_crowds) {
+      for (int threads : {1, all}) {
+        const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
+        CaseResult r, rb;
+        if (base_engine) std::tie(r, rb) = run_side_by_side(engine, sc, *base_engine, base_sc, K, threads, secs);
+        else r = run_case(engine, sc, K, threads, secs, true);
+        const CaseResult u = run_case(engine, sc, K, threads, secs / 2, false);
+        const double bytes = K == 1 ? engine.bytes_per_frame() : engine.crowd_bytes_per_frame(K);
+        const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
+        // The ray-traced frame, per character, plus our shading of it (same steps 2-5).
+        const double rt_frame = double(K) * rt + 1.0 / r.fps;
+        nlohmann::json cj = {{"name", K == 1 ? std::string("character") : "crowd_" + std::to_string(K)},
+                             {"characters", K},
+                             {"path", "cpu"},
+                             {"isa", isa_name(engine.isa())},
+                             {"threads", threads},
+                             {"frames", r.frames},
+                             {"fps", r.fps},
+                             {"vertex_shades_per_s", r.fps * n * double(K)},
+                             {"bytes_per_frame", bytes},
+                             {"achieved_gbps", bytes * r.fps / 1e9},
+                             {"flops_per_frame", flops},
+                             {"achieved_gflops", flops * r.fps / 1e9},
+                             {"speedup_vs_raytrace", rt_frame * r.fps},
+                             {"unshadowed_fps", u.fps},
+                             {"cost_over_unshadowed", u.fps / r.fps}};
+        cj.update(bounds_json(bytes, flops, r.fps, roofs(threads, isa)));
+        std::printf("%-10s K=%3zu threads=%d %-6s: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s, %.1f GFLOP/s; bounds "
+                    "%.0f fps (bandwidth), %.0f fps (flops): %.0f %% of the lower; %.0fx vs ray tracing, %.2fx the "
+                    "unshadowed cost\n",
+                    cj["name"].get<std::string>().c_str(), K, threads, isa_name(isa), r.fps, r.fps * n * double(K),
+                    bytes * r.fps / 1e9, flops * r.fps / 1e9, cj["bandwidth_bound_fps"].get<double>(),
+                    cj["flop_bound_fps"].get<double>(), 100 * cj["fraction_of_bound"].get<double>(), rt_frame * r.fps,
+                    u.fps / r.fps);
+        if (base_engine) {
+          const double bb = K == 1 ? base_engine->bytes_per_frame() : base_engine->crowd_bytes_per_frame(K);
+          const double bf = double(K) * (base_engine->synthesis_flops() + n * base_engine->shading_flops_per_vertex(probe));
+          cj["baseline_fps"] = rb.fps;
+          cj["fps_over_baseline"] = r.fps / rb.fps;
+          cj["baseline_bytes_per_frame"] = bb;
+          cj["baseline_flops_per_frame"] = bf;
+          nlohmann::json bj = bounds_json(bb, bf, rb.fps, roofs(threads, isa));
+          for (const char* key : {"bandwidth_bound_fps", "flop_bound_fps", "bound", "fraction_of_bound"})
+            cj[std::string("baseline_") + key] = bj[key];
+          std::printf("%-10s K=%3zu threads=%d %-6s: %9.1f fps the baseline (%s, %s), %.0f %% of its lower bound: the "
+                      "model runs at %.2fx its rate\n",
+                      "", K, threads, isa_name(isa), rb.fps, baseline->kind_name(), model_target_name(baseline->target),
+                      100 * bj["fraction_of_bound"].get<double>(), r.fps / rb.fps);
+        }
+        j["cases"].push_back(cj);
       }
-      j["cases"].push_back(cj);
-    }
-  }
-  // The single character with float16 coefficient storage (half the model bytes per frame).
-  if (want_cpu) {
-    ShadeEngine engine16(model, CoefficientStorage::f16);
-    for (int threads : {1, all}) {
-      const CaseResult r = run_case(engine16, sc, 1, threads, a.seconds, true);
-      const double bytes = engine16.bytes_per_frame();
-      const double flops = engine16.synthesis_flops() + n * shade_flops_v;
-      nlohmann::json cj = {{"name", "character_f16"}, {"characters", 1}, {"path", "cpu"}, {"threads", threads},
-                           {"frames", r.frames}, {"fps", r.fps}, {"vertex_shades_per_s", r.fps * n},
-                           {"bytes_per_frame", bytes}, {"achieved_gbps", bytes * r.fps / 1e9},
-                           {"flops_per_frame", flops}, {"achieved_gflops", flops * r.fps / 1e9},
-                           {"speedup_vs_raytrace", (rt + 1.0 / r.fps) * r.fps}};
-      std::printf("%-13s K=  1 threads=%d: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s (float16 coefficients)\n",
-                  "character_f16", threads, r.fps, r.fps * n, bytes * r.fps / 1e9);
-      j["cases"].push_back(cj);
     }
   }
   // Step 1 alone for the crowd of 256 as one matrix-matrix product (synthesize_crowd: the GPU
   // path's step 1 with --synthesis cpu) against the FMA bound. shade_crowd itself runs step 1
   // per vertex block inside its shading loop.
   if (want_cpu) {
+    ShadeEngine engine(model);
     const std::size_t K = 256, U = model.input_count();
     std::vector<float> inputs(K * U), params;
     InputScratch scratch;
@@ -441,8 +618,8 @@ void run_bench(const BenchArgs& a) {
       const double bound = threads == 1 ? fma1 : fma;
       j["crowd_256_synthesis"].push_back(
           {{"threads", threads}, {"ms", best * 1e3}, {"gflops", gflops}, {"fraction_of_fma", gflops / bound}});
-      std::printf("crowd of 256, step 1 alone (synthesize_crowd), %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of the "
-                  "FMA loop\n",
+      std::printf("crowd of 256, step 1 alone (synthesize_crowd, AVX2), %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of "
+                  "the AVX2 FMA loop\n",
                   threads, best * 1e3, gflops, 100 * gflops / bound);
     }
   }
@@ -459,13 +636,19 @@ void run_bench(const BenchArgs& a) {
     write_file_atomic(a.json, std::vector<std::uint8_t>(text.begin(), text.end()));
     std::printf("wrote %s\n", a.json.c_str());
   }
+  if (!o.plot.empty()) write_roofline_svg(j, o.plot);
 }
+
+}  // namespace
+
+void run_bench(const BenchArgs& a) { run_bench(a, BenchOptions{}); }
 
 namespace {
 
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("bench", "Frames per second of the CPU (and GPU) shading for one character and crowds");
   auto a = std::make_shared<BenchArgs>();
+  auto o = std::make_shared<BenchOptions>();
   cmd->add_option("MODEL", a->model, "Model file from zhskin fit (default: the default character, baked and fitted once into out/bench-cache)");
   cmd->add_option("--json", a->json, "Write the figures as JSON (docs/formats.md, Bench JSON)");
   cmd->add_option("--baseline", a->baseline,
@@ -477,7 +660,12 @@ ZHSKIN_COMMAND([](CLI::App& app) {
                   "Shading paths to measure, comma separated: cpu, gpu (the OpenGL 4.5 compute path; skipped "
                   "with a message when no device offers OpenGL 4.5)")
       ->capture_default_str();
-  cmd->callback([a] { run_bench(*a); });
+  cmd->add_option("--isa", o->isa,
+                  "Kernels to measure, comma separated: scalar, avx2, avx512, or all (default: the best this CPU "
+                  "runs, or ZHSKIN_ISA)");
+  cmd->add_option("--plot", o->plot, "Write the roofline of the CPU cases as SVG (with --from: of a saved bench JSON)");
+  cmd->add_option("--from", o->from, "With --plot: replot this bench JSON instead of measuring");
+  cmd->callback([a, o] { run_bench(*a, *o); });
 });
 
 }  // namespace
