@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "zhskin/bake.hpp"
+#include "zhskin/brdf.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/fit.hpp"
 #include "zhskin/pca.hpp"
@@ -107,6 +108,32 @@ int main(int argc, char** argv) try {
   const auto& held = rep.holdout.heldout;
   const double share = variance_share(model_sh(model, bake, held), bake.visibility, bake.vertex_count(), held,
                                       rep.holdout.clip_training);
+  // Per band l, and through the diffuse operator M_1 (what diffuse shading sees): the share of
+  // the held-out error against the clip training mean.
+  if (get("bands", "0") == "1") {
+    const std::vector<float> pred = model_sh(model, bake, held);
+    const std::size_t nv = bake.vertex_count();
+    std::vector<double> mean(nv * kShCoeffs, 0.0);
+    for (auto f : rep.holdout.clip_training)
+      for (std::size_t i = 0; i < mean.size(); ++i) mean[i] += bake.visibility[f * nv * kShCoeffs + i] / double(rep.holdout.clip_training.size());
+    const BrdfOperator M1 = phong_operator(1.0);
+    double num[5] = {}, den[5] = {};
+    for (std::size_t h = 0; h < held.size(); ++h)
+      for (std::size_t p = 0; p < nv; ++p) {
+        const float* v = bake.vis(held[h], p);
+        const float* e = &pred[(h * nv + p) * kShCoeffs];
+        float de[kShCoeffs], dm[kShCoeffs], me[kShCoeffs], mm[kShCoeffs];
+        for (int i = 0; i < kShCoeffs; ++i) de[i] = e[i] - v[i], dm[i] = float(mean[p * kShCoeffs + i]) - v[i];
+        M1.apply(de, me), M1.apply(dm, mm);
+        for (int i = 0; i < kShCoeffs; ++i) {
+          num[sh_band(i)] += double(de[i]) * de[i], den[sh_band(i)] += double(dm[i]) * dm[i];
+          num[4] += double(me[i]) * me[i], den[4] += double(mm[i]) * mm[i];
+        }
+      }
+    std::printf("per band share: %.4f %.4f %.4f %.4f, through M_1 %.4f (band energy of the variance: %.3g %.3g %.3g %.3g)\n",
+                num[0] / den[0], num[1] / den[1], num[2] / den[2], num[3] / den[3], num[4] / den[4], den[0], den[1],
+                den[2], den[3]);
+  }
   std::string settings;
   for (const auto& [k, v] : opt) settings += k + "=" + v + " ";
   std::printf("%s%s: %zu training poses (%zu clip), share %.4f, fit %.1f s (basis %.4f of the variance, code error %.4f)",

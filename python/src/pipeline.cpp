@@ -10,6 +10,7 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/eval.hpp"
+#include "zhskin/eval_lighting.hpp"
 #include "zhskin/fit.hpp"
 #include "zhskin/holdout.hpp"
 #include "zhskin/lighting.hpp"
@@ -209,7 +210,7 @@ Model run_fit(const Bake& bake, FitSettings s, int threads, bool progress) {
 // ---- evaluate --------------------------------------------------------------------------
 
 py::dict run_evaluate(const Model& model, const Bake& bake, const std::optional<FilePath>& env_path, int rays,
-                      int frames, int threads, bool progress) {
+                      int frames, int threads, bool progress, const std::vector<FilePath>& modes, int mode_lights) {
   if (frames < 1) throw Error("evaluate: frames must be >= 1");
   EvalReport rep;
   std::string text;
@@ -224,6 +225,13 @@ py::dict run_evaluate(const Model& model, const Bake& bake, const std::optional<
     s.progress = progress;
     rep = evaluate(model.model, model.model_mb(), view, env, s);
     text = eval_json(rep);
+    if (!modes.empty()) {  // as zhskin eval --modes: the shading modes sh, lights, hybrid per map
+      ShadingModesSettings ms;
+      for (const FilePath& f : modes) ms.maps.push_back(f.path);
+      ms.lights.lights = mode_lights;
+      ms.rays = rays, ms.shading_frames = frames, ms.progress = progress;
+      text = with_shading_modes(text, evaluate_shading_modes(model.model, view, ms));
+    }
   }
   py::dict d = py::module_::import("json").attr("loads")(text);
   // Beyond the CLI's JSON: the per-frame errors behind its means.
@@ -427,8 +435,11 @@ void bind_pipeline(py::module_& m) {
 
   m.def("evaluate", &run_evaluate, py::arg("model"), py::arg("bake"), py::kw_only(), py::arg("env") = py::none(),
         py::arg("rays") = 256, py::arg("frames") = 6, py::arg("threads") = 0, py::arg("progress") = false,
+        py::arg("modes") = std::vector<FilePath>{}, py::arg("mode_lights") = 1,
         "zhskin eval: every method against the bake and ray-traced ground truth at up to `frames` held-out frames, "
-        "`rays` per vertex and kernel, under env (default forest.exr). Returns the eval JSON as a dict, plus "
+        "`rays` per vertex and kernel, under env (default forest.exr); with `modes` (a list of maps) also the "
+        "shading modes sh, lights, hybrid on each (eval --modes, `mode_lights` lights per map; default: none). "
+        "Returns the eval JSON as a dict, plus "
         "frame_visibility_error (per method, per held-out frame) and fig3. Releases the GIL.");
 }
 

@@ -4,7 +4,7 @@ A thin layer over the C++ library (pybind11): every function calls the C++ API, 
 in and out as NumPy arrays (read-only views of the C++ data where the layout allows), and
 every zhskin error is raised as zhskin.Error (a RuntimeError) with zhskin's one-line message.
 """
-import numpy  # noqa: F401 (the extension needs NumPy: a missing one fails here, by name)
+import numpy as _numpy  # noqa: F401 (the extension needs NumPy: a missing one fails here, by name)
 
 from ._zhskin import *  # noqa: F401,F403
 from ._zhskin import Error, __version__  # noqa: F401

@@ -36,7 +36,7 @@ def test_its_numbers_are_the_cli_evals(notebook, cli, forest):
     out, numbers, _ = notebook
     cli_json = out / "cli_eval.json"
     status, text = run([cli, "eval", numbers["model"], "--bake", numbers["bake"], "--env", forest, "--rays",
-                        numbers["eval_rays"], "--frames", numbers["eval_frames"], "--json", cli_json])
+                        numbers["eval_rays"], "--frames", numbers["eval_frames"], "--modes", "none", "--json", cli_json])
     assert status == 0, text
     theirs = json.loads(cli_json.read_text())
     ours = dict(numbers["evaluate"])

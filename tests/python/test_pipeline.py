@@ -155,13 +155,19 @@ def strip_timings(report):
     for key in ("seconds", "refit_seconds"):
         report.pop(key)
     report["ground_truth"].pop("seconds")
+    modes = report.get("shading_modes", {})
+    for key in ("costs", "seconds"):
+        modes.pop(key, None)
+    for per_map in modes.get("maps", {}).values():
+        for key in ("truth_seconds", "prefilter_seconds"):
+            per_map.pop(key)
     return report
 
 
 def test_evaluate_equals_the_cli_eval(tube_model, tube_bake, work, cli, forest):
-    report = zhskin.evaluate(tube_model, tube_bake, env=forest, rays=32, frames=2)
+    report = zhskin.evaluate(tube_model, tube_bake, env=forest, rays=32, frames=2, modes=[forest])
     status, out = run([cli, "eval", work / "tube.zhmodel", "--bake", work / "tube.zhbake", "--env", forest,
-                       "--rays", 32, "--frames", 2, "--json", work / "tube_eval.json"])
+                       "--rays", 32, "--frames", 2, "--modes", forest, "--json", work / "tube_eval.json"])
     assert status == 0, out
     theirs = json.loads((work / "tube_eval.json").read_text())
     per_frame, fig3 = report.pop("frame_visibility_error"), report.pop("fig3")
