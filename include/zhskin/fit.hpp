@@ -84,7 +84,8 @@ struct FitSettings {
 };
 
 // The fit zhskin ships (the CLI's and the demo's default; docs/generalisation.md measures it):
-// the pose code model of the 16 SH coefficients, K = 64, geometric features, a 256-256 MLP,
+// the pose code model of the 16 SH coefficients, K = 64, geometric features, a 256-256 MLP trained
+// for 6000 Adam steps of 512 rows,
 // float16 coefficients. FitSettings{} itself is the paper's linear 2-lobe model.
 FitSettings shipped_fit_settings();
 // The paper's global linear 2-lobe model (axis-angle features) on the clip frames alone: the

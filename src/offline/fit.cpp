@@ -438,6 +438,11 @@ FitSettings shipped_fit_settings() {
   s.target = ModelTarget::sh;
   s.features = FeatureEncoding::geometric;
   s.storage = CoefficientStorage::f16;
+  // Measured on the default character's shipped bake, blocks:20 (docs/generalisation.md):
+  // 6000 steps of 512 rows leave 0.118 of the held-out variance and 0.048 diffuse error,
+  // against 0.129 and 0.051 at the library's 3000 x 256, for about twice the fit time.
+  s.mlp.steps = 6000;
+  s.mlp.batch = 512;
   return s;
 }
 
