@@ -27,7 +27,6 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 const char* kDefaultCharacter = "/usr/share/assimp/models/X/BCN_Epileptic.X";
-const char* kDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
 std::string hex(std::uint64_t v) {
   char b[17];
@@ -45,7 +44,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 
 struct DemoOptions {
-  std::string out = "out/demo", character = kDefaultCharacter, env = kDefaultEnv;
+  std::string out = "out/demo", character = kDefaultCharacter, env = zhskin::kDefaultEnvironmentMap;
   std::vector<std::string> animations, clips;
   int frames = 120, rays = 1024;
   std::string holdout = zhskin::kDefaultHoldout, augment = zhskin::kDefaultBakeAugment, model = "pose-code";

@@ -15,7 +15,6 @@
 namespace zhskin::cli {
 
 namespace {
-const char* kEvalDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 }
 
 EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
@@ -23,7 +22,7 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
                      int threads, bool quiet, const ShadingModesSettings& modes) {
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
-  const std::string env_file = env_path.empty() ? kEvalDefaultEnv : env_path;
+  const std::string env_file = env_path.empty() ? std::string(kDefaultEnvironmentMap) : env_path;
   const EnvironmentMap env = load_environment(env_file);  // fails first: cheap
   const PoseModel model = load_model(model_path);
   const Bake bake = evaluation_view(load_bake(bake_path), model.holdout, !quiet && interactive_terminal());
@@ -65,13 +64,12 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
 }  // namespace zhskin::cli
 
 namespace {
-const char* kEvalWorldDir = "/usr/share/blender/datafiles/studiolights/world/";
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Evaluate a model: visibility and shading error against ray-traced ground truth");
   struct Args {
     std::string model, bake, env, json, plots;
     int rays = 256, frames = 6, threads = 0;
-    std::vector<std::string> modes = {std::string(kEvalWorldDir) + "forest.exr", std::string(kEvalWorldDir) + "city.exr"};
+    std::vector<std::string> modes = {std::string(zhskin::kBlenderWorldDir) + "forest.exr", std::string(zhskin::kBlenderWorldDir) + "city.exr"};
     int mode_lights = 1, mode_pieces = 16;
   };
   auto a = std::make_shared<Args>();

@@ -18,10 +18,9 @@
 namespace zhskin::cli {
 namespace {
 
-const char* kShadeDefaultEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
 struct ShadeArgs {
-  std::string model, animation, env = kShadeDefaultEnv, brdf = "phong:16", camera, output;
+  std::string model, animation, env = zhskin::kDefaultEnvironmentMap, brdf = "phong:16", camera, output;
   double time = 0;
   bool no_shadows = false;
 };

@@ -8,6 +8,7 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/eval_lighting.hpp"
 #include "zhskin/fit.hpp"
+#include "zhskin/lighting.hpp"
 #include "zhskin/lights.hpp"
 #include "zhskin/render.hpp"
 
@@ -65,7 +66,7 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
 // zhskin bench (cmd_bench.cpp): frames per second of the shading paths beside the machine's
 // own limits; model "" = the default character, baked and fitted once into out/bench-cache.
 struct BenchArgs {
-  std::string model, json, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+  std::string model, json, env = kDefaultEnvironmentMap;
   std::string baseline;            // a second model measured alternately with `model` ("" = none)
   double seconds = 1.0;            // per case (at least)
   std::string paths = "cpu,gpu";   // which shading paths to measure
@@ -76,7 +77,7 @@ void run_bench(const BenchArgs& args);
 // its per-vertex shades; --compare puts unshadowed | zhskin | ray-traced truth side by side.
 struct RenderArgs {
   std::string baseline;  // --compare: a second model (the paper's) in the first panel instead of unshadowed
-  std::string model, animation, env = "/usr/share/blender/datafiles/studiolights/world/forest.exr",
+  std::string model, animation, env = kDefaultEnvironmentMap,
                                 brdf = "phong:16", camera, up, output;
   double time = 0;
   int frames = 0;  // 0: one image at --time

@@ -55,7 +55,6 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kPi = 3.14159265358979323846;
 const char* kWorldDir = "/usr/share/blender/datafiles/studiolights/world";
-const char* kDefaultMap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 constexpr float kPanelWidth = 330;
 
 // The model with only its first `lobes` lobes (lobe 1 first in every encoding, zh.hpp): the
@@ -369,7 +368,7 @@ void run_view(const ViewOptions& o) {
   // Everything that can fail on bad input, before any window opens.
   v.model = std::make_unique<PoseModel>(load_model(o.model));
   const Character& c = v.model->character;
-  const std::string first_map = o.env.empty() ? kDefaultMap : o.env;
+  const std::string first_map = o.env.empty() ? std::string(kDefaultEnvironmentMap) : o.env;
   v.envs.push_back({first_map, project_environment(load_environment(first_map))});
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(kWorldDir, ec))

@@ -33,6 +33,11 @@ using ShLighting = Eigen::Matrix<double, kShCoeffs, 3>;
 // Largest map accepted (texels), to refuse absurd sizes before allocating.
 inline constexpr long long kMaxEnvironmentTexels = 1LL << 27;
 
+// The environment maps every command defaults to: Blender's CC0 studio-light worlds (Debian's
+// blender-data), forest.exr unless a command says otherwise.
+inline constexpr const char kBlenderWorldDir[] = "/usr/share/blender/datafiles/studiolights/world/";
+inline constexpr const char kDefaultEnvironmentMap[] = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+
 // Loads an .exr (tinyexr) or .hdr (stb_image) map. Throws Error naming the file for a
 // missing, unreadable, truncated, non-float, empty, absurdly large or non-finite map.
 // Negative texels (some EXR encoders leave tiny negatives) are clamped to 0.

@@ -55,7 +55,7 @@ inline void sh_eval_unit(T x, T y, T z, T* out) {
 }
 
 // Evaluates the 16 basis functions at direction d (normalised here).
-// Throws std::invalid_argument for a zero-length or non-finite direction.
+// Throws zhskin::Error for a zero-length or non-finite direction.
 ShVector sh_eval(const Vec3& d);
 
 // Batched evaluation in structure-of-arrays layout: for n unit directions given as
@@ -76,7 +76,7 @@ struct ShRotation {
 };
 
 // Builds D(R) exactly. R must be a proper rotation (orthonormal, det +1, to 1e-6);
-// throws std::invalid_argument otherwise.
+// throws zhskin::Error otherwise.
 //
 // Method: for each band l, y_l(R u) = D_l y_l(u) for every u, so with 2l+1 fixed,
 // well-conditioned directions u_k, D_l = Y_l(R U) · Y_l(U)^-1, the inverse tabulated

@@ -71,7 +71,6 @@ class ThreadLimit {
 };
 
 // Blender's forest.exr: the CLI's default environment (eval, shade, render).
-inline constexpr const char* kDefaultEnvironment = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 
 void bind_character(py::module_& m);
 void bind_pipeline(py::module_& m);

@@ -217,7 +217,7 @@ py::dict run_evaluate(const Model& model, const Bake& bake, const std::optional<
   {
     py::gil_scoped_release nogil;
     ThreadLimit limit(threads);
-    const EnvironmentMap env = load_environment(env_path ? env_path->path : kDefaultEnvironment);  // fails first: cheap
+    const EnvironmentMap env = load_environment(env_path ? env_path->path : std::string(kDefaultEnvironmentMap));  // fails first: cheap
     const Bake view = evaluation_view(bake, model.model.holdout, progress);
     EvalSettings s;
     s.rays = rays;

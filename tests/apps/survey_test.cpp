@@ -44,7 +44,8 @@ TEST(Survey, FastSubsetOfTheTestModels) {
   const std::vector<std::string> files = {"X/anim_test.x", "glTF2/simple_skin/simple_skin.gltf", "SMD/triangle.smd",
                                           "MD5/SimpleCube.md5mesh", "Collada/library_animation_clips.dae",
                                           "MDL/MDL (HL1)/man01.mdl"};
-  std::string cmd = "SURVEY_DEMO_ARGS='--frames 8 --rays 64 --holdout every:4 --eval-frames 1 --eval-rays 32 "
+  std::string cmd = "SURVEY_DEMO_ARGS='--frames 8 --rays 64 --holdout every:4 --augment shuffle:20,box:20 --augment-rays 32 "
+                    "--eval-frames 1 --eval-rays 32 "
                     "--no-pictures --no-bench' SURVEY_TIMEOUT=120 " +
                     zhskin::test::source_dir() + "/scripts/survey-characters " + zhskin::test::cli_path() + " " + out;
   for (const auto& f : files) cmd += " '" + f + "'";
