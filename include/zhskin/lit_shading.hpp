@@ -81,6 +81,10 @@ LitEnvironment lit_environment(const EnvironmentMap& env, const LightExtractionS
 void add_prefiltered(LitEnvironment& env, const LitKernel& kernel, const PrefilterSettings& settings = {});
 // The environment turned by R (g(s) = L(Rᵀ s)): SH by D(R), lights by R, lookups by Rᵀ.
 LitEnvironment rotate_lit_environment(const LitEnvironment& env, const Mat3& R);
+// The same per frame without copying the maps: out's SH, lights and rotation become env's turned
+// by R (out's residual and prefiltered tables are left as they are: the fast path reads the
+// tables through FastLitFrame). Allocates nothing once out.lights has env's shape.
+void rotate_lit_lighting(const LitEnvironment& env, const Mat3& R, LitEnvironment& out);
 
 // ---- per vertex (the fast paths mirror these) ----------------------------------------------
 

@@ -36,6 +36,7 @@
 #include "zhskin/character.hpp"
 #include "zhskin/isa.hpp"
 #include "zhskin/lighting.hpp"
+#include "zhskin/lit_shading.hpp"
 #include "zhskin/model.hpp"
 #include "zhskin/runtime.hpp"
 
@@ -69,12 +70,42 @@ double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool s
 // code g(x) (pose_code.hpp) when the model has one.
 double synthesis_flops(const PoseModel& model);
 
+// The shading modes of lit_shading.hpp in the fast path (docs/lighting.md §8): the same math as
+// shade_lit_mesh, in float, per vertex on top of steps 0-5 (a = r or n, v* the step-3 visibility
+// in the lobe frame, Q = R Fᵀ, so that a = Qᵀ e_z and v·y(Fᵀω) = v*·y(Qω)):
+//   lights: S(v, L̃_res) + Σ_j V_j Σ_k E_jk ρ(ω_jk·a)
+//   hybrid: P(Rᵀa) ⊙ clamp(S(v, L̃_res) / S(1, L̃_res), 0, 1) + Σ_j V_j Σ_k E_jk ρ(ω_jk·a)
+// S(1) from the step-5 axes the vertex already evaluates (t = √(4π) M e_0 is zonal: 4 values);
+// ρ exact (Phong (α+1)/(2π) z^α by a polynomial log2/exp2, diffuse and translucency's front
+// z/π, i.e. Phong α = 1); V_j the caller's value clamped to [0, 1], or clamp(v*·y(Qω_j), 0, 1)
+// (0 for ω_j·n <= 0; with shadows off [ω_j·n > 0]); P looked up bilinearly in the equirect
+// table(s) as PrefilteredEnvironment::lookup, at Rᵀa (R = LitEnvironment::rotation).
+// Translucency: hybrid + τ (P(-n) + Σ E max(0, -ω·n)/π), lights + the SH back term of the
+// residual + τ Σ E max(0, -ω·n)/π. Kernel BRDFs are not supported here (Error).
+struct FastLitFrame {
+  LightingMode mode = LightingMode::hybrid;  // sh: the plain path with env->sh as the lighting
+  const LitEnvironment* env = nullptr;       // required: residual SH, lights, rotation (world frame)
+  // hybrid: the residual prefiltered for the BRDF, one of the two: a Phong chain (the two levels
+  // bracketing α mixed in log(α+1) as PhongPrefilterChain::lookup; diffuse and translucency at
+  // α = 1), or the kernel's own table (LitEnvironment::prefiltered_for). Built from env->residual.
+  const PhongPrefilterChain* chain = nullptr;
+  const PrefilteredEnvironment* prefiltered = nullptr;
+  // vertex_count × lights values (vertex after vertex; a crowd: character after character), used
+  // clamped to [0, 1] (e.g. LightShadows::trace); empty: the SH visibility at each light.
+  std::span<const float> light_visibility = {};
+};
+
+// At most this many lights, and pieces over all lights, per frame in the fast lit modes.
+inline constexpr int kMaxFastLights = 8;
+inline constexpr int kMaxFastLightPieces = 128;
+
 // What changes per frame besides the pose.
 struct FastShadeFrame {
-  ShLighting lighting = ShLighting::Zero();  // world frame
+  ShLighting lighting = ShLighting::Zero();  // world frame (ignored when lit is set: env's SH)
   Vec3 eye = Vec3(0, 0, 5);                  // local viewer (view-dependent modes)
   const Brdf* brdf = nullptr;                // required
   bool shadows = true;                       // false: the unoccluded hemisphere about n
+  const FastLitFrame* lit = nullptr;         // the lit modes (above); null: today's SH shading
 };
 
 // The per-frame constants of steps 2-5 (float), shared by the CPU block loop

@@ -10,6 +10,7 @@
 #include <algorithm>
 
 #include "gpu_shade_detail.hpp"
+#include "zhskin/error.hpp"
 #include "zhskin/runtime.hpp"
 #include "zhskin/sh_axes.hpp"
 
@@ -38,6 +39,9 @@ void put_matrix(std::vector<float>& c, int at, const M& m) {  // row-major
 }  // namespace
 
 int frame_constants(const PoseModel& model, const FastShadeFrame& f, std::vector<float>& c) {
+  if (f.lit != nullptr)
+    fail("", "GPU shade: the lit modes (lights, hybrid) are not implemented on the GPU path (docs/lighting.md §8); "
+             "use the CPU ShadeEngine");
   const fast::FrameConsts k = fast::make_consts(model, f);  // validates the frame
   c.assign(kConstCount, 0.0f);
   put(c, kConstM0, k.m0);

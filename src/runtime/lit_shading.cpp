@@ -91,6 +91,23 @@ LitEnvironment rotate_lit_environment(const LitEnvironment& env, const Mat3& R) 
   return out;
 }
 
+void rotate_lit_lighting(const LitEnvironment& env, const Mat3& R, LitEnvironment& out) {
+  out.sh = rotate_lighting(env.sh, R);
+  out.residual_sh = rotate_lighting(env.residual_sh, R);
+  out.lights.resize(env.lights.size());
+  for (std::size_t j = 0; j < env.lights.size(); ++j) {
+    const EnvironmentLight& a = env.lights[j];
+    EnvironmentLight& b = out.lights[j];
+    b.solid_angle = a.solid_angle, b.power = a.power, b.radius = a.radius, b.spread = a.spread;
+    b.share = a.share, b.peak = a.peak, b.texels = a.texels;
+    b.direction = (R * a.direction).normalized();
+    b.samples.resize(a.samples.size());
+    for (std::size_t k = 0; k < a.samples.size(); ++k)
+      b.samples[k] = LightSample{(R * a.samples[k].direction).normalized(), a.samples[k].power};
+  }
+  out.rotation = R * env.rotation;
+}
+
 double sh_visibility_at(const ShVector& v, const Mat3& frame, const Vec3& omega) {
   if (!(omega.dot(frame.col(2)) > 0)) return 0.0;
   const Vec3 l = frame.transpose() * omega;

@@ -257,9 +257,25 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
 void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame,
                              Threading threading) const {
   const bool given_params = jobs[0].params != nullptr;
+  // The lit modes (FastLitFrame): the residual's SH through steps 2-5, the lit terms after step 5
+  // (sh: the map's SH, nothing else). Built on the stack: nothing allocated.
+  FastShadeFrame f = frame;
+  fast::LitConsts lit;
+  const fast::LitConsts* litp = nullptr;
+  if (frame.lit != nullptr) {
+    if (frame.lit->env == nullptr) fail("", "fast lit shading: no lit environment");
+    if (frame.lit->mode == LightingMode::sh) {
+      f.lighting = frame.lit->env->sh;
+    } else {
+      lit = fast::make_lit_consts(frame, n_, jobs.size());
+      f.lighting = frame.lit->env->residual_sh;
+      litp = &lit;
+    }
+  }
   // Given parameters are in the model's own form (SH coefficients for SH targets).
-  const fast::FrameConsts consts = fast::make_consts(
-      *model_, frame, zonal_rows_ && !given_params ? fast::ShRows::zonal : fast::ShRows::visibility);
+  fast::FrameConsts consts =
+      fast::make_consts(*model_, f, zonal_rows_ && !given_params ? fast::ShRows::zonal : fast::ShRows::visibility);
+  if (litp != nullptr && lit.hybrid) consts.translucent = false;  // hybrid's back is τ P(-n)
   fast::BlockJob job;
   job.c = &consts;
   job.z = &fast::zonal_tables();
@@ -268,6 +284,7 @@ void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const Fas
   job.n = n_;
   job.chars = jobs.data();
   job.K = jobs.size();
+  job.lit = litp;
   const fast::Kernels& k = kernels_of(kernels_);
   fast::for_block_ranges((n_ + W - 1) / W, threading,
                          [&](std::size_t b0, std::size_t b1) { k.shade_blocks(job, b0, b1); });

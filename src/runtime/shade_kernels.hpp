@@ -87,6 +87,33 @@ inline std::size_t row_layout_index(std::size_t block_base, std::size_t rows, in
   return block_base + (std::size_t(q0) * rows + row * nq + std::size_t(q - q0)) * W + std::size_t(lane);
 }
 
+// The lit modes' per-frame constants (FastLitFrame, runtime_fast.hpp; shade_fast_lit.cpp builds
+// them): the light terms' kernel, the lights and their pieces, the prefiltered residual's levels.
+struct LitLevel {
+  const float* rgb = nullptr;  // PrefilteredEnvironment::map: width × height × 3
+  int width = 0, height = 0;
+  float weight = 0;            // its share of P (the chain's log(α+1) mix)
+};
+struct LitConsts {
+  bool hybrid = false;       // else the lights mode
+  bool translucent = false;  // §6's back terms (hybrid: τ P(-n) here; lights: the SH back in FrameConsts)
+  bool hemisphere = false;   // shadows off: V_j = [ω_j·n > 0]
+  float tau = 0;
+  float alpha = 1, norm = 0;  // ρ(z) = norm · z^α for z > 0 (Phong; diffuse: α = 1, norm = 1/π)
+  float open_t[4] = {};       // S(1)'s transfer t = √(4π) M e_0: t_{l(l+1)} = √(4π) M[l(l+1)][0]
+  int lights = 0;
+  float dir[kMaxFastLights][3] = {};  // ω_j, world
+  int first[kMaxFastLights + 1] = {};  // light j's pieces [first[j], first[j + 1])
+  float pdir[kMaxFastLightPieces][3] = {}, ppow[kMaxFastLightPieces][3] = {};  // ω_jk, E_jk
+  float to_map[3][3] = {};  // rotationᵀ: world -> map direction (row-major)
+  int levels = 0;
+  LitLevel level[2];
+  const float* vis = nullptr;  // caller's V: (character × n + vertex) × lights, or null
+};
+// Validates a frame's lit part and builds its constants (Error naming the problem). characters:
+// how many characters the call shades (the visibility array's length is characters × n × lights).
+LitConsts make_lit_consts(const FastShadeFrame& frame, std::size_t n, std::size_t characters);
+
 // Steps 0-5 for blocks [b0, b1) of K characters (blocks outer, characters inner, kCrowdChunk
 // characters per step-1 pass: a block's rows are read once per frame for all characters).
 struct BlockJob {
@@ -97,6 +124,7 @@ struct BlockJob {
   std::size_t n = 0;
   const CharacterJob* chars = nullptr;
   std::size_t K = 0;
+  const LitConsts* lit = nullptr;  // the lit modes, or null
 };
 
 struct Kernels {

@@ -501,6 +501,10 @@ ZH_LANES void add_back_term(const FrameConsts& c, const VertexLanes& x, RgbLanes
   for (int i = 0; i < W; ++i) add_back_term_lane(c, x, i, out);
 }
 
+// ---- the lit modes (after step 5) ---------------------------------------------------------------
+
+#include "shade_lit_lanes.inl"
+
 // ---- step 0: skinning ------------------------------------------------------------------------
 
 // Linear blend skinning of block b (METHOD.md §2, §5 step 0): M = Σ_j w_j S_j over the block's bones
@@ -654,8 +658,10 @@ void gather_block(const float* params, int d, std::size_t n, std::size_t base, P
 
 // Steps 2-5 and §6 for the lanes x (lanes past count are computed on the last vertex and not
 // written); P holds the lanes' parameters (ignored when c.hemisphere). rgb: the block's first vertex.
-void shade_lanes(const FrameConsts& c, const ZonalTables& z, const VertexLanes& x, const ParamBlock& P, int count,
-                 float* rgb) {
+// lit: the lit modes' terms (shade_lit_lanes.inl), or null; vis: the caller's light visibility
+// for the block's first vertex, or null.
+void shade_lanes(const FrameConsts& c, const LitConsts* lit, const ZonalTables& z, const VertexLanes& x,
+                 const ParamBlock& P, int count, const float* vis, float* rgb) {
   RotationLanes R;  // step 2
   if (c.view) reflection_rotation(c, x, R);
   else identity_rotation(R);
@@ -667,10 +673,11 @@ void shade_lanes(const FrameConsts& c, const ZonalTables& z, const VertexLanes& 
   apply_operator(c, v, t);
   RotationLanes Q;  // step 5
   world_to_lobe_frame(R, x, Q);
-  RgbLanes s;
-  shade_lighting(c, z, Q, t, s);
-  if (c.translucent) add_back_term(c, x, s);  // §6
-  // (A per-vertex extra term, e.g. a directional light with its own visibility, adds to s here.)
+  RgbLanes s, open;
+  if (lit != nullptr && lit->hybrid) shade_lighting_open(c, *lit, z, Q, t, s, open);  // and S(1)
+  else shade_lighting(c, z, Q, t, s);
+  if (c.translucent) add_back_term(c, x, s);  // §6 (hybrid: off in c, τ P(-n) instead)
+  if (lit != nullptr) add_lit_terms(*lit, x, Q, v, open, vis, count, s);
   for (int i = 0; i < count; ++i) rgb[3 * i] = s.c[0][i], rgb[3 * i + 1] = s.c[1][i], rgb[3 * i + 2] = s.c[2][i];
 }
 
@@ -702,7 +709,10 @@ void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
         VertexLanes x;
         if (ch[j].mats != nullptr) skin_lanes(*job.skin, ch[j].mats, b, x);
         else load_vertices(*ch[j].mesh, base, x);
-        shade_lanes(c, *job.z, x, P[j], count, ch[j].rgb + 3 * base);
+        const float* vis = nullptr;  // the caller's light visibility: (character × n + vertex) × lights
+        if (job.lit != nullptr && job.lit->vis != nullptr)
+          vis = job.lit->vis + ((k0 + std::size_t(j)) * job.n + base) * std::size_t(job.lit->lights);
+        shade_lanes(c, job.lit, *job.z, x, P[j], count, vis, ch[j].rgb + 3 * base);
       }
     }
   }
