@@ -87,3 +87,43 @@ TEST(ShadeAlloc, ShadeAllocatesNothingAfterTheFirstFrame) {
     }
   }
 }
+
+// The lit modes (FastLitFrame) too: hybrid with the SH visibility at the light and with the
+// caller's visibility array, lights mode, Phong α on and between chain levels, translucency.
+TEST(ShadeAlloc, LitModesAllocateNothingAfterTheFirstFrame) {
+  const Character c = make_bending_tube({.segments = 24, .rings = 13}).character;
+  SyntheticModelOptions o;
+  o.target = ModelTarget::sh;
+  o.code_outputs = 9;
+  const PoseModel model = synthetic_model(c, o);
+  EnvironmentMap map;
+  map.width = 64, map.height = 32;
+  for (int y = 0; y < map.height; ++y)
+    for (int x = 0; x < map.width; ++x) {
+      const float sun = x == 20 && y == 9 ? 500.0f : 0.0f;
+      map.rgb.insert(map.rgb.end(), {1.0f + sun + 0.01f * x, 0.8f + sun, 0.6f + sun + 0.02f * y});
+    }
+  const LitEnvironment env = lit_environment(map, {});
+  const PhongPrefilterChain chain = phong_prefilter_chain(env.residual, {0, 1, 4, 16});
+  ShadeEngine engine(model);
+  std::vector<Eigen::Vector3f> rgb;
+  std::vector<Pose> poses;
+  for (int f = 0; f < 6; ++f) poses.push_back(sample_clip(c, c.clip("bend"), f / 5.0));
+  const std::vector<float> vis(model.vertex_count() * env.lights.size(), 0.5f);
+  const std::vector<Brdf> brdfs = {phong_brdf(4), phong_brdf(9), diffuse_brdf(), translucency_brdf(0.5)};
+  const auto frame = [&](int f, Threading threading) {
+    const FastLitFrame lit{.mode = f % 3 == 2 ? LightingMode::lights : LightingMode::hybrid, .env = &env,
+                           .chain = &chain, .light_visibility = f % 2 == 0 ? std::span<const float>(vis)
+                                                                           : std::span<const float>()};
+    const FastShadeFrame fr{.eye = Vec3(0.5, -2.5 + 0.1 * f, 1), .brdf = &brdfs[f % 4], .shadows = f % 5 != 4,
+                            .lit = &lit};
+    engine.shade(poses[f % 6], {}, fr, rgb, threading);
+  };
+  frame(0, Threading::parallel);
+  for (Threading threading : {Threading::serial, Threading::parallel}) {
+    const long n = allocations_in([&] {
+      for (int f = 1; f < 12; ++f) frame(f, threading);
+    });
+    EXPECT_EQ(n, 0) << (threading == Threading::serial ? " serial" : " parallel");
+  }
+}
