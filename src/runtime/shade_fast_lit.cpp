@@ -73,6 +73,7 @@ LitConsts make_lit_consts(const FastShadeFrame& frame, std::size_t n, std::size_
   k.tau = k.translucent ? float(brdf.tau) : 0.0f;
   // ρ about the lobe axis: Phong (α+1)/(2π) z^α; diffuse and translucency's front z/π (α = 1).
   const double alpha = brdf.mode == BrdfMode::kPhong ? brdf.alpha : 1.0;
+  if (alpha > 1e6) fail("", "fast lit shading: Phong α above 10^6 (the lanes' pow takes α·log2 z >= -10^8)");
   k.alpha = float(alpha);
   k.norm = float((alpha + 1) / (2 * kPi));
   for (int l = 0; l < 4; ++l) k.open_t[l] = float(std::sqrt(4 * kPi) * brdf.op.block(0, l, 0));

@@ -18,7 +18,7 @@ inline std::uint32_t as_bits(float f) {
   return b;
 }
 
-// log2 x for a normal x > 0: x = 2^e m, m in [√½, √2), ln m = 2 atanh(s), s = (m-1)/(m+1), |s| <= 0.172,
+// log2 x for a normal x > 0 (finite for any x >= 0): x = 2^e m, m in [√½, √2), ln m = 2 atanh(s), s = (m-1)/(m+1), |s| <= 0.172,
 // the series to s^9 (truncation < 1e-9).
 inline float log2_positive(float x) {
   const std::uint32_t b = as_bits(x);
@@ -32,23 +32,28 @@ inline float log2_positive(float x) {
   return e + ln * 1.44269504f;
 }
 
-// 2^y for y <= 0 (0 below -126): 2^n 2^f, n = floor(y), 2^f = √2 exp((f - ½) ln 2) by its series to
-// the 7th power (|x| <= 0.347: truncation < 1e-8).
+// 2^y for y ∈ [-1.3·10^8, 10^-6] (0 below -126): 2^n 2^f, n = floor(y), 2^f = √2 exp((f - ½) ln 2) by its
+// series to the 7th power (|x| <= 0.347: truncation < 1e-8). The float -> int conversion comes
+// first and every select after it (GCC does not vectorise a select feeding a conversion).
 inline float exp2_nonpositive(float y) {
-  const bool under = y < -126.0f;
-  y = under ? -126.0f : y;
-  const float fl = __builtin_floorf(y);
-  const float x = (y - fl - 0.5f) * 0.693147181f;
+  const int ti = int(y);  // in range: α <= 10^6, log2 z >= -127
+  const float tr = float(ti);
+  const bool down = tr > y;
+  const int n0 = down ? ti - 1 : ti;
+  const float x = (y - (down ? tr - 1 : tr) - 0.5f) * 0.693147181f;
   const float p =
       1 + x * (1 + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 + x * (1.0f / 5040)))))));
-  const float scale = as_float(std::uint32_t(int(fl) + 127) << 23);
-  return under ? 0.0f : 1.41421356f * p * scale;
+  const bool under = n0 < -126;
+  const float scale = as_float(std::uint32_t((under ? -126 : n0) + 127) << 23);
+  const float r = 1.41421356f * p * scale;
+  return under ? 0.0f : r;
 }
 
-// ρ(z) = norm z^α for z > 0, else 0 (Phong; α = 1 for diffuse).
+// ρ(z) = norm z^α for z > 0, else 0 (Phong; α = 1 for diffuse). No clamp before the pow: log2 of
+// |z|'s bits is finite for any z (>= -127 for 0 and subnormals, which give 2^(-127α) ≈ 0, or 1 for
+// α = 0 as z^0), and z a rounding above 1 gives 2^(+tiny) ≈ 1; the select comes last.
 inline float lit_rho(const LitConsts& k, float z) {
-  const float zz = z > 1e-30f ? z : 1e-30f;
-  const float v = k.norm * exp2_nonpositive(k.alpha * log2_positive(zz < 1 ? zz : 1.0f));
+  const float v = k.norm * exp2_nonpositive(k.alpha * log2_positive(__builtin_fabsf(z)));
   return z > 0 ? v : 0.0f;
 }
 
@@ -85,23 +90,37 @@ ZH_LANES void map_uv(const LitConsts& k, const float* wx, const float* wy, const
   }
 }
 
-// PrefilteredEnvironment::lookup for one lane: bilinear, wrapping in longitude and across the poles
-// (the row beyond a pole is the first or last row half a turn away).
-inline void lookup_level_lane(const LitLevel& L, float u, float v, float* out) {
-  const int Wd = L.width, H = L.height;
-  const float fx = u * float(Wd) - 0.5f, fy = v * float(H) - 0.5f;
-  const float flx = __builtin_floorf(fx), fly = __builtin_floorf(fy);
-  const int x0 = int(flx), y0 = int(fly);
-  const float ax = fx - flx, ay = fy - fly;
-  const float w[4] = {(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay};
-  for (int c = 0; c < 4; ++c) {
-    int x = x0 + (c & 1), y = y0 + (c >> 1);
-    if (y < 0) y = 0, x += Wd / 2;
-    else if (y >= H) y = H - 1, x += Wd / 2;
-    x = x < 0 ? x + Wd : x >= Wd ? x - Wd : x;  // x0 ∈ [-1, W] up to rounding: no modulo
-    x = unsigned(x) < unsigned(Wd) ? x : 0;      // a NaN direction (eye on the vertex): any texel
-    const float* t = L.rgb + (std::size_t(y) * std::size_t(Wd) + std::size_t(x)) * 3;
-    out[0] += L.weight * w[c] * t[0], out[1] += L.weight * w[c] * t[1], out[2] += L.weight * w[c] * t[2];
+// PrefilteredEnvironment::lookup's four taps for the lanes: texel offsets (×3 floats) and bilinear
+// weights (× the level's weight), wrapping in longitude and across the poles (the row beyond a
+// pole is the first or last row half a turn away). Integer selects only: the loop vectorises.
+struct TapLanes {
+  alignas(64) int at[4][W];
+  alignas(64) float w[4][W];
+};
+ZH_LANES void level_taps(const LitLevel& L, const UvLanes& uv, TapLanes& t) {
+  const int Wd = L.width, H = L.height, half = L.width / 2;
+  const float fw = float(L.width), fh = float(L.height), lw = L.weight;
+  ZH_SIMD
+  for (int i = 0; i < W; ++i) {
+    // fx ∈ [-0.5, W - 0.5] up to rounding, so floor is int(f + 2) - 2 (floorf would not
+    // vectorise); the integer is clamped after the conversion (a NaN direction: any texel).
+    const float fx = uv.u[i] * fw + 1.5f, fy = uv.v[i] * fh + 1.5f;  // (u W - ½) + 2
+    int ix = int(fx), iy = int(fy);
+    const float ax = fx - float(ix), ay = fy - float(iy);  // before any select (vectorisation)
+    ix = ix < 0 ? 0 : ix > 2 * Wd ? 2 * Wd : ix;
+    iy = iy < 0 ? 0 : iy > 2 * H ? 2 * H : iy;
+    const int x0 = ix - 2, y0 = iy - 2;
+    ZH_UNROLL
+    for (int c = 0; c < 4; ++c) {
+      int x = x0 + (c & 1), y = y0 + (c >> 1);
+      const bool pole = y < 0 || y >= H;
+      x = pole ? x + half : x;
+      y = y < 0 ? 0 : y >= H ? H - 1 : y;
+      x = x < 0 ? x + Wd : x >= Wd ? x - Wd : x;  // x ∈ [-1, 3W]: no modulo
+      x = x >= 0 && x < Wd ? x : 0;               // far outside (a NaN direction): any texel
+      t.at[c][i] = 3 * (y * Wd + x);
+      t.w[c][i] = lw * ((c & 1) ? ax : 1 - ax) * ((c >> 1) ? ay : 1 - ay);
+    }
   }
 }
 
@@ -109,10 +128,17 @@ inline void lookup_level_lane(const LitLevel& L, float u, float v, float* out) {
 void prefiltered_lanes(const LitConsts& k, const float* wx, const float* wy, const float* wz, float sign, RgbLanes& P) {
   UvLanes uv;
   map_uv(k, wx, wy, wz, sign, uv);
-  for (int i = 0; i < W; ++i) {
-    float s[3] = {0, 0, 0};
-    for (int l = 0; l < k.levels; ++l) lookup_level_lane(k.level[l], uv.u[i], uv.v[i], s);
-    P.c[0][i] = s[0], P.c[1][i] = s[1], P.c[2][i] = s[2];
+  for (int c = 0; c < 3; ++c)
+    for (int i = 0; i < W; ++i) P.c[c][i] = 0;
+  TapLanes t;
+  for (int l = 0; l < k.levels; ++l) {
+    level_taps(k.level[l], uv, t);
+    const float* rgb = k.level[l].rgb;
+    for (int c = 0; c < 4; ++c)
+      for (int i = 0; i < W; ++i) {
+        const float* p = rgb + t.at[c][i];
+        P.c[0][i] += t.w[c][i] * p[0], P.c[1][i] += t.w[c][i] * p[1], P.c[2][i] += t.w[c][i] * p[2];
+      }
   }
 }
 
@@ -204,12 +230,14 @@ ZH_LANES void add_light_pieces(const LitConsts& k, const VertexLanes& x, const R
   for (int p = k.first[j]; p < k.first[j + 1]; ++p) {
     const float wx = k.pdir[p][0], wy = k.pdir[p][1], wz = k.pdir[p][2];
     const float e0 = k.ppow[p][0], e1 = k.ppow[p][1], e2 = k.ppow[p][2];
+    const float back = k.tau * 0.318309886f;  // τ/π (τ = 0 unless translucency)
     ZH_SIMD
     for (int i = 0; i < W; ++i) {
       const float up = x.nx[i] * wx + x.ny[i] * wy + x.nz[i] * wz;
       const float za = Q.r[2][0][i] * wx + Q.r[2][1][i] * wy + Q.r[2][2][i] * wz;  // ω·a
-      const float f = up > 0 ? V[i] * lit_rho(k, za) : 0.0f;
-      const float b = k.translucent ? k.tau * (up < 0 ? -up : 0.0f) * 0.318309886f : 0.0f;
+      const float rho = lit_rho(k, za);  // computed on every lane, then selected: no control flow
+      const float f = up > 0 ? V[i] * rho : 0.0f;
+      const float b = back * (up < 0 ? -up : 0.0f);
       s.c[0][i] += (f + b) * e0, s.c[1][i] += (f + b) * e1, s.c[2][i] += (f + b) * e2;
     }
   }
