@@ -23,6 +23,7 @@
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
+#include "bench_lit.hpp"
 #include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/bake.hpp"
@@ -592,6 +593,8 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
       }
     }
   }
+  // The lit modes (hybrid with one light) beside sh, same run (cmd_bench_lit.cpp).
+  if (want_cpu) j["lit"] = run_lit_bench(model, env, a.env, isas.front(), all, a.seconds);
   // Step 1 alone for the crowd of 256 as one matrix-matrix product (synthesize_crowd: the GPU
   // path's step 1 with --synthesis cpu) against the FMA bound. shade_crowd itself runs step 1
   // per vertex block inside its shading loop.

@@ -1,0 +1,173 @@
+// zhskin bench's lit cases (docs/lighting.md §8, docs/formats.md "Bench JSON", key "lit"): the
+// fast CPU path's `hybrid` mode with one light beside the `sh` mode, measured alternately in the
+// same run on the same frames (new pose, map rotation, view and Phong α ∈ [2, 64] each frame):
+//   sh            today's shading with the map's SH
+//   hybrid_shvis  1 light, V = the SH visibility at its direction (runtime only, no rays)
+//   hybrid        1 light, V from the caller's visibility array (filled once by shadow rays,
+//                 LightShadows, at one pose; the rays' own per-frame cost is measured apart)
+#include "bench_lit.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <random>
+
+#include <tbb/global_control.h>
+
+#include "zhskin/light_shadows.hpp"
+#include "zhskin/lit_shading.hpp"
+#include "zhskin/runtime_fast.hpp"
+
+namespace zhskin::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+enum class LitCase { sh, hybrid_shvis, hybrid };
+const char* lit_case_name(LitCase c) {
+  return c == LitCase::sh ? "sh" : c == LitCase::hybrid_shvis ? "hybrid_shvis" : "hybrid";
+}
+
+// Everything the frames share: the map's lit environment (1 light) and its Phong chain.
+struct LitBench {
+  const PoseModel* model = nullptr;
+  LitEnvironment base;           // map frame
+  PhongPrefilterChain chain;     // of base.residual
+  std::vector<float> visibility;  // vertex_count × 1, from rays at one pose
+  Box3 box;
+};
+
+// Frames of one case for >= seconds; returns fps. Frame generation (the pose) is not timed; the
+// map rotation (SH, lights), the view and α are part of the frame, as in the sh cases.
+double run_lit_frames(ShadeEngine& engine, const LitBench& b, LitCase which, int threads, double seconds,
+                      std::mt19937& rng) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const Character& c = b.model->character;
+  std::normal_distribution<double> G(0, 1);
+  LitEnvironment env;  // turned per frame, no tables (FastLitFrame reads the chain)
+  std::vector<Eigen::Vector3f> rgb;
+  int frames = 0;
+  double busy = 0;
+  const auto t_all = Clock::now();
+  while (frames < 3 || seconds_since(t_all) < seconds) {
+    Pose pose = rest_pose(c);
+    if (!c.clips.empty()) {
+      const Clip& clip = c.clips[std::uniform_int_distribution<std::size_t>(0, c.clips.size() - 1)(rng)];
+      pose = sample_clip(c, clip, std::uniform_real_distribution<double>(0, clip.duration)(rng));
+    }
+    const auto t0 = Clock::now();
+    const Mat3 R = Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix();
+    rotate_lit_lighting(b.base, R, env);
+    const Vec3 eye = 0.5 * (b.box.min + b.box.max) + 1.5 * b.box.diagonal() * Vec3(G(rng), G(rng), G(rng)).normalized();
+    const Brdf brdf = phong_brdf(std::uniform_real_distribution<double>(2, 64)(rng));
+    const FastLitFrame lit{.mode = LightingMode::hybrid, .env = &env, .chain = &b.chain,
+                           .light_visibility = which == LitCase::hybrid ? std::span<const float>(b.visibility)
+                                                                        : std::span<const float>()};
+    FastShadeFrame frame{.eye = eye, .brdf = &brdf};
+    if (which == LitCase::sh) frame.lighting = env.sh;
+    else frame.lit = &lit;
+    engine.shade(pose, {}, frame, rgb);
+    busy += seconds_since(t0);
+    ++frames;
+  }
+  return frames / busy;
+}
+
+// The rays' per-frame cost (LightShadows, refit + trace of one ray per vertex) at random poses.
+nlohmann::json ray_cost(const LitBench& b, std::mt19937& rng) {
+  const Character& c = b.model->character;
+  Skinner skinner(c);
+  SkinnedMesh mesh;
+  LightShadows shadows;
+  std::vector<float> vis;
+  double update = 0, trace = 0, skin = 0;
+  const int frames = 20;
+  for (int f = 0; f <= frames; ++f) {
+    Pose pose = rest_pose(c);
+    if (!c.clips.empty()) pose = sample_clip(c, c.clips[0], std::uniform_real_distribution<double>(0, c.clips[0].duration)(rng));
+    const auto t0 = Clock::now();
+    skinner.skin_pose(pose, mesh);
+    const double s = seconds_since(t0);
+    shadows.trace(mesh, c.triangles, b.base.lights, vis);
+    if (f == 0) continue;  // the first call builds the tree
+    skin += s, update += shadows.update_ms, trace += shadows.trace_ms;
+  }
+  return {{"frames", frames}, {"skin_ms", 1e3 * skin / frames}, {"refit_ms", update / frames},
+          {"trace_ms", trace / frames}, {"rays_per_frame", shadows.rays}};
+}
+
+double median3(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+nlohmann::json run_lit_bench(const PoseModel& model, const EnvironmentMap& map, const std::string& map_name, Isa isa,
+                             int all_threads, double seconds) {
+  LitBench b;
+  b.model = &model;
+  b.box = bounding_box(model.character.rest_positions);
+  const auto t0 = Clock::now();
+  b.base = lit_environment(map, {.lights = 1});
+  const double extract_s = seconds_since(t0);
+  const auto t1 = Clock::now();
+  // The chain's levels the frames' α ∈ [2, 64] read (default_phong_chain_alphas() from 1 to 64:
+  // 13 of its 20; the levels above 64 are the costly ones to build).
+  std::vector<double> alphas;
+  for (double a : default_phong_chain_alphas())
+    if (a >= 1 && a <= 64) alphas.push_back(a);
+  b.chain = phong_prefilter_chain(b.base.residual, alphas);
+  const double chain_s = seconds_since(t1);
+  // The caller's visibility array, filled once: one shadow ray per vertex at the first clip's start.
+  {
+    const Character& c = model.character;
+    SkinnedMesh mesh;
+    Skinner(c).skin_pose(c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[0], 0.0), mesh);
+    LightShadows shadows;
+    shadows.trace(mesh, c.triangles, b.base.lights, b.visibility);
+  }
+  std::size_t pieces = 0;
+  for (const EnvironmentLight& l : b.base.lights) pieces += l.samples.size();
+  nlohmann::json j = {{"map", map_name},
+                      {"lights", b.base.lights.size()},
+                      {"light_pieces", pieces},
+                      {"light_share", b.base.lights.empty() ? 0.0 : b.base.lights[0].share},
+                      {"chain_levels", b.chain.levels.size()},
+                      {"extract_s", extract_s},
+                      {"chain_build_s", chain_s},
+                      {"isa", isa_name(isa)},
+                      {"cases", nlohmann::json::array()}};
+  std::printf("lit: %s, 1 light (%zu pieces, %.1f %% of the power), Phong chain of %zu levels built in %.2f s\n",
+              map_name.c_str(), pieces, 100 * j["light_share"].get<double>(), b.chain.levels.size(), chain_s);
+  ShadeEngine engine(model, ShadeOptions{.storage = {}, .isa = isa});
+  std::mt19937 rng(7);
+  for (int threads : {1, all_threads}) {
+    // Three rounds, the three cases alternately (seconds/3 each), the median round of each.
+    std::vector<double> fps[3];
+    for (int round = 0; round < 3; ++round)
+      for (LitCase c : {LitCase::sh, LitCase::hybrid_shvis, LitCase::hybrid})
+        fps[int(c)].push_back(run_lit_frames(engine, b, c, threads, seconds / 3, rng));
+    const double sh = median3(fps[0]), shvis = median3(fps[1]), hyb = median3(fps[2]);
+    j["cases"].push_back({{"threads", threads},
+                          {"isa", isa_name(engine.isa())},
+                          {"sh_fps", sh},
+                          {"hybrid_shvis_fps", shvis},
+                          {"hybrid_fps", hyb},
+                          {"hybrid_shvis_over_sh", shvis / sh},
+                          {"hybrid_over_sh", hyb / sh}});
+    std::printf("lit threads=%d %-6s: sh %.1f fps, hybrid_shvis %.1f fps (%.2fx sh), hybrid (given V) %.1f fps "
+                "(%.2fx sh)\n",
+                threads, isa_name(engine.isa()), sh, shvis, shvis / sh, hyb, hyb / sh);
+  }
+  j["rays"] = ray_cost(b, rng);
+  std::printf("lit rays (LightShadows, 1 ray per vertex): refit %.3f ms + trace %.3f ms per frame (skinning %.3f ms), "
+              "not in the hybrid fps above\n",
+              j["rays"]["refit_ms"].get<double>(), j["rays"]["trace_ms"].get<double>(),
+              j["rays"]["skin_ms"].get<double>());
+  return j;
+}
+
+}  // namespace zhskin::cli
