@@ -71,6 +71,9 @@ set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
 # environment variable ZHSKIN_ISA forces one): scalar (no vector code), avx2 (x86-64-v3) and, where
 # the compiler takes x86-64-v4, avx512 (16 lanes per register). The rest of the library keeps
 # ZHSKIN_ARCH_FLAGS. The lane loops call sqrt: without errno it vectorises (nothing reads errno).
+# Without FP traps (nothing enables them) GCC if-converts a lane loop's selects around divisions
+# and float/int conversions on AVX2 too, which has no masked operations (the lit modes' lanes,
+# src/runtime/kernels/shade_lit_lanes.inl); the values are IEEE's either way.
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag("-march=x86-64-v4 -mprefer-vector-width=512" ZHSKIN_CXX_HAS_X86_64_V4)
 set(ZHSKIN_KERNEL_ISAS scalar avx2)
@@ -89,7 +92,7 @@ foreach(isa IN LISTS ZHSKIN_KERNEL_ISAS)
   target_include_directories(zhskin_kernels_${isa} PRIVATE ${PROJECT_SOURCE_DIR}/include)
   target_compile_definitions(zhskin_kernels_${isa} PRIVATE ZHSKIN_KERNEL_ISA=${ZHSKIN_KERNEL_ISA_${isa}}
     EIGEN_MAX_STATIC_ALIGN_BYTES=16)
-  target_compile_options(zhskin_kernels_${isa} PRIVATE -fno-math-errno ${ZHSKIN_KERNEL_FLAGS_${isa}})
+  target_compile_options(zhskin_kernels_${isa} PRIVATE -fno-math-errno -fno-trapping-math ${ZHSKIN_KERNEL_FLAGS_${isa}})
   target_link_libraries(zhskin_kernels_${isa} PRIVATE Eigen3::Eigen TBB::tbb)
   target_sources(zhskin_runtime PRIVATE $<TARGET_OBJECTS:zhskin_kernels_${isa}>)
 endforeach()

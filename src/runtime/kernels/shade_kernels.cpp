@@ -14,7 +14,8 @@
 // before the vectoriser), and a lane loop's body declares no arrays (omp simd would privatise
 // them as per-lane arrays that do not vectorise): per-lane work with arrays is an inline
 // *_lane function called from the loop. The objects are compiled with -fno-math-errno, so that
-// sqrt vectorises.
+// sqrt vectorises, and -fno-trapping-math, so that selects around divisions and conversions are
+// if-converted on AVX2 too (no masks there).
 #include <immintrin.h>
 
 #include <cmath>
