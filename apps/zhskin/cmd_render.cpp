@@ -272,7 +272,23 @@ void run_render(const RenderArgs& a) {
   if (a.compare && a.no_shadows) fail("", "--compare already shows the unshadowed panel; drop --no-shadows");
   check_output(a);
   const Brdf brdf = parse_brdf(a.brdf);
-  const ShLighting lighting = project_environment(load_environment(a.env));
+  const EnvironmentMap env_map = load_environment(a.env);
+  const ShLighting lighting = project_environment(env_map);
+  // --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
+  // prefiltered residual for hybrid; --compare's truth is SH-lit, so it stays with sh.
+  const LightingMode mode = parse_lighting_mode(a.mode);
+  if (mode != LightingMode::sh && a.compare) fail("", "--mode " + a.mode + ": --compare's truth is SH-lit (use --mode sh)");
+  if (mode != LightingMode::sh && a.path == "gpu") fail("", "--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
+  if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("", "--mode-lights must be in 1..8");
+  LitEnvironment lit_env;
+  FastLitFrame lit{.mode = mode};
+  if (mode != LightingMode::sh) {
+    lit_env = lit_environment(env_map, {.lights = a.mode_lights});
+    const LitKernel kernel = lit_kernel(brdf);  // Error for a kernel BRDF
+    if (mode == LightingMode::hybrid) add_prefiltered(lit_env, kernel);
+    lit.env = &lit_env;
+    if (mode == LightingMode::hybrid) lit.prefiltered = &lit_env.prefiltered_for(kernel);
+  }
   const PoseModel model = load_model(a.model);
   const Character& c = model.character;
   // --baseline: another model of the character (the paper's linear one) in the first panel.
@@ -344,7 +360,8 @@ void run_render(const RenderArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
   for (std::size_t f = 0; f < poses.size(); ++f) {
-    const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows};
+    const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows,
+                               .lit = mode == LightingMode::sh ? nullptr : &lit};
     shade(poses[f], frame, shadowed);
     if (baseline_engine) baseline_engine->shade(poses[f], {}, frame, base);
     if (a.compare || exposure == 0) {
@@ -466,6 +483,14 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--rays", a->rays, "Ground-truth rays per vertex (--compare)")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Ground-truth ray seed (--compare)")->capture_default_str();
   cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the model's visibility");
+  cmd->add_option("--mode", a->mode,
+                  "Shading mode (docs/lighting.md): sh, lights (the map's brightest lights shaded exactly, SH "
+                  "visibility at each, the residual in SH) or hybrid (lights + the prefiltered residual x the SH "
+                  "ratio); CPU path")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"sh", "lights", "hybrid"}));
+  cmd->add_option("--mode-lights", a->mode_lights, "Lights taken out of the map for --mode lights / hybrid")
+      ->capture_default_str();
   cmd->add_option("--exposure", a->exposure, "Tone-map exposure (0: automatic, from the unshadowed mean)")
       ->capture_default_str();
   cmd->add_option("--fps", a->fps, "Frame rate of the .mp4")->capture_default_str()->check(CLI::Range(1.0, 240.0));

@@ -83,6 +83,8 @@ struct RenderArgs {
   int width = 512, height = 512;
   bool compare = false, no_shadows = false, software = false;
   std::string path = "cpu";  // where steps 0-5 run: cpu | gpu
+  std::string mode = "sh";   // shading mode (lit_shading.hpp): sh | lights | hybrid (CPU path)
+  int mode_lights = 1;       // lights taken out of the map for lights / hybrid
   int rays = 1024;
   float exposure = 0;  // 0: automatic
   double fps = 24;

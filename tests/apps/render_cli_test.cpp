@@ -248,6 +248,28 @@ TEST(RenderCli, NoOpenGL45FallsBackToTheSoftwareRasteriser) {
   }
 }
 
+// --mode hybrid / lights (the fast path's lit modes, docs/lighting.md §8): a shaded picture that
+// differs from sh's at the same exposure; --compare (an SH-lit truth) refuses them.
+TEST(RenderCli, LitModesDrawAnotherPicture) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir();
+  std::vector<ImageRGB8> imgs;
+  for (const char* mode : {"sh", "lights", "hybrid"}) {
+    const std::string out = dir + "/mode_" + mode + ".png";
+    const auto r = render(std::string("--mode ") + mode + " --time 1 --width 96 --height 80 --brdf phong:16 --exposure 0.4 " +
+                          kCamera + " -o " + shq(out));
+    ASSERT_EQ(r.status, 0) << r.output;
+    imgs.push_back(read_png(out));
+    EXPECT_GT(distinct_colours(imgs.back()), 30) << mode;
+  }
+  double diff = 0;
+  for (std::size_t i = 0; i < imgs[0].rgb.size(); ++i) diff += std::abs(int(imgs[0].rgb[i]) - int(imgs[2].rgb[i]));
+  EXPECT_GT(diff / double(imgs[0].rgb.size()), 0.5) << "hybrid draws the same picture as sh";
+  const auto r = render("--mode hybrid --compare -o " + shq(dir + "/cmp.png"));
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("SH-lit"), std::string::npos) << r.output;
+}
+
 TEST(RenderCli, BadInputIsAClearError) {
   ASSERT_FALSE(cli_path().empty());
   const std::string dir = zhskin::test::temp_dir();
