@@ -113,13 +113,25 @@ ZH_LANES void level_taps(const LitLevel& L, const UvLanes& uv, TapLanes& t) {
     ZH_UNROLL
     for (int c = 0; c < 4; ++c) {
       int x = x0 + (c & 1), y = y0 + (c >> 1);
-      const bool pole = y < 0 || y >= H;
-      x = pole ? x + half : x;
+      x = unsigned(y) >= unsigned(H) ? x + half : x;  // beyond a pole (one compare: vectorises)
       y = y < 0 ? 0 : y >= H ? H - 1 : y;
       x = x < 0 ? x + Wd : x >= Wd ? x - Wd : x;  // x ∈ [-1, 3W]: no modulo
       x = x >= 0 && x < Wd ? x : 0;               // far outside (a NaN direction): any texel
       t.at[c][i] = 3 * (y * Wd + x);
       t.w[c][i] = lw * ((c & 1) ? ax : 1 - ax) * ((c >> 1) ? ay : 1 - ay);
+    }
+  }
+}
+
+// P += Σ_taps w · texel (gathers).
+ZH_LANES void accumulate_taps(const float* rgb, const TapLanes& t, RgbLanes& P) {
+  ZH_SIMD
+  for (int i = 0; i < W; ++i) {
+    ZH_UNROLL
+    for (int c = 0; c < 4; ++c) {
+      const int a = t.at[c][i];
+      const float w = t.w[c][i];
+      P.c[0][i] += w * rgb[a], P.c[1][i] += w * rgb[a + 1], P.c[2][i] += w * rgb[a + 2];
     }
   }
 }
@@ -133,12 +145,7 @@ void prefiltered_lanes(const LitConsts& k, const float* wx, const float* wy, con
   TapLanes t;
   for (int l = 0; l < k.levels; ++l) {
     level_taps(k.level[l], uv, t);
-    const float* rgb = k.level[l].rgb;
-    for (int c = 0; c < 4; ++c)
-      for (int i = 0; i < W; ++i) {
-        const float* p = rgb + t.at[c][i];
-        P.c[0][i] += t.w[c][i] * p[0], P.c[1][i] += t.w[c][i] * p[1], P.c[2][i] += t.w[c][i] * p[2];
-      }
+    accumulate_taps(k.level[l].rgb, t, P);
   }
 }
 
