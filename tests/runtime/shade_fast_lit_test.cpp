@@ -323,3 +323,30 @@ TEST(ShadeFastLit, RotateLitLightingEqualsRotateLitEnvironment) {
   // The turn is not the identity (the test can fail).
   EXPECT_GT((light.lights[0].direction - lc.env.lights[0].direction).norm(), 1e-2);
 }
+
+// shade_skinned (given mesh and step-1 inputs) and shade_params (given SH) take the lit frame as
+// shade() does: the same shades to float rounding (the fused skinning and step 1 aside).
+TEST(ShadeFastLit, SkinnedAndParamsEntryPointsShadeAsShade) {
+  const LitCase& lc = lit_case();
+  const PoseModel& model = models().sh_code;
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const Brdf brdf = phong_brdf(8);
+  const Pose pose = sample_clip(c, c.clip("bend"), 0.35);
+  const std::vector<double> features = pose_features(c, model.feature_spec, pose);
+  SkinnedMesh mesh;
+  Skinner(c).skin_pose(pose, mesh, Threading::serial);
+  InputScratch scratch;
+  const std::vector<float> inputs = checked_inputs(model, features, scratch);
+  std::vector<float> sh;
+  model.synthesize_sh(features, sh);
+  const std::vector<float> vis = random_visibility(model.vertex_count(), lc.env.lights.size(), 5);
+  const FastLitFrame lit{.env = &lc.env, .chain = &lc.chain, .light_visibility = vis};
+  const FastShadeFrame frame{.eye = Vec3(0.6, -2.4, 1.1), .brdf = &brdf, .lit = &lit};
+  std::vector<Eigen::Vector3f> a, b, p;
+  engine.shade(pose, {}, frame, a);
+  engine.shade_skinned(mesh, inputs, frame, b);
+  engine.shade_params(mesh, sh, frame, p);
+  EXPECT_LT(vertex_error(b, a), 1e-4);
+  EXPECT_LT(vertex_error(p, a), 1e-4);
+}
