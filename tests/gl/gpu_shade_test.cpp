@@ -369,6 +369,13 @@ TEST_F(GpuShade, BadInputIsAClearError) {
   badlight.lighting(3, 1) = INFINITY;
   EXPECT_NE(test::expect_error([&] { gpu.shade(rest, {}, badlight, rgb); }).find("lighting"), std::string::npos);
   EXPECT_NE(test::expect_error([&] { gpu.shade_crowd({}, {}, frame); }).find("empty crowd"), std::string::npos);
+  // The lit modes are the CPU path's only (docs/lighting.md §8).
+  const LitEnvironment lit_env;
+  const FastLitFrame lit{.mode = LightingMode::lights, .env = &lit_env};
+  FastShadeFrame lit_frame = frame;
+  lit_frame.lit = &lit;
+  EXPECT_NE(test::expect_error([&] { gpu.shade(rest, {}, lit_frame, rgb); }).find("not implemented on the GPU"),
+            std::string::npos);
   // The engine still works after the errors.
   gpu.shade(rest, {}, frame, rgb);
   EXPECT_EQ(rgb.size(), model.vertex_count());
