@@ -3,6 +3,7 @@
 // lobe model) frame after frame, serial and parallel, new poses, views, α and lightings.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -89,7 +90,8 @@ TEST(ShadeAlloc, ShadeAllocatesNothingAfterTheFirstFrame) {
 }
 
 // The lit modes (FastLitFrame) too: hybrid with the SH visibility at the light and with the
-// caller's visibility array, lights mode, Phong α on and between chain levels, translucency.
+// caller's visibility array, lights mode, Phong α on and between chain levels, translucency, the
+// map turned each frame by rotate_lit_lighting.
 TEST(ShadeAlloc, LitModesAllocateNothingAfterTheFirstFrame) {
   const Character c = make_bending_tube({.segments = 24, .rings = 13}).character;
   SyntheticModelOptions o;
@@ -111,8 +113,10 @@ TEST(ShadeAlloc, LitModesAllocateNothingAfterTheFirstFrame) {
   for (int f = 0; f < 6; ++f) poses.push_back(sample_clip(c, c.clip("bend"), f / 5.0));
   const std::vector<float> vis(model.vertex_count() * env.lights.size(), 0.5f);
   const std::vector<Brdf> brdfs = {phong_brdf(4), phong_brdf(9), diffuse_brdf(), translucency_brdf(0.5)};
+  LitEnvironment turned;  // the map turned per frame (rotate_lit_lighting: no map copies)
   const auto frame = [&](int f, Threading threading) {
-    const FastLitFrame lit{.mode = f % 3 == 2 ? LightingMode::lights : LightingMode::hybrid, .env = &env,
+    rotate_lit_lighting(env, Eigen::AngleAxisd(0.3 * f, Vec3(0.2, 1, 0.1).normalized()).toRotationMatrix(), turned);
+    const FastLitFrame lit{.mode = f % 3 == 2 ? LightingMode::lights : LightingMode::hybrid, .env = &turned,
                            .chain = &chain, .light_visibility = f % 2 == 0 ? std::span<const float>(vis)
                                                                            : std::span<const float>()};
     const FastShadeFrame fr{.eye = Vec3(0.5, -2.5 + 0.1 * f, 1), .brdf = &brdfs[f % 4], .shadows = f % 5 != 4,
