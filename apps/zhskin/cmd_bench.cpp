@@ -429,7 +429,7 @@ struct BenchOptions {
 
 void run_bench(const BenchArgs& a, const BenchOptions& o) {
   if (!o.from.empty()) {  // replot a saved bench JSON, measure nothing
-    if (o.plot.empty()) fail("", "bench: --from needs --plot");
+    if (o.plot.empty()) fail("bench: --from needs --plot");
     const std::vector<std::uint8_t> bytes = read_file(o.from);
     nlohmann::json saved;
     try {
@@ -446,7 +446,7 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
     const std::string p = a.paths.substr(b, e - b);
     if (p == "cpu") want_cpu = true;
     else if (p == "gpu") want_gpu = true;
-    else fail("", "bench: unknown path '" + p + "' in --paths (expected cpu, gpu or cpu,gpu)");
+    else fail("bench: unknown path '" + p + "' in --paths (expected cpu, gpu or cpu,gpu)");
     b = e + 1;
   }
   std::string model_path = a.model, baseline_path = a.baseline;
@@ -471,8 +471,8 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
       const std::size_t e = std::min(o.isa.find(',', b), o.isa.size());
       const std::string name = o.isa.substr(b, e - b);
       const std::optional<Isa> isa = parse_isa(name);
-      if (!isa) fail("", "bench: unknown ISA '" + name + "' in --isa (expected scalar, avx2, avx512 or all)");
-      if (!isa_supported(*isa)) fail("", "bench: ISA " + name + " is not available on this machine");
+      if (!isa) fail("bench: unknown ISA '" + name + "' in --isa (expected scalar, avx2, avx512 or all)");
+      if (!isa_supported(*isa)) fail("bench: ISA " + name + " is not available on this machine");
       isas.push_back(*isa);
       b = e + 1;
     }

@@ -55,7 +55,7 @@ bool ends_with(const std::string& s, const std::string& suffix) {
 
 // Fails early (before any work) when the output cannot be written.
 void check_output(const RenderArgs& a) {
-  if (a.output.empty()) fail("", "no output given (-o OUT.png or -o DIR)");
+  if (a.output.empty()) fail("no output given (-o OUT.png or -o DIR)");
   if (ends_with(a.output, ".png")) {
     if (a.frames > 1) fail(a.output, "--frames N writes an image sequence: give a directory, not a .png");
     const fs::path parent = fs::path(a.output).parent_path().empty() ? fs::path(".") : fs::path(a.output).parent_path();
@@ -237,17 +237,17 @@ Camera parse_camera_option(const std::string& spec, const Eigen::Vector3d& up) {
       used = 0;
     }
     if (used == 0 || used != item.size() || !std::isfinite(x))
-      fail("", "--camera '" + spec + "': '" + item + "' is not a finite number");
+      fail("--camera '" + spec + "': '" + item + "' is not a finite number");
     v.push_back(x);
   }
   if (v.size() != 6 && v.size() != 7)
-    fail("", "--camera '" + spec + "': want EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES]");
+    fail("--camera '" + spec + "': want EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES]");
   Camera c;
   c.eye = Eigen::Vector3d(v[0], v[1], v[2]);
   c.target = Eigen::Vector3d(v[3], v[4], v[5]);
-  if ((c.eye - c.target).norm() == 0) fail("", "--camera '" + spec + "': eye equals target");
+  if ((c.eye - c.target).norm() == 0) fail("--camera '" + spec + "': eye equals target");
   if (v.size() == 7) {
-    if (!(v[6] > 1 && v[6] < 170)) fail("", "--camera '" + spec + "': field of view outside (1, 170) degrees");
+    if (!(v[6] > 1 && v[6] < 170)) fail("--camera '" + spec + "': field of view outside (1, 170) degrees");
     c.fov_y_degrees = v[6];
   }
   const Eigen::Vector3d f = (c.target - c.eye).normalized();
@@ -265,11 +265,11 @@ std::string model_caption(const PoseModel& m) {
 
 void run_render(const RenderArgs& a) {
   if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
-    fail("", "--width and --height must be in 16..8192");
-  if (!std::isfinite(a.time)) fail("", "--time is not finite");
-  if (a.compare && a.rays < 16) fail("", "--rays must be >= 16");
-  if (!(a.exposure >= 0) || !std::isfinite(a.exposure)) fail("", "--exposure must be >= 0 (0: automatic)");
-  if (a.compare && a.no_shadows) fail("", "--compare already shows the unshadowed panel; drop --no-shadows");
+    fail("--width and --height must be in 16..8192");
+  if (!std::isfinite(a.time)) fail("--time is not finite");
+  if (a.compare && a.rays < 16) fail("--rays must be >= 16");
+  if (!(a.exposure >= 0) || !std::isfinite(a.exposure)) fail("--exposure must be >= 0 (0: automatic)");
+  if (a.compare && a.no_shadows) fail("--compare already shows the unshadowed panel; drop --no-shadows");
   check_output(a);
   const Brdf brdf = parse_brdf(a.brdf);
   const EnvironmentMap env_map = load_environment(a.env);
@@ -277,9 +277,9 @@ void run_render(const RenderArgs& a) {
   // --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
   // prefiltered residual for hybrid; --compare's truth is SH-lit, so it stays with sh.
   const LightingMode mode = parse_lighting_mode(a.mode);
-  if (mode != LightingMode::sh && a.compare) fail("", "--mode " + a.mode + ": --compare's truth is SH-lit (use --mode sh)");
-  if (mode != LightingMode::sh && a.path == "gpu") fail("", "--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
-  if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("", "--mode-lights must be in 1..8");
+  if (mode != LightingMode::sh && a.compare) fail("--mode " + a.mode + ": --compare's truth is SH-lit (use --mode sh)");
+  if (mode != LightingMode::sh && a.path == "gpu") fail("--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
+  if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
   LitEnvironment lit_env;
   FastLitFrame lit{.mode = mode};
   if (mode != LightingMode::sh) {
@@ -294,7 +294,7 @@ void run_render(const RenderArgs& a) {
   // --baseline: another model of the character (the paper's linear one) in the first panel.
   std::unique_ptr<PoseModel> baseline;
   if (!a.baseline.empty()) {
-    if (!a.compare) fail("", "--baseline goes with --compare (it is the first panel)");
+    if (!a.compare) fail("--baseline goes with --compare (it is the first panel)");
     baseline = std::make_unique<PoseModel>(load_model(a.baseline));
     if (baseline->vertex_count() != c.vertex_count() || baseline->character.joints.size() != c.joints.size())
       fail(a.baseline, "the baseline model is of another character than " + a.model);
@@ -337,7 +337,7 @@ void run_render(const RenderArgs& a) {
 #ifdef ZHSKIN_RENDER_GPU
   std::unique_ptr<gl::GpuShadeEngine> gpu;
   if (a.path == "gpu") {
-    if (!drawer.has_gl()) fail("", "--path gpu needs OpenGL 4.5 (see the message above); use --path cpu");
+    if (!drawer.has_gl()) fail("--path gpu needs OpenGL 4.5 (see the message above); use --path cpu");
     gpu = std::make_unique<gl::GpuShadeEngine>(model);
   }
   auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
@@ -345,7 +345,7 @@ void run_render(const RenderArgs& a) {
     else engine.shade(pose, {}, frame, rgb);
   };
 #else
-  if (a.path == "gpu") fail("", "--path gpu: this zhskin was built without the GPU compute path");
+  if (a.path == "gpu") fail("--path gpu: this zhskin was built without the GPU compute path");
   auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
     engine.shade(pose, {}, frame, rgb);
   };

@@ -60,7 +60,7 @@ void write_npy(const std::string& path, const std::vector<Eigen::Vector3f>& rgb)
 void run_shade(const ShadeArgs& a) {
   if (!ends_with(a.output, ".csv") && !ends_with(a.output, ".npy"))
     fail(a.output, "output must end in .csv or .npy");
-  if (!std::isfinite(a.time)) fail("", "--time is not finite");
+  if (!std::isfinite(a.time)) fail("--time is not finite");
   const Brdf brdf = parse_brdf(a.brdf);
   const ShLighting lighting = project_environment(load_environment(a.env));
   const PoseModel model = load_model(a.model);

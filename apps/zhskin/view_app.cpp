@@ -45,7 +45,7 @@ namespace zhskin::cli {
 
 #ifndef ZHSKIN_HAVE_VIEWER
 void run_view(const ViewOptions&) {
-  fail("", "this zhskin was built without the viewer (needs GLFW and Dear ImGui: libglfw3-dev, libimgui-dev, and "
+  fail("this zhskin was built without the viewer (needs GLFW and Dear ImGui: libglfw3-dev, libimgui-dev, and "
            "OpenGL); draw pictures with `zhskin render`");
 }
 #else
@@ -361,7 +361,7 @@ void run_view(const ViewOptions& o) {
   const char* display = std::getenv("DISPLAY");
   const char* wayland = std::getenv("WAYLAND_DISPLAY");
   if ((!display || !*display) && (!wayland || !*wayland))
-    fail("", "no display (DISPLAY is not set): `zhskin view` needs a window; draw pictures headless with "
+    fail("no display (DISPLAY is not set): `zhskin view` needs a window; draw pictures headless with "
              "`zhskin render` (or run the viewer under xvfb-run)");
 
   Viewer v(o);
@@ -389,12 +389,12 @@ void run_view(const ViewOptions& o) {
   v.lobes = v.model->lobes;
   v.path = o.path == "gpu" ? 1 : 0;
 #ifndef ZHSKIN_VIEW_GPU
-  if (v.path == 1) fail("", "--path gpu: this zhskin was built without the GPU compute path");
+  if (v.path == 1) fail("--path gpu: this zhskin was built without the GPU compute path");
 #endif
 
   glfwSetErrorCallback(glfw_error);
   if (!glfwInit())
-    fail("", std::string("cannot open the display '") + (display ? display : "") +
+    fail(std::string("cannot open the display '") + (display ? display : "") +
                  "' (GLFW init failed): draw pictures headless with `zhskin render`");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
@@ -404,7 +404,7 @@ void run_view(const ViewOptions& o) {
   GLFWwindow* window = glfwCreateWindow(o.width, o.height, ("zhskin view: " + c.name).c_str(), nullptr, nullptr);
   if (!window) {
     glfwTerminate();
-    fail("", "cannot open an OpenGL 4.5 core window on this display; draw pictures headless with `zhskin render`");
+    fail("cannot open an OpenGL 4.5 core window on this display; draw pictures headless with `zhskin render`");
   }
   struct Cleanup {
     GLFWwindow* w;

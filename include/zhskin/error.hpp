@@ -15,5 +15,7 @@ class Error : public std::runtime_error {
 
 // "path: problem" when path is non-empty, else "problem".
 [[noreturn]] void fail(const std::string& path, const std::string& problem);
+// A problem that belongs to no file (a bad argument, an inconsistent call): throws Error(problem).
+[[noreturn]] void fail(const std::string& problem);
 
 }  // namespace zhskin

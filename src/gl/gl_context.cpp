@@ -108,7 +108,7 @@ std::unique_ptr<HeadlessContext> HeadlessContext::create() {
     out->state_->platform = platform;
     return out;
   }
-  fail("", "no headless OpenGL: " + why + " (zhskin needs EGL and OpenGL 4.5; CPU shading still works)");
+  fail("no headless OpenGL: " + why + " (zhskin needs EGL and OpenGL 4.5; CPU shading still works)");
 }
 
 HeadlessContext::~HeadlessContext() {
@@ -120,7 +120,7 @@ HeadlessContext::~HeadlessContext() {
 
 void HeadlessContext::make_current() {
   if (!eglMakeCurrent(state_->display, EGL_NO_SURFACE, EGL_NO_SURFACE, state_->context))
-    fail("", "eglMakeCurrent failed");
+    fail("eglMakeCurrent failed");
 }
 
 std::string HeadlessContext::renderer() const { return reinterpret_cast<const char*>(glGetString(GL_RENDERER)); }

@@ -37,7 +37,7 @@ GLuint build_program(std::initializer_list<std::pair<GLenum, const char*>> stage
       std::string log(std::size_t(std::max(len, 1)), '\0');
       glGetShaderInfoLog(s, len, nullptr, log.data());
       delete_shaders();
-      fail("", what + " shader does not compile: " + one_line(log));
+      fail(what + " shader does not compile: " + one_line(log));
     }
   }
   const GLuint program = glCreateProgram();
@@ -52,7 +52,7 @@ GLuint build_program(std::initializer_list<std::pair<GLenum, const char*>> stage
     std::string log(std::size_t(std::max(len, 1)), '\0');
     glGetProgramInfoLog(program, len, nullptr, log.data());
     glDeleteProgram(program);
-    fail("", what + " program does not link: " + one_line(log));
+    fail(what + " program does not link: " + one_line(log));
   }
   return program;
 }

@@ -69,7 +69,7 @@ void check_gl(const char* what) {
   if (e != GL_NO_ERROR) {
     char code[16];
     std::snprintf(code, sizeof code, "0x%04x", unsigned(e));
-    fail("", std::string("OpenGL error ") + code + " in " + what);
+    fail(std::string("OpenGL error ") + code + " in " + what);
   }
 }
 
@@ -115,7 +115,7 @@ Eigen::Matrix4f projection_matrix(const Camera& camera, double aspect) {
 
 CharacterDraw::CharacterDraw(const Character& c) {
   c.validate("character");
-  if (c.triangles.empty()) fail("", "character has no triangles to draw");
+  if (c.triangles.empty()) fail("character has no triangles to draw");
   vertex_count_ = c.vertex_count();
   bone_count_ = c.bones.size();
   index_count_ = c.triangles.size();
@@ -145,11 +145,11 @@ CharacterDraw::~CharacterDraw() {
 
 void CharacterDraw::set_skinning(const std::vector<Mat4>& skinning) {
   if (skinning.size() != bone_count_)
-    fail("", "renderer: " + std::to_string(skinning.size()) + " skinning matrices for " + std::to_string(bone_count_) +
+    fail("renderer: " + std::to_string(skinning.size()) + " skinning matrices for " + std::to_string(bone_count_) +
                  " bones");
   std::vector<float> m(skinning.size() * 16);
   for (std::size_t k = 0; k < skinning.size(); ++k) {
-    if (!skinning[k].allFinite()) fail("", "renderer: skinning matrix " + std::to_string(k) + " is not finite");
+    if (!skinning[k].allFinite()) fail("renderer: skinning matrix " + std::to_string(k) + " is not finite");
     const Eigen::Matrix4f f = skinning[k].cast<float>();  // column-major, as GLSL mat4
     std::memcpy(&m[16 * k], f.data(), 16 * sizeof(float));
   }
@@ -162,7 +162,7 @@ void CharacterDraw::set_rest_pose(const Character& c) { set_skinning(pose_skinni
 
 void CharacterDraw::set_colours(std::span<const Eigen::Vector3f> rgb) {
   if (rgb.size() != vertex_count_)
-    fail("", "renderer: " + std::to_string(rgb.size()) + " colours for " + std::to_string(vertex_count_) + " vertices");
+    fail("renderer: " + std::to_string(rgb.size()) + " colours for " + std::to_string(vertex_count_) + " vertices");
   static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float));
   glNamedBufferSubData(colours_, 0, GLsizeiptr(rgb.size() * sizeof(Eigen::Vector3f)), rgb.data());
   colour_source_ = colours_;
@@ -173,13 +173,13 @@ void CharacterDraw::set_colours(std::span<const Eigen::Vector3f> rgb) {
 }
 
 void CharacterDraw::use_colour_buffer(unsigned buffer, int stride_floats, std::size_t offset_floats) {
-  if (buffer == 0 || !glIsBuffer(buffer)) fail("", "renderer: the colour buffer is not an OpenGL buffer");
-  if (stride_floats < 3) fail("", "renderer: colour buffer stride must be >= 3 floats");
+  if (buffer == 0 || !glIsBuffer(buffer)) fail("renderer: the colour buffer is not an OpenGL buffer");
+  if (stride_floats < 3) fail("renderer: colour buffer stride must be >= 3 floats");
   GLint64 size = 0;
   glGetNamedBufferParameteri64v(buffer, GL_BUFFER_SIZE, &size);
   const std::size_t need = (offset_floats + (vertex_count_ - 1) * std::size_t(stride_floats) + 3) * sizeof(float);
   if (std::size_t(size) < need)
-    fail("", "renderer: colour buffer holds " + std::to_string(size) + " bytes, " + std::to_string(need) + " needed");
+    fail("renderer: colour buffer holds " + std::to_string(size) + " bytes, " + std::to_string(need) + " needed");
   colour_source_ = buffer;
   colour_stride_ = stride_floats;
   colour_offset_ = offset_floats;
@@ -187,9 +187,9 @@ void CharacterDraw::use_colour_buffer(unsigned buffer, int stride_floats, std::s
 }
 
 void CharacterDraw::draw(const Camera& camera, int x, int y, int width, int height, const DrawStyle& style) const {
-  if (!have_colours_) fail("", "renderer: no colours given before draw");
-  if (!have_skinning_) fail("", "renderer: no skinning matrices given before draw");
-  if (width <= 0 || height <= 0) fail("", "renderer: empty viewport");
+  if (!have_colours_) fail("renderer: no colours given before draw");
+  if (!have_skinning_) fail("renderer: no skinning matrices given before draw");
+  if (width <= 0 || height <= 0) fail("renderer: empty viewport");
   const Eigen::Matrix4f vp = projection_matrix(camera, double(width) / height) * view_matrix(camera);
   glViewport(x, y, width, height);
   glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
@@ -236,7 +236,7 @@ OffscreenTarget::OffscreenTarget(int width, int height, int samples) : width_(wi
   glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_size);
   glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
   if (width <= 0 || height <= 0 || width > max_size || height > max_size)
-    fail("", "image size " + std::to_string(width) + "x" + std::to_string(height) + " outside 1.." +
+    fail("image size " + std::to_string(width) + "x" + std::to_string(height) + " outside 1.." +
                  std::to_string(max_size));
   samples_ = std::clamp(samples, 1, std::max(1, max_samples));
   glCreateFramebuffers(1, &fbo_);
@@ -252,14 +252,14 @@ OffscreenTarget::OffscreenTarget(int width, int height, int samples) : width_(wi
   glNamedFramebufferRenderbuffer(fbo_, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour_);
   glNamedFramebufferRenderbuffer(fbo_, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_);
   if (glCheckNamedFramebufferStatus(fbo_, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-    fail("", "offscreen framebuffer incomplete");
+    fail("offscreen framebuffer incomplete");
   if (samples_ > 1) {
     glCreateFramebuffers(1, &resolve_fbo_);
     glCreateRenderbuffers(1, &resolve_colour_);
     glNamedRenderbufferStorage(resolve_colour_, GL_RGBA8, width, height);
     glNamedFramebufferRenderbuffer(resolve_fbo_, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, resolve_colour_);
     if (glCheckNamedFramebufferStatus(resolve_fbo_, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-      fail("", "offscreen resolve framebuffer incomplete");
+      fail("offscreen resolve framebuffer incomplete");
   }
   check_gl("OffscreenTarget");
 }

@@ -33,7 +33,7 @@ void buffer_data(GLuint buffer, std::size_t bytes, const void* data, GLenum usag
 
 void check_model_matches(const Character& c, const PoseModel& m) {
   const auto mismatch = [&](const std::string& what, std::size_t a, std::size_t b) {
-    fail("", "gpu shade: the model does not match the character '" + c.name + "': " + what + " " +
+    fail("gpu shade: the model does not match the character '" + c.name + "': " + what + " " +
                  std::to_string(b) + " in the model, " + std::to_string(a) + " in the character");
   };
   if (c.vertex_count() != m.vertex_count()) mismatch("vertex count", c.vertex_count(), m.vertex_count());
@@ -41,7 +41,7 @@ void check_model_matches(const Character& c, const PoseModel& m) {
   if (c.bones.size() != m.character.bones.size()) mismatch("bone count", c.bones.size(), m.character.bones.size());
   for (int j : m.feature_spec.joints)
     if (j < 0 || std::size_t(j) >= c.joints.size())
-      fail("", "gpu shade: the model's feature joint " + std::to_string(j) + " is not a joint of the character '" +
+      fail("gpu shade: the model's feature joint " + std::to_string(j) + " is not a joint of the character '" +
                    c.name + "'");
 }
 
@@ -117,10 +117,10 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
     character.validate("character");
     check_model_matches(character, model);
   }
-  if (model.params_per_vertex > kMaxParams - 2) fail("", "gpu shade: model has too many parameters per vertex");
-  if (model.vertex_count() == 0) fail("", "gpu shade: model has no vertices");
+  if (model.params_per_vertex > kMaxParams - 2) fail("gpu shade: model has too many parameters per vertex");
+  if (model.vertex_count() == 0) fail("gpu shade: model has no vertices");
   if (epoxy_gl_version() < 45)
-    fail("", "gpu shade: no current OpenGL 4.5 context (create a zhskin::gl::HeadlessContext or a 4.5 window first)");
+    fail("gpu shade: no current OpenGL 4.5 context (create a zhskin::gl::HeadlessContext or a 4.5 window first)");
   State& s = *s_;
   s.model = &model;
   s.character = &character;
@@ -183,7 +183,7 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   }
   buffer_data(s.consts, kConstCount * sizeof(float), nullptr, GL_STREAM_DRAW);
   s.ensure_characters(1);
-  if (glGetError() != GL_NO_ERROR) fail("", "gpu shade: OpenGL error while allocating the buffers");
+  if (glGetError() != GL_NO_ERROR) fail("gpu shade: OpenGL error while allocating the buffers");
 }
 
 GpuShadeEngine::~GpuShadeEngine() {
@@ -221,9 +221,9 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
                                  const FastShadeFrame& frame) {
   State& s = *s_;
   const std::size_t K = poses.size();
-  if (K == 0) fail("", "shade: empty crowd");
+  if (K == 0) fail("shade: empty crowd");
   if (!features.empty() && features.size() != K)
-    fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
+    fail("shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
                  " feature vectors");
   const int flags = frame_constants(*s.model, frame, s.consts_f) |
                     (s.options.synthesis == Synthesis::gpu ? kFlagGpuSynthesis : 0);
@@ -287,12 +287,12 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
   glMemoryBarrier(GL_VERTEX_ATTRIB_ARRAY_BARRIER_BIT | GL_ELEMENT_ARRAY_BARRIER_BIT | GL_SHADER_STORAGE_BARRIER_BIT |
                   GL_BUFFER_UPDATE_BARRIER_BIT);
   if (const GLenum e = glGetError(); e != GL_NO_ERROR)
-    fail("", "gpu shade: OpenGL error " + std::to_string(e) + " during the frame");
+    fail("gpu shade: OpenGL error " + std::to_string(e) + " during the frame");
 }
 
 void GpuShadeEngine::read_shades(std::vector<Eigen::Vector3f>& rgb, std::size_t k) const {
   State& s = *s_;
-  if (k >= s.K) fail("", "gpu shade: no shades for character " + std::to_string(k) + " (shade first)");
+  if (k >= s.K) fail("gpu shade: no shades for character " + std::to_string(k) + " (shade first)");
   s.readback.resize(s.n * 4);
   glGetNamedBufferSubData(s.shades, GLintptr(k * s.n * 16), GLsizeiptr(s.n * 16), s.readback.data());
   rgb.resize(s.n);
@@ -301,7 +301,7 @@ void GpuShadeEngine::read_shades(std::vector<Eigen::Vector3f>& rgb, std::size_t 
 
 void GpuShadeEngine::read_skinned(SkinnedMesh& mesh, std::size_t k) const {
   State& s = *s_;
-  if (k >= s.K) fail("", "gpu shade: no skinned mesh for character " + std::to_string(k) + " (shade first)");
+  if (k >= s.K) fail("gpu shade: no skinned mesh for character " + std::to_string(k) + " (shade first)");
   mesh.resize(s.n);
   const GLuint attrs[4] = {s.positions, s.normals, s.tangents, s.bitangents};
   std::vector<float>* dst[4][3] = {{&mesh.px, &mesh.py, &mesh.pz},

@@ -40,7 +40,7 @@ void put_matrix(std::vector<float>& c, int at, const M& m) {  // row-major
 
 int frame_constants(const PoseModel& model, const FastShadeFrame& f, std::vector<float>& c) {
   if (f.lit != nullptr)
-    fail("", "GPU shade: the lit modes (lights, hybrid) are not implemented on the GPU path (docs/lighting.md §8); "
+    fail("GPU shade: the lit modes (lights, hybrid) are not implemented on the GPU path (docs/lighting.md §8); "
              "use the CPU ShadeEngine");
   const fast::FrameConsts k = fast::make_consts(model, f);  // validates the frame
   c.assign(kConstCount, 0.0f);

@@ -57,7 +57,7 @@ Eigen::MatrixXf refit_basis(const TargetRows& T, const PcaBasis& pca, const Eige
 PoseModel fit_pose_code_model(const Bake& bake, const FitSettings& s, FitReport& rep) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::size_t nv = bake.vertex_count();
-  if (bake.feature_spec.joints.empty()) fail("", "fit: a pose code needs moving joints (this character has none)");
+  if (bake.feature_spec.joints.empty()) fail("fit: a pose code needs moving joints (this character has none)");
   const std::vector<std::uint32_t>& train = rep.trained;
 
   PoseModel model;
@@ -87,7 +87,7 @@ PoseModel fit_pose_code_model(const Bake& bake, const FitSettings& s, FitReport&
   // 2-3. Basis, codes, g.
   const auto tb = std::chrono::steady_clock::now();
   const int K = std::min<int>(s.basis, int(std::min(train.size() - 1, T.width)));
-  if (K < 1) fail("", "fit: a pose code needs at least 2 training frames");
+  if (K < 1) fail("fit: a pose code needs at least 2 training frames");
   const PcaBasis pca = pca_basis(T, K, s.mlp.seed);
   rep.basis_captured = pca.captured();
   const Eigen::MatrixXf C = centred_times(T, pca.mean, pca.basis);

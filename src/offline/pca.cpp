@@ -54,7 +54,7 @@ Eigen::MatrixXf gaussian(std::size_t rows, std::size_t cols, std::uint64_t seed)
 }  // namespace
 
 Eigen::MatrixXf centred_times(const TargetRows& T, const std::vector<float>& mean, const Eigen::MatrixXf& B) {
-  if (std::size_t(B.rows()) != T.width || mean.size() != T.width) fail("", "pca: matrix sizes disagree");
+  if (std::size_t(B.rows()) != T.width || mean.size() != T.width) fail("pca: matrix sizes disagree");
   Eigen::MatrixXf out(T.count(), B.cols());
   tbb::parallel_for(std::size_t(0), blocks(T.count(), kRowBlock), [&](std::size_t b) {
     const std::size_t r0 = b * kRowBlock, r1 = std::min(T.count(), r0 + kRowBlock);
@@ -64,7 +64,7 @@ Eigen::MatrixXf centred_times(const TargetRows& T, const std::vector<float>& mea
 }
 
 Eigen::MatrixXf centred_transpose_times(const TargetRows& T, const std::vector<float>& mean, const Eigen::MatrixXf& A) {
-  if (std::size_t(A.rows()) != T.count() || mean.size() != T.width) fail("", "pca: matrix sizes disagree");
+  if (std::size_t(A.rows()) != T.count() || mean.size() != T.width) fail("pca: matrix sizes disagree");
   Eigen::MatrixXf out(T.width, A.cols());
   tbb::parallel_for(std::size_t(0), blocks(T.width, kColumnBlock), [&](std::size_t b) {
     const std::size_t c0 = b * kColumnBlock, c1 = std::min(T.width, c0 + kColumnBlock);
@@ -77,9 +77,9 @@ double PcaBasis::captured() const { return total > 0 ? singular.squaredNorm() / 
 
 PcaBasis pca_basis(const TargetRows& T, int K, std::uint64_t seed, int power_iterations, int oversample) {
   const std::size_t n = T.count(), w = T.width;
-  if (n < 2) fail("", "pca: needs at least 2 rows, got " + std::to_string(n));
+  if (n < 2) fail("pca: needs at least 2 rows, got " + std::to_string(n));
   if (K < 1 || std::size_t(K) > std::min(n - 1, w))
-    fail("", "pca: " + std::to_string(K) + " components of a " + std::to_string(n) + " x " + std::to_string(w) +
+    fail("pca: " + std::to_string(K) + " components of a " + std::to_string(n) + " x " + std::to_string(w) +
                  " matrix (at most " + std::to_string(std::min(n - 1, w)) + ")");
   PcaBasis out;
   // The mean row and the total variance, per column block (in double).

@@ -27,7 +27,7 @@ void set_input_standardisation(PoseCode& code, const Eigen::MatrixXf& X, double 
 }
 
 Eigen::MatrixXf evaluate_codes(const PoseCode& code, const Eigen::MatrixXf& X) {
-  if (X.cols() != code.inputs) fail("", "pose code: feature matrix has the wrong width");
+  if (X.cols() != code.inputs) fail("pose code: feature matrix has the wrong width");
   // Row-major copies so that each row is contiguous for PoseCode::evaluate.
   const Eigen::Matrix<float, -1, -1, Eigen::RowMajor> Xr = X;
   Eigen::Matrix<float, -1, -1, Eigen::RowMajor> out(X.rows(), code.outputs);

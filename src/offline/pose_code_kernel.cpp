@@ -50,7 +50,7 @@ Eigen::MatrixXd solve_alpha(const Eigen::MatrixXd& G, const Eigen::MatrixXd& Kmm
 PoseCode train_kernel(const Eigen::MatrixXf& X, const Eigen::MatrixXf& C, const KernelSettings& s, bool progress,
                       double* cv_error) {
   if (X.rows() != C.rows() || X.rows() < 2 * std::max(2, s.folds) || C.cols() < 1)
-    fail("", "pose code: kernel ridge needs at least " + std::to_string(2 * std::max(2, s.folds)) + " training rows");
+    fail("pose code: kernel ridge needs at least " + std::to_string(2 * std::max(2, s.folds)) + " training rows");
   PoseCode code;
   code.kind = PoseCode::Kind::kernel;
   code.inputs = int(X.cols());

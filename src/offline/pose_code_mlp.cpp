@@ -119,9 +119,9 @@ struct Adam {
 
 PoseCode train_mlp(const Eigen::MatrixXf& X, const Eigen::MatrixXf& C, const MlpSettings& s, bool progress,
                    double* final_loss) {
-  if (X.rows() != C.rows() || X.rows() < 2 || C.cols() < 1) fail("", "pose code: training data sizes disagree");
+  if (X.rows() != C.rows() || X.rows() < 2 || C.cols() < 1) fail("pose code: training data sizes disagree");
   if (s.steps < 1 || s.batch < 1 || s.hidden.empty() || !(s.learning_rate > 0))
-    fail("", "pose code: bad MLP settings");
+    fail("pose code: bad MLP settings");
   PoseCode code;
   code.kind = PoseCode::Kind::mlp;
   code.inputs = int(X.cols());

@@ -91,7 +91,7 @@ std::vector<double> clip_times(const Clip& clip, std::size_t n) {
 
 void global_matrices(const Character& c, const Pose& pose, std::vector<Mat4>& out) {
   if (pose.size() != c.joints.size())
-    fail("", "pose has " + std::to_string(pose.size()) + " joints, the character " + std::to_string(c.joints.size()));
+    fail("pose has " + std::to_string(pose.size()) + " joints, the character " + std::to_string(c.joints.size()));
   out.resize(c.joints.size());
   for (std::size_t j = 0; j < c.joints.size(); ++j) {
     const int p = c.joints[j].parent;  // parents come first
@@ -113,11 +113,11 @@ std::vector<Mat4> pose_skinning_matrices(const Character& c, const Pose& pose) {
 
 void check_pose(const Character& c, const Pose& pose, const std::string& what) {
   if (pose.size() != c.joints.size())
-    fail("", what + ": pose has " + std::to_string(pose.size()) + " joints, the character " +
+    fail(what + ": pose has " + std::to_string(pose.size()) + " joints, the character " +
                  std::to_string(c.joints.size()));
   for (std::size_t j = 0; j < pose.size(); ++j)
     if (!pose[j].translation.allFinite() || !pose[j].rotation.coeffs().allFinite() || !pose[j].scale.allFinite())
-      fail("", what + ": pose joint " + std::to_string(j) + " is not finite");
+      fail(what + ": pose joint " + std::to_string(j) + " is not finite");
 }
 
 }  // namespace zhskin

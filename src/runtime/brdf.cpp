@@ -170,7 +170,7 @@ int BrdfOperator::nonzeros(double tol) const {
 ShVector BrdfOperator::apply(const ShVector& v) const {
   for (int i = 0; i < kShCoeffs; ++i)
     if (!std::isfinite(v[i]))
-      fail("", "BRDF operator input: SH coefficient " + std::to_string(i) + " is not finite (" +
+      fail("BRDF operator input: SH coefficient " + std::to_string(i) + " is not finite (" +
                    std::to_string(v[i]) + ")");
   ShVector t;
   apply_one(b_.data(), v.data(), t.data());

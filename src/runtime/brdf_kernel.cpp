@@ -70,7 +70,7 @@ constexpr int kMinNodes = 4, kMaxNodes = 4096;
 
 void check_nodes(int nodes) {
   if (nodes < kMinNodes || nodes > kMaxNodes)
-    fail("", "kernel quadrature: nodes must be in [" + std::to_string(kMinNodes) + ", " +
+    fail("kernel quadrature: nodes must be in [" + std::to_string(kMinNodes) + ", " +
                  std::to_string(kMaxNodes) + "] (got " + std::to_string(nodes) + ")");
 }
 
@@ -99,7 +99,7 @@ void for_each_node(KernelDomain domain, int nodes, F&& f) {
 double eval_checked(const Kernel1D& rho, double z) {
   const double r = rho(z);
   if (!std::isfinite(r))
-    fail("", "kernel value at z = " + std::to_string(z) + " is not finite");
+    fail("kernel value at z = " + std::to_string(z) + " is not finite");
   return r;
 }
 
@@ -107,7 +107,7 @@ double eval_checked(const Kernel1D& rho, double z) {
 
 BrdfOperator kernel_operator(const Kernel1D& rho, KernelDomain domain, int nodes) {
   check_nodes(nodes);
-  if (!rho) fail("", "kernel_operator: empty kernel function");
+  if (!rho) fail("kernel_operator: empty kernel function");
   std::array<double, BrdfOperator::kUniqueEntries> acc{};
   for_each_node(domain, nodes, [&](double z, double w) { accumulate(acc, z, w * eval_checked(rho, z)); });
   return BrdfOperator::from_unique(acc);
@@ -126,7 +126,7 @@ BrdfOperator kernel_operator_rh(const Kernel1D& rho, KernelDomain domain, int no
 
 double kernel_integral(const Kernel1D& rho, KernelDomain domain, int nodes) {
   check_nodes(nodes);
-  if (!rho) fail("", "kernel_integral: empty kernel function");
+  if (!rho) fail("kernel_integral: empty kernel function");
   double s = 0;
   for_each_node(domain, nodes, [&](double z, double w) { s += w * eval_checked(rho, z); });
   return 2 * std::numbers::pi * s;
@@ -135,7 +135,7 @@ double kernel_integral(const Kernel1D& rho, KernelDomain domain, int nodes) {
 Kernel1D normalize_kernel(Kernel1D rho, KernelDomain domain, int nodes) {
   const double total = kernel_integral(rho, domain, nodes);
   if (!std::isfinite(total) || !(total > 0))
-    fail("", "cannot normalise a kernel whose integral is " + std::to_string(total));
+    fail("cannot normalise a kernel whose integral is " + std::to_string(total));
   const double inv = 1 / total;
   if (domain == KernelDomain::kHemisphere)
     return [rho = std::move(rho), inv](double z) { return z < 0 ? 0.0 : inv * rho(z); };

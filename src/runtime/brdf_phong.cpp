@@ -126,7 +126,7 @@ namespace {
 
 void check_alpha(double alpha) {
   if (!std::isfinite(alpha) || alpha < 0)
-    fail("", "Phong exponent must be finite and >= 0 (got " + std::to_string(alpha) + ")");
+    fail("Phong exponent must be finite and >= 0 (got " + std::to_string(alpha) + ")");
 }
 
 // The 20 unique values of M_α (see the file comment).
@@ -165,7 +165,7 @@ std::array<double, 4> phong_zh(double alpha) {
 BrdfOperator zh_operator_rh(const std::array<double, 4>& rho_l) {
   for (int l = 0; l < 4; ++l)
     if (!std::isfinite(rho_l[l]))
-      fail("", "ZH kernel coefficient " + std::to_string(l) + " is not finite");
+      fail("ZH kernel coefficient " + std::to_string(l) + " is not finite");
   const auto& t = detail::tables();
   std::array<double, BrdfOperator::kUniqueEntries> u{};
   for (int i = 0; i < BrdfOperator::kUniqueEntries; ++i)

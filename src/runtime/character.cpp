@@ -61,10 +61,10 @@ void check_keys(const std::string& what, const std::string& clip, const std::str
                 const std::vector<double>& times, const std::vector<V>& values) {
   const std::string where = what + ": clip '" + clip + "' joint '" + joint + "' " + comp + " keys";
   if (times.size() != values.size())
-    fail("", where + ": " + std::to_string(times.size()) + " times for " + std::to_string(values.size()) + " values");
+    fail(where + ": " + std::to_string(times.size()) + " times for " + std::to_string(values.size()) + " values");
   for (std::size_t i = 0; i < times.size(); ++i) {
-    if (!std::isfinite(times[i])) fail("", where + ": non-finite time");
-    if (i > 0 && !(times[i] > times[i - 1])) fail("", where + ": times not strictly increasing at key " + std::to_string(i));
+    if (!std::isfinite(times[i])) fail(where + ": non-finite time");
+    if (i > 0 && !(times[i] > times[i - 1])) fail(where + ": times not strictly increasing at key " + std::to_string(i));
   }
 }
 
@@ -72,7 +72,7 @@ void check_keys(const std::string& what, const std::string& clip, const std::str
 
 void Character::validate(const std::string& what) const {
   const std::size_t n = rest_positions.size();
-  auto bad = [&](const std::string& why) { fail("", what + ": " + why); };
+  auto bad = [&](const std::string& why) { fail(what + ": " + why); };
   if (rest_normals.size() != n) bad("normal count " + std::to_string(rest_normals.size()) + " != vertex count " + std::to_string(n));
   if (rest_tangents.size() != n) bad("tangent count " + std::to_string(rest_tangents.size()) + " != vertex count " + std::to_string(n));
   for (std::size_t i = 0; i < n; ++i) {
@@ -145,7 +145,7 @@ const Clip& Character::clip(std::string_view clip_name) const {
     if (c.name == clip_name) return c;
   std::string names;
   for (const auto& c : clips) names += (names.empty() ? "'" : ", '") + c.name + "'";
-  fail("", "no animation named '" + std::string(clip_name) + "' (" +
+  fail("no animation named '" + std::string(clip_name) + "' (" +
                (clips.empty() ? std::string("the character has no animations") : "animations: " + names) + ")");
 }
 

@@ -34,7 +34,7 @@ FeatureEncoding parse_feature_encoding(const std::string& name) {
   for (auto e : {FeatureEncoding::axis_angle, FeatureEncoding::quaternion, FeatureEncoding::matrix,
                  FeatureEncoding::geometric})
     if (name == feature_encoding_name(e)) return e;
-  fail("", "unknown pose feature encoding '" + name + "' (expected axis-angle, quaternion, matrix or geometric)");
+  fail("unknown pose feature encoding '" + name + "' (expected axis-angle, quaternion, matrix or geometric)");
 }
 
 namespace {
@@ -204,9 +204,9 @@ void geometric_features(const Character& c, const PoseFeatureSpec& spec, const P
 
 void pose_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose, double* out) {
   if (pose.size() != c.joints.size())
-    fail("", "pose has " + std::to_string(pose.size()) + " joints, the character " + std::to_string(c.joints.size()));
+    fail("pose has " + std::to_string(pose.size()) + " joints, the character " + std::to_string(c.joints.size()));
   for (const int j : spec.joints)
-    if (j < 0 || j >= static_cast<int>(c.joints.size())) fail("", "feature joint " + std::to_string(j) + " out of range");
+    if (j < 0 || j >= static_cast<int>(c.joints.size())) fail("feature joint " + std::to_string(j) + " out of range");
   if (spec.encoding == FeatureEncoding::geometric) return geometric_features(c, spec, pose, out);
   double* o = out;
   for (const int j : spec.joints) {

@@ -14,6 +14,8 @@ void fail(const std::string& path, const std::string& problem) {
   throw Error(path.empty() ? problem : path + ": " + problem);
 }
 
+void fail(const std::string& problem) { throw Error(problem); }
+
 void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);

@@ -107,7 +107,7 @@ void PoseModel::synthesize(const std::vector<double>& features, std::vector<floa
 }
 
 void PoseModel::synthesize_lobes(const std::vector<double>& features, std::vector<ZhLobeF>& lobes_out) const {
-  if (target != ModelTarget::lobes) fail("", "model: an SH model has no lobes");
+  if (target != ModelTarget::lobes) fail("model: an SH model has no lobes");
   std::vector<float> params;
   synthesize(features, params);
   lobes_out.resize(vertex_count() * lobes);

@@ -72,7 +72,7 @@ int Tube::first_plane_vertex() const {
 Tube make_bending_tube(const TubeParams& p) {
   if (p.segments < 3 || p.rings < 3 || !(p.radius > 0) || !(p.length > 0) || !(p.gap >= 0) || !(p.blend >= 0) ||
       p.clip_keys < 2 || !(p.duration > 0) || !(p.plane_size > 0))
-    fail("", "bending tube: bad parameters (segments >= 3, rings >= 3, clip_keys >= 2, positive sizes)");
+    fail("bending tube: bad parameters (segments >= 3, rings >= 3, clip_keys >= 2, positive sizes)");
   MeshBuilder m;
   auto& c = m.c;
   c.name = "bending_tube";
@@ -150,7 +150,7 @@ Tube make_bending_tube(const TubeParams& p) {
 
 CavityBox make_cavity_box(double outer_half, double inner_half, int subdivisions) {
   if (!(inner_half > 0) || !(outer_half > inner_half) || subdivisions < 1)
-    fail("", "cavity box: need 0 < inner_half < outer_half and subdivisions >= 1");
+    fail("cavity box: need 0 < inner_half < outer_half and subdivisions >= 1");
   MeshBuilder m;
   m.c.name = "cavity_box";
   m.c.joints.push_back({"root", -1, {}});

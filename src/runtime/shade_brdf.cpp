@@ -18,7 +18,7 @@ std::string format_number(double x) {
 }
 
 [[noreturn]] void bad_spec(const std::string& spec, const std::string& problem) {
-  fail("", "brdf '" + spec + "': " + problem + " (expected " + brdf_syntax() + ")");
+  fail("brdf '" + spec + "': " + problem + " (expected " + brdf_syntax() + ")");
 }
 
 // A whole-string real number (locale independent); Error naming `what` otherwise.
@@ -45,7 +45,7 @@ const char* brdf_syntax() {
 
 Brdf phong_brdf(double alpha) {
   if (!std::isfinite(alpha) || alpha < 0)
-    fail("", "brdf: Phong exponent must be finite and >= 0 (got " + format_number(alpha) + ")");
+    fail("brdf: Phong exponent must be finite and >= 0 (got " + format_number(alpha) + ")");
   Brdf b;
   b.mode = BrdfMode::kPhong;
   b.axis = BrdfAxis::kReflection;
@@ -67,7 +67,7 @@ Brdf diffuse_brdf() {
 
 Brdf translucency_brdf(double tau) {
   if (!std::isfinite(tau) || tau < 0 || tau > 1)
-    fail("", "brdf: translucency weight must be in [0, 1] (got " + format_number(tau) + ")");
+    fail("brdf: translucency weight must be in [0, 1] (got " + format_number(tau) + ")");
   Brdf b;
   b.mode = BrdfMode::kTranslucency;
   b.axis = BrdfAxis::kNormal;
@@ -84,7 +84,7 @@ Brdf translucency_brdf(double tau) {
 
 Brdf kernel_brdf(const BrdfOperator& op, BrdfAxis axis, const std::string& name, double kernel_integral) {
   for (double u : op.unique())
-    if (!std::isfinite(u)) fail("", "brdf: kernel '" + name + "' has a non-finite operator entry");
+    if (!std::isfinite(u)) fail("brdf: kernel '" + name + "' has a non-finite operator entry");
   Brdf b;
   b.mode = BrdfMode::kKernel;
   b.axis = axis;

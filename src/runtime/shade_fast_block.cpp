@@ -29,9 +29,9 @@ const ZonalTables& zonal_tables() {
 }
 
 FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& f, ShRows sh_rows) {
-  if (f.brdf == nullptr) fail("", "shade: no BRDF");
-  if (!f.lighting.allFinite()) fail("", "shade: lighting is not finite");
-  if (!f.eye.allFinite()) fail("", "shade: eye is not finite");
+  if (f.brdf == nullptr) fail("shade: no BRDF");
+  if (!f.lighting.allFinite()) fail("shade: lighting is not finite");
+  if (!f.eye.allFinite()) fail("shade: eye is not finite");
   const Brdf& brdf = *f.brdf;
   FrameConsts c;
   c.view = brdf.view_dependent();

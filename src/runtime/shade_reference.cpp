@@ -21,9 +21,9 @@ bool all_finite(const ShLighting& L) { return L.allFinite(); }
 // F re-orthonormalised in double (n first, then t by Gram-Schmidt, b = n × t, §2), after
 // checking that it is orthonormal and right-handed to 1e-3.
 Mat3 checked_frame(const Mat3& F) {
-  if (!F.allFinite()) fail("", "shade: vertex frame is not finite");
+  if (!F.allFinite()) fail("shade: vertex frame is not finite");
   if ((F.transpose() * F - Mat3::Identity()).cwiseAbs().maxCoeff() > 1e-3 || F.determinant() < 0)
-    fail("", "shade: vertex frame is not orthonormal and right-handed");
+    fail("shade: vertex frame is not orthonormal and right-handed");
   const Vec3 n = F.col(2).normalized();
   const Vec3 t = (F.col(0) - F.col(0).dot(n) * n).normalized();
   Mat3 out;
@@ -73,10 +73,10 @@ struct LobeFrame {
 };
 LobeFrame lobe_frame(const Mat3& frame, const Vec3& position, const Vec3& eye, const ShLighting& lighting,
                      const Brdf& brdf, double twist) {
-  if (!all_finite(lighting)) fail("", "shade: lighting is not finite");
-  if (!position.allFinite()) fail("", "shade: vertex position is not finite");
-  if (!eye.allFinite()) fail("", "shade: eye is not finite");
-  if (!std::isfinite(twist)) fail("", "shade: twist is not finite");
+  if (!all_finite(lighting)) fail("shade: lighting is not finite");
+  if (!position.allFinite()) fail("shade: vertex position is not finite");
+  if (!eye.allFinite()) fail("shade: eye is not finite");
+  if (!std::isfinite(twist)) fail("shade: twist is not finite");
   LobeFrame f;
   f.F = checked_frame(frame);
   const Vec3 n = f.F.col(2);
@@ -85,7 +85,7 @@ LobeFrame lobe_frame(const Mat3& frame, const Vec3& position, const Vec3& eye, c
   if (brdf.view_dependent()) {
     const Vec3 d = eye - position;
     const double len = d.norm();
-    if (!(len > 0)) fail("", "shade: the eye coincides with the vertex (no view direction)");
+    if (!(len > 0)) fail("shade: the eye coincides with the vertex (no view direction)");
     const Vec3 wo = d / len;                                  // ω_o = normalize(eye - p)
     const Vec3 r = 2.0 * n.dot(wo) * n - wo;                  // r = 2(n·ω_o)n - ω_o
     const Vec3 r_local = (f.F.transpose() * r).normalized();  // Fᵀ r
@@ -138,7 +138,7 @@ std::vector<Eigen::Vector3f> for_each_vertex(std::size_t n, F&& shade) {
       }
     }
   });
-  if (first_bad < n) fail("", first_error);
+  if (first_bad < n) fail(first_error);
   return out;
 }
 
@@ -146,9 +146,9 @@ void check_mesh_frame_inputs(const SkinnedMesh& mesh, const ShLighting& lighting
   const std::size_t n = mesh.count;
   for (const auto* a : {&mesh.px, &mesh.py, &mesh.pz, &mesh.nx, &mesh.ny, &mesh.nz, &mesh.tx, &mesh.ty, &mesh.tz,
                         &mesh.bx, &mesh.by, &mesh.bz})
-    if (a->size() != n) fail("", "shade: skinned mesh arrays disagree with its vertex count");
-  if (!all_finite(lighting)) fail("", "shade: lighting is not finite");
-  if (!eye.allFinite()) fail("", "shade: eye is not finite");
+    if (a->size() != n) fail("shade: skinned mesh arrays disagree with its vertex count");
+  if (!all_finite(lighting)) fail("shade: lighting is not finite");
+  if (!eye.allFinite()) fail("shade: eye is not finite");
 }
 
 }  // namespace
@@ -177,7 +177,7 @@ Eigen::Vector3d shade_vertex(const Mat3& frame, const Vec3& position, const Vec3
 
 VertexShade shade_vertex_sh_detail(const Mat3& frame, const Vec3& position, const Vec3& eye, const ShVector& v,
                                    const ShLighting& lighting, const Brdf& brdf, double twist) {
-  if (!v.allFinite()) fail("", "shade: SH visibility is not finite");
+  if (!v.allFinite()) fail("shade: SH visibility is not finite");
   const LobeFrame f = lobe_frame(frame, position, eye, lighting, brdf, twist);
   VertexShade out;
   out.v = sh_rotation(f.R).apply(v);  // step 3: v* = D(R) v
@@ -196,9 +196,9 @@ std::vector<Eigen::Vector3f> shade_mesh_reference(const SkinnedMesh& mesh, std::
   const std::size_t n = mesh.count;
   check_mesh_frame_inputs(mesh, lighting, eye);
   if (shadows) {
-    if (lobes_per_vertex < 1 || lobes_per_vertex > kZhMaxLobes) fail("", "shade: lobes per vertex must be 1..3");
+    if (lobes_per_vertex < 1 || lobes_per_vertex > kZhMaxLobes) fail("shade: lobes per vertex must be 1..3");
     if (lobes.size() != n * std::size_t(lobes_per_vertex))
-      fail("", "shade: " + std::to_string(lobes.size()) + " lobes for " + std::to_string(n) + " vertices × " +
+      fail("shade: " + std::to_string(lobes.size()) + " lobes for " + std::to_string(n) + " vertices × " +
                    std::to_string(lobes_per_vertex));
   }
   const ZhLobe hemisphere = unoccluded_hemisphere_lobe();
@@ -227,7 +227,7 @@ std::vector<Eigen::Vector3f> shade_sh_mesh_reference(const SkinnedMesh& mesh, st
   const std::size_t n = mesh.count;
   check_mesh_frame_inputs(mesh, lighting, eye);
   if (shadows && sh.size() != n * kShCoeffs)
-    fail("", "shade: " + std::to_string(sh.size()) + " SH values for " + std::to_string(n) + " vertices × 16");
+    fail("shade: " + std::to_string(sh.size()) + " SH values for " + std::to_string(n) + " vertices × 16");
   const ShVector hemisphere = unoccluded_hemisphere_sh();
   return for_each_vertex(n, [&](std::size_t i) {
     const ShVector v = shadows ? ShVector(Eigen::Map<const Eigen::Matrix<float, kShCoeffs, 1>>(&sh[i * kShCoeffs]).cast<double>())
@@ -238,7 +238,7 @@ std::vector<Eigen::Vector3f> shade_sh_mesh_reference(const SkinnedMesh& mesh, st
 }
 
 ShadeSetup prepare_shade(const ShadeInput& in) {
-  if (in.model == nullptr) fail("", "shade: no model");
+  if (in.model == nullptr) fail("shade: no model");
   const PoseModel& model = *in.model;
   model.validate("model");
   const Character& c = model.character;

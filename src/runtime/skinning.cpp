@@ -182,7 +182,7 @@ std::vector<Vec3f> SkinnedMesh::normals() const {
 
 Skinner::Skinner(const Character& c) : c_(&c), n_(c.vertex_count()) {
   if (c.weights.offsets.size() != n_ + 1 || c.rest_normals.size() != n_ || c.rest_tangents.size() != n_)
-    fail("", "skinner: inconsistent character (validate() it first)");
+    fail("skinner: inconsistent character (validate() it first)");
   k_ = std::max<int>(1, static_cast<int>(c.weights.max_influences()));
   const std::size_t blocks = (n_ + kLanes - 1) / kLanes;
   rest_.assign(blocks * kAttrs * kLanes, 0.0f);
@@ -211,7 +211,7 @@ Skinner::Skinner(const Character& c) : c_(&c), n_(c.vertex_count()) {
 void Skinner::skin(const std::vector<Mat4>& skinning, SkinnedMesh& out, Threading threading) const {
   const std::size_t nb = c_->bones.size();
   if (skinning.size() != nb)
-    fail("", "skinning: " + std::to_string(skinning.size()) + " matrices for " + std::to_string(nb) + " bones");
+    fail("skinning: " + std::to_string(skinning.size()) + " matrices for " + std::to_string(nb) + " bones");
   // Bone matrices as float 3x4, row-major (rows of M; the last row is 0 0 0 1).
   std::array<float, 12 * kMaxStackBones> stack_mats;
   std::vector<float> heap_mats;
@@ -281,7 +281,7 @@ void Skinner::skin_pose(const Pose& pose, SkinnedMesh& out, Threading threading)
 
 SkinnedMeshD skin_reference(const Character& c, const std::vector<Mat4>& skinning) {
   if (skinning.size() != c.bones.size())
-    fail("", "skinning: " + std::to_string(skinning.size()) + " matrices for " + std::to_string(c.bones.size()) + " bones");
+    fail("skinning: " + std::to_string(skinning.size()) + " matrices for " + std::to_string(c.bones.size()) + " bones");
   const std::size_t n = c.vertex_count();
   SkinnedMeshD out;
   out.positions.resize(n);

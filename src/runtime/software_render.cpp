@@ -41,8 +41,8 @@ void draw_mesh(const std::vector<Vec3f>& positions, const std::vector<Vec3f>& co
                const std::vector<std::uint32_t>& triangles, const Camera& camera, ImageRGB8& image,
                std::vector<float>& depth) {
   const int w = image.width, h = image.height;
-  if (w <= 0 || h <= 0 || image.rgb.size() != std::size_t(w) * h * 3) fail("", "draw_mesh: bad image size");
-  if (colours.size() != positions.size()) fail("", "draw_mesh: one colour per vertex needed");
+  if (w <= 0 || h <= 0 || image.rgb.size() != std::size_t(w) * h * 3) fail("draw_mesh: bad image size");
+  if (colours.size() != positions.size()) fail("draw_mesh: one colour per vertex needed");
   if (depth.size() != std::size_t(w) * h) depth.assign(std::size_t(w) * h, std::numeric_limits<float>::infinity());
   const Eigen::Vector3d f = (camera.target - camera.eye).normalized();
   const Eigen::Vector3d r = f.cross(camera.up).normalized();
@@ -61,7 +61,7 @@ void draw_mesh(const std::vector<Vec3f>& positions, const std::vector<Vec3f>& co
   }
   for (std::size_t t = 0; t + 2 < triangles.size(); t += 3) {
     const std::uint32_t ia = triangles[t], ib = triangles[t + 1], ic = triangles[t + 2];
-    if (ia >= pr.size() || ib >= pr.size() || ic >= pr.size()) fail("", "draw_mesh: triangle index out of range");
+    if (ia >= pr.size() || ib >= pr.size() || ic >= pr.size()) fail("draw_mesh: triangle index out of range");
     const Projected &a = pr[ia], &b = pr[ib], &c = pr[ic];
     if (a.z < camera.near_plane || b.z < camera.near_plane || c.z < camera.near_plane) continue;
     const double area = (b.sx - a.sx) * (c.sy - a.sy) - (b.sy - a.sy) * (c.sx - a.sx);
@@ -94,7 +94,7 @@ void draw_mesh(const std::vector<Vec3f>& positions, const std::vector<Vec3f>& co
 ImageRGB8 render_mesh(const std::vector<Vec3f>& positions, const std::vector<Vec3f>& colours,
                       const std::vector<std::uint32_t>& triangles, const Camera& camera, int width, int height,
                       const Vec3f& background) {
-  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) fail("", "render_mesh: bad image size");
+  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) fail("render_mesh: bad image size");
   ImageRGB8 img(width, height);
   for (std::size_t i = 0; i < img.rgb.size(); i += 3)
     for (int k = 0; k < 3; ++k) img.rgb[i + k] = std::uint8_t(std::lround(std::clamp(background[k], 0.0f, 1.0f) * 255.0f));

@@ -15,7 +15,7 @@ namespace {
 
 constexpr const char* kSyntax = "expected NAME=CLIP:START-END, in seconds or in ticks with a t suffix (walk=Take 001:168-187t)";
 
-[[noreturn]] void bad_spec(const std::string& spec, const std::string& why) { fail("", "--clip '" + spec + "': " + why); }
+[[noreturn]] void bad_spec(const std::string& spec, const std::string& why) { fail("--clip '" + spec + "': " + why); }
 
 std::string num(double x) {
   char b[32];

@@ -55,8 +55,8 @@ void constant_row(const SyntheticModelOptions& o, std::mt19937& rng, float* row)
 
 PoseModel synthetic_model(const Character& c, const SyntheticModelOptions& o) {
   if (o.target == ModelTarget::lobes && (o.lobes < 1 || o.lobes > kZhMaxLobes))
-    fail("", "synthetic model: lobe count " + std::to_string(o.lobes) + " is not 1..3");
-  if (o.code_outputs < 0) fail("", "synthetic model: negative pose code size");
+    fail("synthetic model: lobe count " + std::to_string(o.lobes) + " is not 1..3");
+  if (o.code_outputs < 0) fail("synthetic model: negative pose code size");
   PoseModel m;
   m.character = c;
   m.feature_spec = {moving_joints(c), FeatureEncoding::axis_angle};

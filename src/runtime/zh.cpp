@@ -17,12 +17,12 @@ constexpr int kBandOf[16] = {0, 1, 1, 1, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 3};
 // The unit axis of a lobe; Error for a zero or non-finite one.
 Vec3 unit_axis(const Vec3& a, const char* what) {
   const double n = a.norm();
-  if (!std::isfinite(n) || n == 0.0) fail("", std::string(what) + ": lobe axis is zero or not finite");
+  if (!std::isfinite(n) || n == 0.0) fail(std::string(what) + ": lobe axis is zero or not finite");
   return a / n;
 }
 
 void check_g(const Eigen::Vector4d& g, const char* what) {
-  if (!g.allFinite()) fail("", std::string(what) + ": lobe coefficient g is not finite");
+  if (!g.allFinite()) fail(std::string(what) + ": lobe coefficient g is not finite");
 }
 
 // Legendre polynomials P_0..P_3 at t.
@@ -35,7 +35,7 @@ inline void legendre4(double t, double* p) {
 
 void check_count(int count, const char* what) {
   if (count < 1 || count > kZhMaxLobes)
-    fail("", std::string(what) + ": lobe count " + std::to_string(count) + " is outside 1.." +
+    fail(std::string(what) + ": lobe count " + std::to_string(count) + " is outside 1.." +
                  std::to_string(kZhMaxLobes));
 }
 
@@ -66,7 +66,7 @@ double zh_eval(const ZhLobe& lobe, const Vec3& s) {
   const Vec3 a = unit_axis(lobe.axis, "zh_eval");
   check_g(lobe.g, "zh_eval");
   const double n = s.norm();
-  if (!std::isfinite(n) || n == 0.0) fail("", "zh_eval: direction is zero or not finite");
+  if (!std::isfinite(n) || n == 0.0) fail("zh_eval: direction is zero or not finite");
   double p[4];
   legendre4(a.dot(s) / n, p);
   double h = 0;
@@ -96,7 +96,7 @@ void zh_to_sh(const ZhLobeF* lobes, int count, float* out) {
 }
 
 Eigen::Vector4d zh_project_axis(const ShVector& v, const Vec3& axis) {
-  if (!v.allFinite()) fail("", "zh_project_axis: SH vector has a non-finite coefficient");
+  if (!v.allFinite()) fail("zh_project_axis: SH vector has a non-finite coefficient");
   const Vec3 a = unit_axis(axis, "zh_project_axis");
   double y[16];
   sh_eval_unit(a.x(), a.y(), a.z(), y);
@@ -154,7 +154,7 @@ void zh_match_order(std::span<ZhLobe> lobes, std::span<const ZhLobe> reference, 
   const int c = static_cast<int>(lobes.size());
   check_count(c, "zh_match_order");
   if (reference.size() != lobes.size())
-    fail("", "zh_match_order: " + std::to_string(lobes.size()) + " lobes but " +
+    fail("zh_match_order: " + std::to_string(lobes.size()) + " lobes but " +
                  std::to_string(reference.size()) + " reference lobes");
   std::array<ShVector, kZhMaxLobes> h, r;
   double g0 = 0;
@@ -192,7 +192,7 @@ int zh_param_count(int count, ZhAxisEncoding encoding) {
   check_count(count, "zh_param_count");
   if (encoding != ZhAxisEncoding::kHemisphereXY && encoding != ZhAxisEncoding::kUnitXYZ &&
       encoding != ZhAxisEncoding::kBand1Vector)
-    fail("", "zh_param_count: unknown axis encoding");
+    fail("zh_param_count: unknown axis encoding");
   const int per_lobe = encoding == ZhAxisEncoding::kUnitXYZ ? 7 : 6;
   return per_lobe * count - (count - 1);  // lobes x >= 2 carry no g_0
 }
@@ -201,7 +201,7 @@ void zh_encode(std::span<const ZhLobe> lobes, std::span<double> out, ZhAxisEncod
   const int count = static_cast<int>(lobes.size());
   check_count(count, "zh_encode");
   if (static_cast<int>(out.size()) != zh_param_count(count, encoding))
-    fail("", "zh_encode: output has " + std::to_string(out.size()) + " values, expected " +
+    fail("zh_encode: output has " + std::to_string(out.size()) + " values, expected " +
                  std::to_string(zh_param_count(count, encoding)));
   double g0 = 0;
   for (const ZhLobe& lobe : lobes) {
@@ -308,10 +308,10 @@ int lobe_param_count(bool first, ZhAxisEncoding encoding) {
 ZhLobes zh_decode(std::span<const double> params, int count, ZhAxisEncoding encoding) {
   check_count(count, "zh_decode");
   if (static_cast<int>(params.size()) != zh_param_count(count, encoding))
-    fail("", "zh_decode: parameter vector has " + std::to_string(params.size()) +
+    fail("zh_decode: parameter vector has " + std::to_string(params.size()) +
                  " values, expected " + std::to_string(zh_param_count(count, encoding)));
   for (double p : params)
-    if (!std::isfinite(p)) fail("", "zh_decode: parameter vector has a non-finite value");
+    if (!std::isfinite(p)) fail("zh_decode: parameter vector has a non-finite value");
   ZhLobes out;
   out.count = count;
   const double* p = params.data();

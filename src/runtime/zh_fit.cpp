@@ -392,12 +392,12 @@ struct Problem {
 };
 
 Problem make_problem(const ShVector& v, const ZhFitOptions& opt, const char* what) {
-  if (!v.allFinite()) fail("", std::string(what) + ": SH vector has a non-finite coefficient");
+  if (!v.allFinite()) fail(std::string(what) + ": SH vector has a non-finite coefficient");
   if (!(opt.ridge >= 0) || !std::isfinite(opt.ridge))
-    fail("", std::string(what) + ": ridge must be finite and >= 0");
+    fail(std::string(what) + ": ridge must be finite and >= 0");
   if (opt.max_iterations < 0 || opt.cold_starts < 1 || !(opt.max_step > 0) ||
       !(opt.gradient_tolerance >= 0) || !(opt.step_tolerance >= 0))
-    fail("", std::string(what) + ": invalid fit options");
+    fail(std::string(what) + ": invalid fit options");
   Problem pr;
   pr.v0 = v[0];
   pr.scale = v.tail<15>().norm();
@@ -582,13 +582,13 @@ ZhFit fit_axes(const Problem& pr, std::span<const Vec3> axes) {
 
 void check_lobe_count(int count, const char* what) {
   if (count < 1 || count > kZhMaxLobes)
-    fail("", std::string(what) + ": lobe count " + std::to_string(count) + " is outside 1.." +
+    fail(std::string(what) + ": lobe count " + std::to_string(count) + " is outside 1.." +
                  std::to_string(kZhMaxLobes));
 }
 
 void check_axis(const Vec3& a, const char* what) {
   const double n = a.norm();
-  if (!std::isfinite(n) || n == 0.0) fail("", std::string(what) + ": lobe axis is zero or not finite");
+  if (!std::isfinite(n) || n == 0.0) fail(std::string(what) + ": lobe axis is zero or not finite");
 }
 
 }  // namespace
