@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include "zhskin/error.hpp"
 
@@ -13,16 +15,52 @@ bool finite(const std::vector<float>& v) {
   return std::all_of(v.begin(), v.end(), [](float x) { return std::isfinite(x); });
 }
 
-// y = W h + b for one layer (W row-major out × in), then tanh when `hidden`.
+// tanh in float to a few ulp, branch-free so that a loop over a layer's outputs vectorises (glibc's
+// tanhf is a scalar call, most of an MLP evaluation's time): odd Taylor series to x¹¹ for |x| < 0.3
+// (truncation < 1e-9 relative), else 1 - 2/(e^{2|x|} + 1) with e^y = 2^k e^r, |r| <= ln2/2, by a
+// degree-7 Taylor polynomial; |x| >= 9 gives ±1 (tanh 9 rounds to 1 in float).
+inline float tanh_float(float x) {
+  const float ax = std::fabs(x) < 9.0f ? std::fabs(x) : 9.0f;
+  const float x2 = ax * ax;
+  const float series =
+      ax + ax * x2 *
+               (-1.0f / 3 + x2 * (2.0f / 15 + x2 * (-17.0f / 315 + x2 * (62.0f / 2835 + x2 * (-1382.0f / 155925)))));
+  const float y = 2 * ax;  // e^y, y in [0, 18]
+  const float k = std::nearbyint(y * 1.44269504088896341f);
+  const float r = (y - k * 0.693145751953125f) - k * 1.42860682030941723e-06f;  // ln2 in two parts
+  const float p =
+      1 + r * (1 + r * (0.5f + r * (1.0f / 6 + r * (1.0f / 24 + r * (1.0f / 120 + r * (1.0f / 720 + r * (1.0f / 5040)))))));
+  const std::int32_t bits = (std::int32_t(k) + 127) << 23;
+  float two_k;
+  std::memcpy(&two_k, &bits, sizeof two_k);
+  const float big = 1 - 2 / (p * two_k + 1);
+  const float t = ax < 0.3f ? series : big;
+  return std::copysign(t, x);
+}
+
+// y = W h + b for one layer (W row-major out × in), then tanh when `hidden`. Four rows at a time
+// share the loads of h.
 void apply_layer(const PoseCode::Layer& L, const float* h, float* y, bool hidden) {
-  for (int o = 0; o < L.out; ++o) {
-    const float* w = &L.weights[std::size_t(o) * L.in];
+  const std::size_t in = std::size_t(L.in);
+  int o = 0;
+  for (; o + 4 <= L.out; o += 4) {
+    const float* w0 = &L.weights[std::size_t(o) * in];
+    const float *w1 = w0 + in, *w2 = w1 + in, *w3 = w2 + in;
+    float s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+    for (std::size_t i = 0; i < in; ++i) s0 += w0[i] * h[i], s1 += w1[i] * h[i], s2 += w2[i] * h[i], s3 += w3[i] * h[i];
+    y[o] = s0 + L.bias[o], y[o + 1] = s1 + L.bias[o + 1], y[o + 2] = s2 + L.bias[o + 2], y[o + 3] = s3 + L.bias[o + 3];
+  }
+  for (; o < L.out; ++o) {
+    const float* w = &L.weights[std::size_t(o) * in];
     float s = 0;
 #pragma omp simd reduction(+ : s)
-    for (int i = 0; i < L.in; ++i) s += w[i] * h[i];
-    s += L.bias[o];
-    y[o] = hidden ? std::tanh(s) : s;
+    for (std::size_t i = 0; i < in; ++i) s += w[i] * h[i];
+    y[o] = s + L.bias[o];
   }
+  if (!hidden) return;
+#pragma omp simd
+  for (int o = 0; o < L.out; ++o) y[o] = tanh_float(y[o]);
 }
 
 }  // namespace
