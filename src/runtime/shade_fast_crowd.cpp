@@ -92,14 +92,16 @@ double synthesis_flops(const PoseModel& model) {
 double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool shadows) {
   // Hand counts of shade_fast_block.cpp (multiply-add = 2).
   const bool view = brdf.view_dependent();
-  const double reflection_frame = view ? 70.0 : 0.0;                  // ω_o, r, u = Fᵀr, R
+  const bool zyz = view && shadows && model.target == ModelTarget::sh;  // SH: R = Y(-θ) Z(-φ)
+  const double reflection_frame = view ? 70.0 + (zyz ? 15.0 : 0.0) : 0.0;  // ω_o, r, u = Fᵀr, R (+ angles)
   const double lobe = 12 + 18 + 30 + 32;                              // decode, R a, y(a), v* += h y
-  const double zonal_band2 = 5 * (18 + 12 + 10), zonal_band3 = 7 * (18 + 26 + 14);  // R u_k, y_l, Σ w y_l
+  const double zonal_to_sh = 2 * (25 + 49);                           // v_l = Y_l(U) w_l
+  const double z_rotation = 10 + 6 * 6, x90 = 6 + 18;                 // cos/sin mα, 6 pairs; X bands 2, 3
   double visibility;                                                  // step 3
   if (!shadows) visibility = lobe;                                    // the hemisphere lobe
   else if (model.target == ModelTarget::lobes) visibility = model.lobes * lobe;
-  else if (view) visibility = 15 + zonal_band2 + zonal_band3;         // band 1 as a 3-vector
-  else visibility = 2 * (25 + 49);                                    // v_l = Y_l(U) w_l
+  else if (view) visibility = zonal_to_sh + 2 * z_rotation + 2 * x90;  // D(R) = Xᵀ Z(-θ) X Z(-φ)
+  else visibility = zonal_to_sh;
   const double op = 2 * 44, q = 54;                                   // step 4; Q = R Fᵀ
   const double light = 6 + 3 * (18 + 8 + 6) + 5 * (18 + 22 + 6) + 7 * (18 + 40 + 6);  // step 5, 15 axes
   const double back = brdf.mode == BrdfMode::kTranslucency ? 30 + 96 : 0;              // §6: y(n), 3 dots

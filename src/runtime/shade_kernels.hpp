@@ -103,6 +103,9 @@ struct Kernels {
   Isa isa;
   int group;  // RowTables::group this ISA's step 1 reads
   void (*shade_blocks)(const BlockJob& job, std::size_t b0, std::size_t b1);
+  // The SH rotation of steps 3 (tests/runtime/shade_isa_test): out = D(Z(α) Y(β) Z(γ)) in for W lanes,
+  // angles[6][W] = cos γ, sin γ, cos β, sin β, cos α, sin α; in, out [16][W] (bands 0-3).
+  void (*rotate_sh)(const float* angles, const float* in, float* out);
 };
 const Kernels& kernels(Isa isa);  // Error for an ISA not compiled in
 const Kernels& kernels_scalar();

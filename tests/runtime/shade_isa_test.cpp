@@ -11,10 +11,12 @@
 #include <string>
 #include <thread>
 
+#include "../../src/runtime/shade_kernels.hpp"
 #include "shading_cases.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/isa.hpp"
 #include "zhskin/runtime_fast.hpp"
+#include "zhskin/sh.hpp"
 
 using namespace zhskin;
 
@@ -134,6 +136,45 @@ TEST(Isa, EveryIsaMatchesTheReference) {
       std::printf("%-13s %-7s float32 %.3g, float16 %.3g (vs float32 %.3g) relative to the reference\n", name.c_str(),
                   isa_name(isa), worst32, worst16, worst16_32);
     }
+  }
+}
+
+// Steps 3's SH rotation in ZYZ form (src/runtime/kernels/shade_kernels.cpp rotate_zyz: z rotations
+// and the fixed D(X(90°)) per band) on every ISA against the exact double D(R) of sh_rotation:
+// random rotations Z(α) Y(β) Z(γ) and SH vectors, the poles β = 0, π among them, every band, to 1e-5
+// of the vector's largest coefficient.
+TEST(Isa, ZyzShRotationMatchesTheExactRotation) {
+  constexpr int W = fast::W;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(-1, 1), A(-M_PI, M_PI);
+  for (Isa isa : available_isas()) {
+    const fast::Kernels& k = fast::kernels(isa);
+    ASSERT_NE(k.rotate_sh, nullptr);
+    double worst = 0;
+    for (int round = 0; round < 8; ++round) {
+      alignas(64) float angles[6][W], in[kShCoeffs][W], out[kShCoeffs][W];
+      Mat3 R[W];
+      ShVector v[W];
+      for (int i = 0; i < W; ++i) {
+        const double a = A(rng), g = A(rng);
+        const double b = round == 0 && i < 4 ? (i % 2 ? M_PI : 0.0) * (i < 2 ? 1 : -1) : A(rng);  // poles
+        R[i] = (Eigen::AngleAxisd(a, Vec3::UnitZ()) * Eigen::AngleAxisd(b, Vec3::UnitY()) *
+                Eigen::AngleAxisd(g, Vec3::UnitZ()))
+                   .toRotationMatrix();
+        const double cs[6] = {std::cos(g), std::sin(g), std::cos(b), std::sin(b), std::cos(a), std::sin(a)};
+        for (int j = 0; j < 6; ++j) angles[j][i] = float(cs[j]);
+        for (int q = 0; q < kShCoeffs; ++q) v[i][q] = float(U(rng)), in[q][i] = float(v[i][q]);
+      }
+      k.rotate_sh(&angles[0][0], &in[0][0], &out[0][0]);
+      for (int i = 0; i < W; ++i) {
+        const ShVector ref = sh_rotation(R[i]).apply(v[i]);
+        double e = 0;
+        for (int q = 0; q < kShCoeffs; ++q) e = std::max(e, std::abs(out[q][i] - ref[q]));
+        worst = std::max(worst, e / ref.cwiseAbs().maxCoeff());
+      }
+    }
+    EXPECT_LT(worst, 1e-5) << isa_name(isa);
+    std::printf("%-7s ZYZ SH rotation: %.3g relative to sh_rotation\n", isa_name(isa), worst);
   }
 }
 

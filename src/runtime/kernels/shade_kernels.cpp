@@ -161,20 +161,6 @@ inline void sh_at_rotated(const RotationLanes& R, int i, const float* u, float* 
                R.r[2][0][i] * u[0] + R.r[2][1][i] * u[1] + R.r[2][2][i] * u[2], yv);
 }
 
-// Band L of a function given by its zonal weights w_k about the fixed axes u_k, rotated by R:
-// acc_L += Σ_k w_k y_L(R u_k) (D_L(R) y_L(u) = y_L(R u)).
-template <int L>
-inline void add_rotated_zonal_band(const RotationLanes& R, int i, const float (&u)[2 * L + 1][3], const float* w,
-                                   float* acc) {
-  ZH_UNROLL
-  for (int k = 0; k < 2 * L + 1; ++k) {
-    float yv[kShCoeffs];
-    sh_at_rotated(R, i, u[k], yv);
-    ZH_UNROLL
-    for (int q = L * L; q < (L + 1) * (L + 1); ++q) acc[q] += w[k] * yv[q];
-  }
-}
-
 // Step 5's band L: s_c += Σ_k w^c_Lk (t_L · y_L(Q u_k)).
 template <int L>
 inline void add_band_lighting(const RotationLanes& Q, int i, const ShLanes& t, const float (&u)[2 * L + 1][3],
@@ -228,6 +214,41 @@ ZH_LANES void reflection_rotation(const FrameConsts& c, const VertexLanes& x, Ro
     R.r[0][0][i] = 1 - ux * ux * k, R.r[0][1][i] = -s * ux * vy * k, R.r[0][2][i] = -s * ux;
     R.r[1][0][i] = -ux * vy * k, R.r[1][1][i] = s * (1 - vy * vy * k), R.r[1][2][i] = -s * vy;
     R.r[2][0][i] = ux, R.r[2][1][i] = s * vy, R.r[2][2][i] = s * vz;
+  }
+}
+
+// The reflection rotation's angles for SH targets: u = (sin θ cos φ, sin θ sin φ, cos θ) and
+// (cos, sin) of θ and φ per lane, θ in [0, π] (φ = 0 where sin θ = 0).
+struct AngleLanes {
+  alignas(64) float cp[W], sp[W], ct[W], st[W];
+};
+
+// Step 2 for SH targets: u as in reflection_rotation, but R = Y(-θ) Z(-φ): a rotation taking u to
+// +z that differs from reflection_rotation's by a twist about z (which the shade does not see,
+// METHOD.md §5 step 2), chosen because D(R) is then two z rotations and two fixed matrices
+// (rotate_sh_zyz). No division by 1 + u_z: exact near -z too.
+ZH_LANES void reflection_rotation_zyz(const FrameConsts& c, const VertexLanes& x, RotationLanes& R, AngleLanes& A) {
+  const float ex = c.eye[0], ey = c.eye[1], ez = c.eye[2];
+  ZH_SIMD
+  for (int i = 0; i < W; ++i) {
+    float wx = ex - x.px[i], wy = ey - x.py[i], wz = ez - x.pz[i];
+    const float inv = 1.0f / std::sqrt(wx * wx + wy * wy + wz * wz);
+    wx *= inv, wy *= inv, wz *= inv;  // ω_o
+    const float nd = x.nx[i] * wx + x.ny[i] * wy + x.nz[i] * wz;
+    const float rx = 2 * nd * x.nx[i] - wx, ry = 2 * nd * x.ny[i] - wy, rz = 2 * nd * x.nz[i] - wz;  // r
+    float ux = x.tx[i] * rx + x.ty[i] * ry + x.tz[i] * rz;  // u = Fᵀ r
+    float uy = x.bx[i] * rx + x.by[i] * ry + x.bz[i] * rz;
+    float uz = x.nx[i] * rx + x.ny[i] * ry + x.nz[i] * rz;
+    const float un = 1.0f / std::sqrt(ux * ux + uy * uy + uz * uz);
+    ux *= un, uy *= un, uz *= un;
+    const float rr = ux * ux + uy * uy;
+    const bool tilted = rr > 1e-30f;
+    const float ri = tilted ? 1.0f / std::sqrt(rr) : 0.0f;
+    const float cp = tilted ? ux * ri : 1.0f, sp = uy * ri, st = rr * ri, ct = uz;
+    A.cp[i] = cp, A.sp[i] = sp, A.ct[i] = ct, A.st[i] = st;
+    R.r[0][0][i] = ct * cp, R.r[0][1][i] = ct * sp, R.r[0][2][i] = -st;
+    R.r[1][0][i] = -sp, R.r[1][1][i] = cp, R.r[1][2][i] = 0;
+    R.r[2][0][i] = st * cp, R.r[2][1][i] = st * sp, R.r[2][2][i] = ct;
   }
 }
 
@@ -376,42 +397,121 @@ void sh_visibility(const FrameConsts& c, const ZonalTables& z, const ParamBlock&
     for (int i = 0; i < W; ++i) v.c[q][i] = P.p[q][i];
 }
 
-// v* = D(R) v by the fixed-axis zonal factorisation (METHOD.md §4, last bullet), from zonal rows Z:
-//   band 0 is invariant;
-//   band 1 is the linear function c a·s with a = (-v_3, -v_1, v_2), so a* = R a and
-//     v*_1 = -a*_y, v*_2 = a*_z, v*_3 = -a*_x (the coordinate axes' factorisation, written out);
-//   bands 2, 3: v*_l = Σ_k w_lk y_l(R u_k).
-inline void rotate_zonal_visibility_lane(const ZonalTables& z, const ParamBlock& Z, const RotationLanes& R, int i,
-                                         ShLanes& v) {
-  float acc[kShCoeffs] = {};
-  acc[0] = Z.p[0][i];
-  const float a[3] = {-Z.p[3][i], -Z.p[1][i], Z.p[2][i]};
-  float ra[3];
-  ZH_UNROLL
-  for (int j = 0; j < 3; ++j) ra[j] = R.r[j][0][i] * a[0] + R.r[j][1][i] * a[1] + R.r[j][2][i] * a[2];
-  acc[1] = -ra[1], acc[2] = ra[2], acc[3] = -ra[0];
-  float w2[5], w3[7];
-  ZH_UNROLL
-  for (int k = 0; k < 5; ++k) w2[k] = Z.p[4 + k][i];
-  ZH_UNROLL
-  for (int k = 0; k < 7; ++k) w3[k] = Z.p[9 + k][i];
-  add_rotated_zonal_band<2>(R, i, z.u2, w2, acc);
-  add_rotated_zonal_band<3>(R, i, z.u3, w3, acc);
-  ZH_UNROLL
-  for (int q = 0; q < kShCoeffs; ++q) v.c[q][i] = acc[q];
-}
-ZH_LANES void rotate_zonal_visibility(const ZonalTables& z, const ParamBlock& Z, const RotationLanes& R, ShLanes& v) {
-  ZH_SIMD
-  for (int i = 0; i < W; ++i) rotate_zonal_visibility_lane(z, Z, R, i, v);
+// SH rotations in ZYZ form (sh.hpp's real basis, whose y_{l,m} and y_{l,-m} are one factor times
+// cos mφ and sin mφ): for R = Z(α) Y(β) Z(γ),
+//   D(R) = D(Z(α)) Xᵀ D(Z(β)) X D(Z(γ)),  X = D(X(90°)), since Y(β) = X(-90°) Z(β) X(90°);
+// D(Z(α)) is a 2x2 rotation by mα of each (m, -m) pair, X a fixed sparse matrix per band (its
+// entries: 0, ±1, ±1/2, ±√3/2, ±1/4, ±√6/4, ±√10/4, ±√15/4; tests/runtime/shade_isa_test checks
+// the whole against sh_rotation). About 100 flops for bands 1-3, where evaluating the basis at 12
+// rotated axes took some 500.
+
+// (v_m, v_-m) <- (c v_m - s v_-m, s v_m + c v_-m).
+inline void rotate_pair(float& p, float& n, float c, float s) {
+  const float a = p, b = n;
+  p = c * a - s * b;
+  n = s * a + c * b;
 }
 
-// v* = D(R) v for the lanes' SH (rows in either form).
-void rotate_sh_visibility(const FrameConsts& c, const ZonalTables& z, const ParamBlock& P, const RotationLanes& R,
+// v <- D(Z(α)) v on bands 1-3, (c, s) = (cos α, sin α); cos mα, sin mα by the angle-sum recurrence.
+inline void rotate_z_bands(float* v, float c, float s) {
+  const float c2 = c * c - s * s, s2 = 2 * c * s;
+  const float c3 = c * c2 - s * s2, s3 = s * c2 + c * s2;
+  rotate_pair(v[3], v[1], c, s);
+  rotate_pair(v[7], v[5], c, s), rotate_pair(v[8], v[4], c2, s2);
+  rotate_pair(v[13], v[11], c, s), rotate_pair(v[14], v[10], c2, s2), rotate_pair(v[15], v[9], c3, s3);
+}
+
+constexpr float kH3 = 0.86602540378443865f;   // √3/2
+constexpr float kQ6 = 0.61237243569579452f;   // √6/4
+constexpr float kQ10 = 0.79056941504209483f;  // √10/4
+constexpr float kQ15 = 0.96824583655185422f;  // √15/4
+
+// v <- X v (kTranspose: Xᵀ v) on bands 1-3, X = D(X(90°)) (X(90°) takes y to z).
+template <bool kTranspose>
+inline void rotate_x90_bands(float* v) {
+  const float a1 = v[1], a2 = v[2], a3 = v[3];
+  const float b0 = v[4], b1 = v[5], b2 = v[6], b3 = v[7], b4 = v[8];
+  const float c0 = v[9], c1 = v[10], c2 = v[11], c3 = v[12], c4 = v[13], c5 = v[14], c6 = v[15];
+  if constexpr (!kTranspose) {
+    v[1] = a2, v[2] = -a1, v[3] = a3;
+    v[4] = b3, v[5] = -b1, v[6] = -0.5f * b2 - kH3 * b4, v[7] = -b0, v[8] = -kH3 * b2 + 0.5f * b4;
+    v[9] = -kQ10 * c3 + kQ6 * c5, v[10] = -c1, v[11] = -kQ6 * c3 - kQ10 * c5, v[12] = kQ10 * c0 + kQ6 * c2;
+    v[13] = -0.25f * c4 - kQ15 * c6, v[14] = -kQ6 * c0 + kQ10 * c2, v[15] = -kQ15 * c4 + 0.25f * c6;
+  } else {
+    v[1] = -a2, v[2] = a1, v[3] = a3;
+    v[4] = -b3, v[5] = -b1, v[6] = -0.5f * b2 - kH3 * b4, v[7] = b0, v[8] = -kH3 * b2 + 0.5f * b4;
+    v[9] = kQ10 * c3 - kQ6 * c5, v[10] = -c1, v[11] = kQ6 * c3 + kQ10 * c5, v[12] = -kQ10 * c0 - kQ6 * c2;
+    v[13] = -0.25f * c4 - kQ15 * c6, v[14] = kQ6 * c0 - kQ10 * c2, v[15] = -kQ15 * c4 + 0.25f * c6;
+  }
+}
+
+// v <- D(Z(α) Y(β) Z(γ)) v, angles as (cos, sin); kAlpha = false: α = 0.
+template <bool kAlpha>
+inline void rotate_zyz(float* v, float cg, float sg, float cb, float sb, float ca, float sa) {
+  rotate_z_bands(v, cg, sg);
+  rotate_x90_bands<false>(v);
+  rotate_z_bands(v, cb, sb);
+  rotate_x90_bands<true>(v);
+  if constexpr (kAlpha) rotate_z_bands(v, ca, sa);
+}
+
+// Lane i: v* = D(Y(-θ) Z(-φ)) v, v from the step-1 rows in (zonal: v_l = Y_l(U) w_l for l = 2, 3).
+template <bool kZonal>
+inline void rotate_sh_visibility_lane(const ZonalTables& z, const ParamBlock& P, const AngleLanes& A, int i,
+                                      ShLanes& out) {
+  float v[kShCoeffs];
+  ZH_UNROLL
+  for (int q = 0; q < 4; ++q) v[q] = P.p[q][i];
+  if constexpr (kZonal) {
+    ZH_UNROLL
+    for (int a = 0; a < 5; ++a) {
+      float s = 0;
+      ZH_UNROLL
+      for (int b = 0; b < 5; ++b) s += z.band2[a][b] * P.p[4 + b][i];
+      v[4 + a] = s;
+    }
+    ZH_UNROLL
+    for (int a = 0; a < 7; ++a) {
+      float s = 0;
+      ZH_UNROLL
+      for (int b = 0; b < 7; ++b) s += z.band3[a][b] * P.p[9 + b][i];
+      v[9 + a] = s;
+    }
+  } else {
+    ZH_UNROLL
+    for (int q = 4; q < kShCoeffs; ++q) v[q] = P.p[q][i];
+  }
+  rotate_zyz<false>(v, A.cp[i], -A.sp[i], A.ct[i], -A.st[i], 1.0f, 0.0f);
+  ZH_UNROLL
+  for (int q = 0; q < kShCoeffs; ++q) out.c[q][i] = v[q];
+}
+template <bool kZonal>
+ZH_LANES void rotate_sh_visibility_zyz(const ZonalTables& z, const ParamBlock& P, const AngleLanes& A, ShLanes& v) {
+  ZH_SIMD
+  for (int i = 0; i < W; ++i) rotate_sh_visibility_lane<kZonal>(z, P, A, i, v);
+}
+
+// v* = D(R) v for the lanes' SH (rows in either form), R = Y(-θ) Z(-φ) (reflection_rotation_zyz).
+void rotate_sh_visibility(const FrameConsts& c, const ZonalTables& z, const ParamBlock& P, const AngleLanes& A,
                           ShLanes& v) {
-  if (c.sh_rows == ShRows::zonal) return rotate_zonal_visibility(z, P, R, v);
-  ParamBlock Z;
-  transform_bands_2_3(z.inv2, z.inv3, P.p, Z.p);  // w_l = Y_l(U)⁻¹ v_l
-  rotate_zonal_visibility(z, Z, R, v);
+  if (c.sh_rows == ShRows::zonal) rotate_sh_visibility_zyz<true>(z, P, A, v);
+  else rotate_sh_visibility_zyz<false>(z, P, A, v);
+}
+
+// The test hook (Kernels::rotate_sh): out = D(Z(α) Y(β) Z(γ)) in for W lanes, angles[6][W] =
+// cos γ, sin γ, cos β, sin β, cos α, sin α; in, out [16][W].
+inline void rotate_sh_lane(const float* angles, const float* in, float* out, int i) {
+  float v[kShCoeffs];
+  ZH_UNROLL
+  for (int q = 0; q < kShCoeffs; ++q) v[q] = in[q * W + i];
+  rotate_zyz<true>(v, angles[i], angles[W + i], angles[2 * W + i], angles[3 * W + i], angles[4 * W + i],
+                   angles[5 * W + i]);
+  ZH_UNROLL
+  for (int q = 0; q < kShCoeffs; ++q) out[q * W + i] = v[q];
+}
+ZH_LANES void rotate_sh(const float* angles, const float* in, float* out) {
+  ZH_SIMD
+  for (int i = 0; i < W; ++i) rotate_sh_lane(angles, in, out, i);
 }
 
 // ---- step 4: the BRDF operator ----------------------------------------------------------------
@@ -656,12 +756,15 @@ void gather_block(const float* params, int d, std::size_t n, std::size_t base, P
 // written); P holds the lanes' parameters (ignored when c.hemisphere). rgb: the block's first vertex.
 void shade_lanes(const FrameConsts& c, const ZonalTables& z, const VertexLanes& x, const ParamBlock& P, int count,
                  float* rgb) {
+  const bool lobes = c.hemisphere || !c.sh_target;
   RotationLanes R;  // step 2
-  if (c.view) reflection_rotation(c, x, R);
+  AngleLanes A;
+  if (c.view && !lobes) reflection_rotation_zyz(c, x, R, A);
+  else if (c.view) reflection_rotation(c, x, R);
   else identity_rotation(R);
   ShLanes v;  // step 3: v* in the lobe frame
-  if (c.hemisphere || !c.sh_target) lobes_to_sh(c, P, R, v);
-  else if (c.view) rotate_sh_visibility(c, z, P, R, v);
+  if (lobes) lobes_to_sh(c, P, R, v);
+  else if (c.view) rotate_sh_visibility(c, z, P, A, v);
   else sh_visibility(c, z, P, v);
   ShLanes t;  // step 4
   apply_operator(c, v, t);
@@ -711,7 +814,7 @@ void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
 }  // namespace
 
 constexpr Kernels kTable{ZHSKIN_KERNEL_ISA == 2 ? Isa::avx512 : ZHSKIN_KERNEL_ISA == 1 ? Isa::avx2 : Isa::scalar, kGroup,
-                         &shade_blocks};
+                         &shade_blocks, &rotate_sh};
 
 }  // namespace ZHSKIN_KERNEL_NS
 
