@@ -137,6 +137,7 @@ struct ShadeScratch {
   std::vector<float> mats;    // K × bones × 12: float 3x4 bone matrices per character
   std::vector<float> crowd_inputs;  // K × input_count()
   std::vector<fast::CharacterJob> jobs;
+  std::vector<ShadeScratch> helpers;  // shade_crowd: the workspaces of the further threads preparing characters
 };
 
 // Options of ShadeTables / ShadeEngine. Unset: as the model file stores the coefficients, and

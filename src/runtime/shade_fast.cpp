@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <exception>
 
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
@@ -245,11 +246,46 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
   rgb.resize(K);
   s.jobs.resize(K);
   for (std::size_t k = 0; k < K; ++k) {
-    const std::span<const double> x = features.empty() ? std::span<const double>() : std::span<const double>(features[k]);
-    prepare_character(s, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k);
     rgb[k].resize(n_);
     s.jobs[k] = fast::CharacterJob{.mats = s.mats.data() + k * bones * 12, .inputs = s.crowd_inputs.data() + k * F,
                                    .rgb = reinterpret_cast<float*>(rgb[k].data())};
+  }
+  // The characters' features, pose code and bone matrices on the frame's threads (a pose-code
+  // MLP is ~12 us per character: serial, a fifth of a 2-thread crowd frame), T equal ranges, each
+  // with its own workspace; the first bad character's error is the one reported, as when serial.
+  std::size_t T = 1;
+  if (threading == Threading::parallel) {
+    T = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+    T = std::min<std::size_t>(T, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    T = std::min<std::size_t>(T, K / 2);  // at least two characters per range
+    T = std::clamp<std::size_t>(T, 1, 64);
+  }
+  if (s.helpers.size() < T - 1) s.helpers.resize(T - 1);
+  const auto prepare_range = [&](std::size_t t) {
+    ShadeScratch& w = t == 0 ? s : s.helpers[t - 1];
+    for (std::size_t k = K * t / T; k < K * (t + 1) / T; ++k) {
+      const std::span<const double> x = features.empty() ? std::span<const double>() : std::span<const double>(features[k]);
+      prepare_character(w, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k);
+    }
+  };
+  if (T == 1) {
+    prepare_range(0);
+  } else {
+    std::exception_ptr error[64];
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, T, 1),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+          for (std::size_t t = r.begin(); t != r.end(); ++t) {
+            try {
+              prepare_range(t);
+            } catch (...) {
+              error[t] = std::current_exception();
+            }
+          }
+        },
+        tbb::static_partitioner());
+    for (std::size_t t = 0; t < T; ++t)
+      if (error[t]) std::rethrow_exception(error[t]);
   }
   run_blocks(s.jobs, frame, threading);
 }
