@@ -44,10 +44,16 @@ struct PoseCode {
   // g(x): x has `inputs` values (clamped pose features), out gets `outputs`. scratch is the
   // caller's (grown on the first call, then reused: no allocation per frame).
   void evaluate(const float* x, float* out, std::vector<float>& scratch) const;
+  // g(x_c) for n characters: out[c] gets exactly (bit for bit) what evaluate(x[c]) gives; an MLP
+  // reads each group of weights once for up to 8 characters.
+  void evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch) const;
   std::size_t scratch_size() const;
   double multiply_adds() const;  // per evaluation
   std::size_t parameter_count() const;
   const char* kind_name() const { return kind == Kind::mlp ? "mlp" : "kernel"; }
+
+ private:
+  void evaluate_one(const float* x, float* out, std::vector<float>& scratch) const;
 };
 
 // Embeddable form for the model file (docs/formats.md, "Model file", version 4).

@@ -136,6 +136,7 @@ struct ShadeScratch {
   InputScratch inputs;
   std::vector<float> mats;    // K × bones × 12: float 3x4 bone matrices per character
   std::vector<float> crowd_inputs;  // K × input_count()
+  std::vector<float> crowd_features;  // K × feature_count(): clamped, the pose code's input
   std::vector<fast::CharacterJob> jobs;
   std::vector<ShadeScratch> helpers;  // shade_crowd: the workspaces of the further threads preparing characters
 };
@@ -189,8 +190,9 @@ class ShadeTables {
   void run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame, Threading threading) const;
   // Checks a pose (crowd_index names it in errors; SIZE_MAX: a single character), then its features
   // (or pose_features) into u and its bone matrices into mats.
+  // clamped non-null: the clamped features go there and u is left to the caller (a crowd's batch).
   void prepare_character(ShadeScratch& s, const Pose& pose, std::span<const double> features, float* u, float* mats,
-                         std::size_t crowd_index) const;
+                         std::size_t crowd_index, float* clamped = nullptr) const;
 
   const PoseModel* model_;
   std::size_t n_ = 0;

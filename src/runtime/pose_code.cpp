@@ -2,6 +2,7 @@
 #include "zhskin/pose_code.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -15,52 +16,70 @@ bool finite(const std::vector<float>& v) {
   return std::all_of(v.begin(), v.end(), [](float x) { return std::isfinite(x); });
 }
 
-// tanh in float to a few ulp, branch-free so that a loop over a layer's outputs vectorises (glibc's
+// tanh in float to 2.5 ulp, branch-free so that a loop over a layer's outputs vectorises (glibc's
 // tanhf is a scalar call, most of an MLP evaluation's time): odd Taylor series to x¹¹ for |x| < 0.3
 // (truncation < 1e-9 relative), else 1 - 2/(e^{2|x|} + 1) with e^y = 2^k e^r, |r| <= ln2/2, by a
-// degree-7 Taylor polynomial; |x| >= 9 gives ±1 (tanh 9 rounds to 1 in float).
+// degree-7 Taylor polynomial; |x| >= 9 gives ±(1 - 2^-24).
 inline float tanh_float(float x) {
-  const float ax = std::fabs(x) < 9.0f ? std::fabs(x) : 9.0f;
+  // Branch- and compare-free (integer masks: -ftrapping-math keeps floating-point compares and
+  // the selects they feed out of vectorised loops): |x| clamped to 9 by its bits (integer order
+  // is float order for non-negative floats).
+  const std::int32_t ix = std::bit_cast<std::int32_t>(x) & 0x7fffffff;
+  const std::int32_t nine = std::bit_cast<std::int32_t>(9.0f);
+  const std::int32_t small = -std::int32_t(ix < std::bit_cast<std::int32_t>(0.3f));  // all ones below 0.3
+  const float ax = std::bit_cast<float>(ix < nine ? ix : nine);
   const float x2 = ax * ax;
   const float series =
       ax + ax * x2 *
                (-1.0f / 3 + x2 * (2.0f / 15 + x2 * (-17.0f / 315 + x2 * (62.0f / 2835 + x2 * (-1382.0f / 155925)))));
-  const float y = 2 * ax;  // e^y, y in [0, 18]
-  const float k = std::nearbyint(y * 1.44269504088896341f);
-  const float r = (y - k * 0.693145751953125f) - k * 1.42860682030941723e-06f;  // ln2 in two parts
+  const float y = 2 * ax;
+  const float m = y * 1.44269504088896341f + 12582912.0f;  // 1.5·2^23: k = round(y log2 e) in its low bits
+  const float k = m - 12582912.0f;
+  const float r = (y - k * 0.693145751953125f) - k * 1.42860682030941723e-06f;
   const float p =
       1 + r * (1 + r * (0.5f + r * (1.0f / 6 + r * (1.0f / 24 + r * (1.0f / 120 + r * (1.0f / 720 + r * (1.0f / 5040)))))));
-  const std::int32_t bits = (std::int32_t(k) + 127) << 23;
-  float two_k;
-  std::memcpy(&two_k, &bits, sizeof two_k);
+  const float two_k = std::bit_cast<float>((std::bit_cast<std::int32_t>(m) - 0x4B400000 + 127) << 23);
   const float big = 1 - 2 / (p * two_k + 1);
-  const float t = ax < 0.3f ? series : big;
-  return std::copysign(t, x);
+  const std::int32_t t = (std::bit_cast<std::int32_t>(series) & small) | (std::bit_cast<std::int32_t>(big) & ~small);
+  return std::bit_cast<float>(t | (std::bit_cast<std::int32_t>(x) & std::int32_t(0x80000000u)));
 }
 
-// y = W h + b for one layer (W row-major out × in), then tanh when `hidden`. Four rows at a time
-// share the loads of h.
-void apply_layer(const PoseCode::Layer& L, const float* h, float* y, bool hidden) {
+// y[0..3] = (rows w, w + in, w + 2 in, w + 3 in) · h. Out of line (as dot1 and tanh_all), so that a
+// character's values are the same machine code's whether it is evaluated alone or in a batch.
+[[gnu::noinline]] void dot4(const float* w, std::size_t in, const float* h, float* y) {
+  const float *w0 = w, *w1 = w0 + in, *w2 = w1 + in, *w3 = w2 + in;
+  float s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+  for (std::size_t i = 0; i < in; ++i) s0 += w0[i] * h[i], s1 += w1[i] * h[i], s2 += w2[i] * h[i], s3 += w3[i] * h[i];
+  y[0] = s0, y[1] = s1, y[2] = s2, y[3] = s3;
+}
+[[gnu::noinline]] float dot1(const float* w, std::size_t in, const float* h) {
+  float s = 0;
+#pragma omp simd reduction(+ : s)
+  for (std::size_t i = 0; i < in; ++i) s += w[i] * h[i];
+  return s;
+}
+[[gnu::noinline]] void tanh_all(float* y, int n) {
+#pragma omp simd
+  for (int o = 0; o < n; ++o) y[o] = tanh_float(y[o]);
+}
+
+// y_c = W h_c + b for one layer (W row-major out × in) and the n characters c, then tanh when
+// `hidden`: four rows at a time share the loads of h, and each group of rows (4 kB for 256 inputs)
+// serves every character of the batch from L1.
+void apply_layer(const PoseCode::Layer& L, const float* const* h, float* const* y, std::size_t n, bool hidden) {
   const std::size_t in = std::size_t(L.in);
   int o = 0;
   for (; o + 4 <= L.out; o += 4) {
-    const float* w0 = &L.weights[std::size_t(o) * in];
-    const float *w1 = w0 + in, *w2 = w1 + in, *w3 = w2 + in;
-    float s0 = 0, s1 = 0, s2 = 0, s3 = 0;
-#pragma omp simd reduction(+ : s0, s1, s2, s3)
-    for (std::size_t i = 0; i < in; ++i) s0 += w0[i] * h[i], s1 += w1[i] * h[i], s2 += w2[i] * h[i], s3 += w3[i] * h[i];
-    y[o] = s0 + L.bias[o], y[o + 1] = s1 + L.bias[o + 1], y[o + 2] = s2 + L.bias[o + 2], y[o + 3] = s3 + L.bias[o + 3];
-  }
-  for (; o < L.out; ++o) {
     const float* w = &L.weights[std::size_t(o) * in];
-    float s = 0;
-#pragma omp simd reduction(+ : s)
-    for (std::size_t i = 0; i < in; ++i) s += w[i] * h[i];
-    y[o] = s + L.bias[o];
+    for (std::size_t c = 0; c < n; ++c) dot4(w, in, h[c], y[c] + o);
   }
-  if (!hidden) return;
-#pragma omp simd
-  for (int o = 0; o < L.out; ++o) y[o] = tanh_float(y[o]);
+  for (; o < L.out; ++o)
+    for (std::size_t c = 0; c < n; ++c) y[c][o] = dot1(&L.weights[std::size_t(o) * in], in, h[c]);
+  for (std::size_t c = 0; c < n; ++c) {
+    for (int q = 0; q < L.out; ++q) y[c][q] += L.bias[q];
+    if (hidden) tanh_all(y[c], L.out);
+  }
 }
 
 }  // namespace
@@ -101,6 +120,36 @@ std::size_t PoseCode::scratch_size() const {
 }
 
 void PoseCode::evaluate(const float* x, float* out, std::vector<float>& scratch) const {
+  evaluate_batch(&x, &out, 1, scratch);
+}
+
+void PoseCode::evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch) const {
+  if (kind != Kind::mlp || n == 1) {
+    for (std::size_t c = 0; c < n; ++c) evaluate_one(x[c], out[c], scratch);
+    return;
+  }
+  constexpr std::size_t kBatch = 8;  // characters per pass over the weights
+  const std::size_t width = scratch_size() / 2;
+  if (scratch.size() < 2 * kBatch * width) scratch.resize(2 * kBatch * width);
+  for (std::size_t c0 = 0; c0 < n; c0 += kBatch) {
+    const std::size_t m = std::min(kBatch, n - c0);
+    float* a[kBatch];
+    float* b[kBatch];
+    for (std::size_t c = 0; c < m; ++c) {
+      a[c] = scratch.data() + 2 * c * width, b[c] = a[c] + width;
+      for (int i = 0; i < inputs; ++i) a[c][i] = (x[c0 + c][i] - shift[i]) * scale[i];  // z
+    }
+    for (std::size_t l = 0; l < layers.size(); ++l) {
+      const bool hidden = l + 1 < layers.size();
+      apply_layer(layers[l], a, hidden ? b : out + c0, m, hidden);
+      std::swap(a, b);
+    }
+    for (std::size_t c = 0; c < m; ++c)
+      for (int o = 0; o < outputs; ++o) out[c0 + c][o] *= out_scale[o];
+  }
+}
+
+void PoseCode::evaluate_one(const float* x, float* out, std::vector<float>& scratch) const {
   if (scratch.size() < scratch_size()) scratch.resize(scratch_size());
   const std::size_t half = (scratch.size() - centre_count()) / 2;
   float* a = scratch.data();
@@ -109,7 +158,8 @@ void PoseCode::evaluate(const float* x, float* out, std::vector<float>& scratch)
   if (kind == Kind::mlp) {
     for (std::size_t l = 0; l < layers.size(); ++l) {
       const bool hidden = l + 1 < layers.size();
-      apply_layer(layers[l], a, hidden ? b : out, hidden);
+      float* y = hidden ? b : out;
+      apply_layer(layers[l], &a, &y, 1, hidden);
       std::swap(a, b);
     }
   } else {

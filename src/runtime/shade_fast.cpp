@@ -115,16 +115,25 @@ BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block) {
   return L;
 }
 
-const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
+namespace {
+
+// The features checked (length, finite), as float, clamped into the training range.
+void checked_features(const PoseModel& model, std::span<const double> features, float* out) {
   if (features.size() != model.feature_count())
     fail("", "shade: feature vector has " + std::to_string(features.size()) + " values, the model expects " +
                  std::to_string(model.feature_count()));
-  s.features.resize(features.size());
   for (std::size_t j = 0; j < features.size(); ++j) {
     if (!std::isfinite(features[j])) fail("", "shade: feature " + std::to_string(j) + " is not finite");
-    s.features[j] = float(features[j]);
+    out[j] = float(features[j]);
   }
-  model.clamp_features(s.features.data());  // into the training range, once
+  model.clamp_features(out);  // into the training range, once
+}
+
+}  // namespace
+
+const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
+  s.features.resize(model.feature_count());
+  checked_features(model, features, s.features.data());
   s.inputs.resize(model.input_count());
   model.inputs(s.features.data(), s.inputs.data(), s.code);
   return s.inputs;
@@ -182,7 +191,7 @@ ShadeEngine::ShadeEngine(std::shared_ptr<const ShadeTables> tables) : tables_(st
 }
 
 void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::span<const double> features, float* u,
-                                    float* mats, std::size_t crowd_index) const {
+                                    float* mats, std::size_t crowd_index, float* clamped) const {
   const Character& c = model_->character;
   const Pose& pose = pose_in.empty() ? rest_pose_ : pose_in;
   bool ok = pose.size() == c.joints.size();
@@ -195,8 +204,12 @@ void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::s
     pose_features(c, model_->feature_spec, pose, s.pose_features.data());
     features = s.pose_features;
   }
-  const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
-  std::copy(in.begin(), in.end(), u);
+  if (clamped != nullptr) {
+    checked_features(*model_, features, clamped);
+  } else {
+    const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
+    std::copy(in.begin(), in.end(), u);
+  }
   global_matrices(c, pose, s.globals);  // into the caller's scratch: no allocation
   skinning_matrices(c, s.globals, s.skinning);
   fast::pack_bone_matrices(s.skinning, mats);
@@ -261,11 +274,27 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
     T = std::clamp<std::size_t>(T, 1, 64);
   }
   if (s.helpers.size() < T - 1) s.helpers.resize(T - 1);
+  // A pose code runs in batches of characters (PoseCode::evaluate_batch: bit for bit shade()'s).
+  const std::size_t X = model_->feature_count();
+  const bool code = model_->is_pose_code();
+  if (code) s.crowd_features.resize(K * X);
   const auto prepare_range = [&](std::size_t t) {
     ShadeScratch& w = t == 0 ? s : s.helpers[t - 1];
-    for (std::size_t k = K * t / T; k < K * (t + 1) / T; ++k) {
+    const std::size_t k0 = K * t / T, k1 = K * (t + 1) / T;
+    for (std::size_t k = k0; k < k1; ++k) {
       const std::span<const double> x = features.empty() ? std::span<const double>() : std::span<const double>(features[k]);
-      prepare_character(w, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k);
+      prepare_character(w, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k,
+                        code ? s.crowd_features.data() + k * X : nullptr);
+    }
+    if (!code) return;
+    constexpr std::size_t kBatch = 8;
+    for (std::size_t b = k0; b < k1; b += kBatch) {
+      const std::size_t m = std::min(kBatch, k1 - b);
+      const float* xs[kBatch];
+      float* us[kBatch];
+      for (std::size_t c = 0; c < m; ++c) xs[c] = s.crowd_features.data() + (b + c) * X, us[c] = s.crowd_inputs.data() + (b + c) * F;
+      model_->code.evaluate_batch(xs, us, m, w.inputs.code);
+      for (std::size_t c = 0; c < m; ++c) us[c][F - 1] = 1.0f;  // the constant input (PoseModel::inputs)
     }
   };
   if (T == 1) {

@@ -5,6 +5,7 @@
 // Plus: serial == parallel bit for bit, a crowd of identical poses == single characters, the
 // crowd's mat-mat synthesis == PoseModel::synthesize, and bad input.
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include "quadrature.hpp"
 #include "shading_cases.hpp"
@@ -15,6 +16,7 @@
 #include <random>
 
 #include "zhskin/error.hpp"
+#include "zhskin/pose_code.hpp"
 #include "zhskin/runtime_fast.hpp"
 #include "zhskin/synthetic_model.hpp"
 
@@ -319,6 +321,15 @@ TEST(ShadeFast, BadInputIsAClearError) {
   PoseModel broken = model;
   broken.coefficients.pop_back();
   expect_error([&] { ShadeEngine e(broken); }, "model");
+  // A crowd's characters are prepared on several threads: the first bad one is still the one named.
+  std::vector<Pose> crowd(12, rest);
+  crowd[9] = Pose(1);
+  crowd[4] = Pose(3);
+  std::vector<std::vector<Eigen::Vector3f>> shades;
+  for (const Threading th : {Threading::serial, Threading::parallel}) {
+    tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+    expect_error([&] { engine.shade_crowd(crowd, {}, frame, shades, th); }, "crowd pose 4");
+  }
 }
 
 // Every lobe encoding (the fit ships kBand1Vector) decodes in the SIMD path exactly as
@@ -373,6 +384,62 @@ TEST(ShadeFast, ShModelsMatchReferenceAcrossModesViewsAndLightings) {
     EXPECT_EQ(checked, 33);
     std::printf("SH model (pose code K = %d): worst relative error fast vs reference %.3g\n", code, worst);
   }
+}
+
+// The pose code's float MLP (vectorised tanh, pose_code.cpp) against the same MLP in double with
+// std::tanh, pre-activations from -12 to 12 (both tanh branches and the saturation), and a batch
+// of characters equal to one at a time bit for bit (what a crowd relies on).
+TEST(ShadeFast, PoseCodeMlpMatchesDoubleAndItsBatchEqualsSingles) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> U(-1, 1);
+  PoseCode g;
+  g.inputs = 13, g.outputs = 7;
+  for (int i = 0; i < g.inputs; ++i) g.shift.push_back(0.1f * U(rng)), g.scale.push_back(1 + 0.5f * U(rng));
+  for (int o = 0; o < g.outputs; ++o) g.out_scale.push_back(1 + 0.5f * U(rng));
+  int width = g.inputs;
+  for (int out : {37, 29, g.outputs}) {
+    PoseCode::Layer L;
+    L.in = width, L.out = out;
+    for (int k = 0; k < L.in * L.out; ++k) L.weights.push_back(3.0f * U(rng) / std::sqrt(float(L.in)));
+    for (int o = 0; o < out; ++o) L.bias.push_back(0.5f * U(rng));
+    g.layers.push_back(L);
+    width = out;
+  }
+  g.validate("test code");
+  constexpr int kN = 11;
+  std::vector<std::vector<float>> x(kN, std::vector<float>(g.inputs)), one(kN, std::vector<float>(g.outputs)),
+      many = one;
+  std::vector<float> scratch;
+  double worst = 0, scale = 0;
+  for (int c = 0; c < kN; ++c) {
+    for (float& v : x[c]) v = 4 * U(rng);
+    g.evaluate(x[c].data(), one[c].data(), scratch);
+    std::vector<double> h(g.inputs);
+    for (int i = 0; i < g.inputs; ++i) h[i] = (double(x[c][i]) - g.shift[i]) * g.scale[i];
+    for (std::size_t l = 0; l < g.layers.size(); ++l) {
+      const PoseCode::Layer& L = g.layers[l];
+      std::vector<double> y(L.out);
+      for (int o = 0; o < L.out; ++o) {
+        double s = L.bias[o];
+        for (int i = 0; i < L.in; ++i) s += double(L.weights[o * L.in + i]) * h[i];
+        y[o] = l + 1 < g.layers.size() ? std::tanh(s) : s;
+      }
+      h = y;
+    }
+    for (int o = 0; o < g.outputs; ++o) {
+      const double ref = h[o] * g.out_scale[o];
+      worst = std::max(worst, std::abs(one[c][o] - ref)), scale = std::max(scale, std::abs(ref));
+    }
+  }
+  EXPECT_LT(worst / scale, 1e-5);
+  const float* xs[kN];
+  float* ys[kN];
+  for (int c = 0; c < kN; ++c) xs[c] = x[c].data(), ys[c] = many[c].data();
+  std::vector<float> scratch2;
+  g.evaluate_batch(xs, ys, kN, scratch2);
+  for (int c = 0; c < kN; ++c)
+    for (int o = 0; o < g.outputs; ++o) ASSERT_EQ(many[c][o], one[c][o]) << c << " " << o;
+  std::printf("pose code MLP: float against double %.3g relative\n", worst / scale);
 }
 
 // Given features drive step 1 through the pose code (u = [g(x); 1]) while the pose skins.
