@@ -781,35 +781,59 @@ void shade_lanes(const FrameConsts& c, const ZonalTables& z, const VertexLanes& 
 
 // ---- the frame: blocks outer, characters inner -------------------------------------------------
 
-void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
+// Block b for every character: step 1 from the block's rows Xf (float) or Xh (float16), then steps
+// 0 and 2-5 per character.
+void shade_block(const BlockJob& job, std::size_t b, const float* Xf, const std::uint16_t* Xh) {
   const FrameConsts& c = *job.c;
   const RowTables& T = job.rows;
   const int d = T.d;
-  for (std::size_t b = b0; b < b1; ++b) {
-    const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
-    const int count = int(zmin(W, job.n - base));
-    for (std::size_t k0 = 0; k0 < job.K; k0 += kChunk) {
-      const int kc = int(zmin(kChunk, job.K - k0));
-      const CharacterJob* ch = job.chars + k0;
-      ParamBlock P[kChunk];
-      if (!c.hemisphere) {
-        if (ch[0].inputs != nullptr) {
-          ParamBlock* Pk[kChunk];
-          const float* u[kChunk];
-          for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = ch[j].inputs;
-          if (T.f16 != nullptr) synthesize_characters(kc, T.f16 + r0 * d * W, T.inputs + r0, rows, d, u, Pk);
-          else synthesize_characters(kc, T.f32 + r0 * d * W, T.inputs + r0, rows, d, u, Pk);
-        } else {
-          for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
-        }
-      }
-      for (int j = 0; j < kc; ++j) {
-        VertexLanes x;
-        if (ch[j].mats != nullptr) skin_lanes(*job.skin, ch[j].mats, b, x);
-        else load_vertices(*ch[j].mesh, base, x);
-        shade_lanes(c, *job.z, x, P[j], count, ch[j].rgb + 3 * base);
+  const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
+  const int count = int(zmin(W, job.n - base));
+  for (std::size_t k0 = 0; k0 < job.K; k0 += kChunk) {
+    const int kc = int(zmin(kChunk, job.K - k0));
+    const CharacterJob* ch = job.chars + k0;
+    ParamBlock P[kChunk];
+    if (!c.hemisphere) {
+      if (ch[0].inputs != nullptr) {
+        ParamBlock* Pk[kChunk];
+        const float* u[kChunk];
+        for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = ch[j].inputs;
+        if (Xh != nullptr) synthesize_characters(kc, Xh, T.inputs + r0, rows, d, u, Pk);
+        else synthesize_characters(kc, Xf, T.inputs + r0, rows, d, u, Pk);
+      } else {
+        for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
       }
     }
+    for (int j = 0; j < kc; ++j) {
+      VertexLanes x;
+      if (ch[j].mats != nullptr) skin_lanes(*job.skin, ch[j].mats, b, x);
+      else load_vertices(*ch[j].mesh, base, x);
+      shade_lanes(c, *job.z, x, P[j], count, ch[j].rgb + 3 * base);
+    }
+  }
+}
+
+// A crowd's block with float16 rows (at most kConvertRows): converted to float once for all K
+// characters, where each of the K / kChunk step-1 passes would convert every row again (the
+// conversion is exact: the same sums, bit for bit).
+constexpr std::size_t kConvertRows = 80;
+[[gnu::noinline]] void shade_block_converted(const BlockJob& job, std::size_t b) {
+  alignas(64) float X[kConvertRows * kMaxParams * W];
+  const RowTables& T = job.rows;
+  const std::size_t r0 = T.rows[b], n = (T.rows[b + 1] - r0) * std::size_t(T.d) * W;
+  const std::uint16_t* h = T.f16 + r0 * T.d * W;
+  for (std::size_t i = 0; i < n; i += W) vstore(X + i, vload(h + i));
+  shade_block(job, b, X, nullptr);
+}
+
+void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
+  const RowTables& T = job.rows;
+  const bool convert = T.f16 != nullptr && job.K > std::size_t(kChunk) && !job.c->hemisphere && job.chars[0].inputs != nullptr;
+  for (std::size_t b = b0; b < b1; ++b) {
+    const std::size_t r0 = T.rows[b], rows = T.rows[b + 1] - r0;
+    if (convert && rows <= kConvertRows) shade_block_converted(job, b);
+    else if (T.f16 != nullptr) shade_block(job, b, nullptr, T.f16 + r0 * T.d * W);
+    else shade_block(job, b, T.f32 + r0 * T.d * W, nullptr);
   }
 }
 
