@@ -19,7 +19,7 @@ namespace zhskin::fast {
 
 inline constexpr int W = kShadeLanes;
 inline constexpr int kMaxParams = 3 * 7;  // d <= 21 (kUnitXYZ with 3 lobes: 19; SH: 16)
-inline constexpr int kCrowdChunk = 6;     // characters per step-1 pass of a crowd (AVX-512: 12, the kernels' kChunk)
+inline constexpr int kCrowdChunk = 6;     // characters per step-1 pass of a crowd
 
 // 64-byte aligned storage for the lane tables (one 16-float row is one cache line).
 template <class T>

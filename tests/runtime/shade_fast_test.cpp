@@ -503,7 +503,7 @@ TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
       for (const Brdf& brdf : {phong_brdf(6), diffuse_brdf()}) {
         const FastShadeFrame frame{.lighting = random_lighting(4), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
         std::vector<Pose> poses;
-        for (int k = 0; k < 14; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 13.0));  // > 12: whole chunks and a rest, converted f16 rows
+        for (int k = 0; k < 14; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 13.0));  // whole chunks and a rest
         std::vector<std::vector<Eigen::Vector3f>> crowd;
         engine.shade_crowd(poses, {}, frame, crowd);
         ASSERT_EQ(crowd.size(), poses.size());

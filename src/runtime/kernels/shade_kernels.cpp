@@ -68,8 +68,7 @@ inline VF vload(const std::uint16_t* x) {
 inline void vfma(VF& acc, float u, const VF& x) { acc.v = _mm512_fmadd_ps(_mm512_set1_ps(u), x.v, acc.v); }
 inline void vstore(float* p, const VF& a) { _mm512_store_ps(p, a.v); }
 constexpr int kGroup = 8;    // step 1, one character: 8 accumulators (8 independent FMA chains)
-constexpr int kCrowdNQ = 2;  // a crowd: 2 parameters × kChunk = 12 characters = 24 accumulators
-constexpr int kChunk = 12;   // each coefficient load and f16 conversion serves 12 characters
+constexpr int kCrowdNQ = 4;  // a crowd: 4 parameters × kCrowdChunk characters = 24 accumulators
 #elif ZHSKIN_KERNEL_ISA == 1
 struct VF {
   __m256 lo, hi;
@@ -88,7 +87,6 @@ inline void vfma(VF& acc, float u, const VF& x) {
 inline void vstore(float* p, const VF& a) { _mm256_store_ps(p, a.lo), _mm256_store_ps(p + 8, a.hi); }
 constexpr int kGroup = 4;    // 8 ymm accumulators
 constexpr int kCrowdNQ = 1;  // 12 ymm accumulators
-constexpr int kChunk = kCrowdChunk;
 #else
 struct VF {
   float v[W];
@@ -129,7 +127,6 @@ inline void vstore(float* p, const VF& a) {
 }
 constexpr int kGroup = 4;
 constexpr int kCrowdNQ = 1;
-constexpr int kChunk = kCrowdChunk;
 #endif
 
 inline int imin(int a, int b) { return a < b ? a : b; }
@@ -730,18 +727,19 @@ void synthesize_block(const T* X, const std::uint16_t* inputs, std::size_t rows,
   }
 }
 
-// Step 1 for kc <= kChunk characters (a crowd's chunk, or one character): synthesize_block<kc>.
-template <int N, class T>
-void synthesize_characters_n(int kc, const T* X, const std::uint16_t* inputs, std::size_t rows, int d,
-                             const float* const* u, ParamBlock* const* P) {
-  if constexpr (N > 1)
-    if (kc < N) return synthesize_characters_n<N - 1>(kc, X, inputs, rows, d, u, P);
-  synthesize_block<N>(X, inputs, rows, d, u, P);
-}
+// Step 1 for kc <= kCrowdChunk characters (a crowd's chunk, or one character).
 template <class T>
 void synthesize_characters(int kc, const T* X, const std::uint16_t* inputs, std::size_t rows, int d,
                            const float* const* u, ParamBlock* const* P) {
-  synthesize_characters_n<kChunk>(kc, X, inputs, rows, d, u, P);
+  static_assert(kCrowdChunk == 6, "synthesize_characters dispatches 1..6");
+  switch (kc) {
+    case 1: return synthesize_block<1>(X, inputs, rows, d, u, P);
+    case 2: return synthesize_block<2>(X, inputs, rows, d, u, P);
+    case 3: return synthesize_block<3>(X, inputs, rows, d, u, P);
+    case 4: return synthesize_block<4>(X, inputs, rows, d, u, P);
+    case 5: return synthesize_block<5>(X, inputs, rows, d, u, P);
+    default: return synthesize_block<6>(X, inputs, rows, d, u, P);
+  }
 }
 
 // Given parameters (n × d, the model's form) for the block's lanes.
@@ -781,59 +779,35 @@ void shade_lanes(const FrameConsts& c, const ZonalTables& z, const VertexLanes& 
 
 // ---- the frame: blocks outer, characters inner -------------------------------------------------
 
-// Block b for every character: step 1 from the block's rows Xf (float) or Xh (float16), then steps
-// 0 and 2-5 per character.
-void shade_block(const BlockJob& job, std::size_t b, const float* Xf, const std::uint16_t* Xh) {
+void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
   const FrameConsts& c = *job.c;
   const RowTables& T = job.rows;
   const int d = T.d;
-  const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
-  const int count = int(zmin(W, job.n - base));
-  for (std::size_t k0 = 0; k0 < job.K; k0 += kChunk) {
-    const int kc = int(zmin(kChunk, job.K - k0));
-    const CharacterJob* ch = job.chars + k0;
-    ParamBlock P[kChunk];
-    if (!c.hemisphere) {
-      if (ch[0].inputs != nullptr) {
-        ParamBlock* Pk[kChunk];
-        const float* u[kChunk];
-        for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = ch[j].inputs;
-        if (Xh != nullptr) synthesize_characters(kc, Xh, T.inputs + r0, rows, d, u, Pk);
-        else synthesize_characters(kc, Xf, T.inputs + r0, rows, d, u, Pk);
-      } else {
-        for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
+  for (std::size_t b = b0; b < b1; ++b) {
+    const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
+    const int count = int(zmin(W, job.n - base));
+    for (std::size_t k0 = 0; k0 < job.K; k0 += kCrowdChunk) {
+      const int kc = int(zmin(kCrowdChunk, job.K - k0));
+      const CharacterJob* ch = job.chars + k0;
+      ParamBlock P[kCrowdChunk];
+      if (!c.hemisphere) {
+        if (ch[0].inputs != nullptr) {
+          ParamBlock* Pk[kCrowdChunk];
+          const float* u[kCrowdChunk];
+          for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = ch[j].inputs;
+          if (T.f16 != nullptr) synthesize_characters(kc, T.f16 + r0 * d * W, T.inputs + r0, rows, d, u, Pk);
+          else synthesize_characters(kc, T.f32 + r0 * d * W, T.inputs + r0, rows, d, u, Pk);
+        } else {
+          for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
+        }
+      }
+      for (int j = 0; j < kc; ++j) {
+        VertexLanes x;
+        if (ch[j].mats != nullptr) skin_lanes(*job.skin, ch[j].mats, b, x);
+        else load_vertices(*ch[j].mesh, base, x);
+        shade_lanes(c, *job.z, x, P[j], count, ch[j].rgb + 3 * base);
       }
     }
-    for (int j = 0; j < kc; ++j) {
-      VertexLanes x;
-      if (ch[j].mats != nullptr) skin_lanes(*job.skin, ch[j].mats, b, x);
-      else load_vertices(*ch[j].mesh, base, x);
-      shade_lanes(c, *job.z, x, P[j], count, ch[j].rgb + 3 * base);
-    }
-  }
-}
-
-// A crowd's block with float16 rows (at most kConvertRows): converted to float once for all K
-// characters, where each of the K / kChunk step-1 passes would convert every row again (the
-// conversion is exact: the same sums, bit for bit).
-constexpr std::size_t kConvertRows = 80;
-[[gnu::noinline]] void shade_block_converted(const BlockJob& job, std::size_t b) {
-  alignas(64) float X[kConvertRows * kMaxParams * W];
-  const RowTables& T = job.rows;
-  const std::size_t r0 = T.rows[b], n = (T.rows[b + 1] - r0) * std::size_t(T.d) * W;
-  const std::uint16_t* h = T.f16 + r0 * T.d * W;
-  for (std::size_t i = 0; i < n; i += W) vstore(X + i, vload(h + i));
-  shade_block(job, b, X, nullptr);
-}
-
-void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
-  const RowTables& T = job.rows;
-  const bool convert = T.f16 != nullptr && job.K > std::size_t(kChunk) && !job.c->hemisphere && job.chars[0].inputs != nullptr;
-  for (std::size_t b = b0; b < b1; ++b) {
-    const std::size_t r0 = T.rows[b], rows = T.rows[b + 1] - r0;
-    if (convert && rows <= kConvertRows) shade_block_converted(job, b);
-    else if (T.f16 != nullptr) shade_block(job, b, nullptr, T.f16 + r0 * T.d * W);
-    else shade_block(job, b, T.f32 + r0 * T.d * W, nullptr);
   }
 }
 
