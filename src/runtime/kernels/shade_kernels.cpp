@@ -223,6 +223,11 @@ struct AngleLanes {
   alignas(64) float cp[W], sp[W], ct[W], st[W];
 };
 
+// mask ? a : b by the bits (mask all ones or all zeros).
+inline float select_bits(std::int32_t mask, float a, float b) {
+  return __builtin_bit_cast(float, (__builtin_bit_cast(std::int32_t, a) & mask) | (__builtin_bit_cast(std::int32_t, b) & ~mask));
+}
+
 // Step 2 for SH targets: u as in reflection_rotation, but R = Y(-θ) Z(-φ): a rotation taking u to
 // +z that differs from reflection_rotation's by a twist about z (which the shade does not see,
 // METHOD.md §5 step 2), chosen because D(R) is then two z rotations and two fixed matrices
@@ -241,10 +246,14 @@ ZH_LANES void reflection_rotation_zyz(const FrameConsts& c, const VertexLanes& x
     float uz = x.nx[i] * rx + x.ny[i] * ry + x.nz[i] * rz;
     const float un = 1.0f / std::sqrt(ux * ux + uy * uy + uz * uz);
     ux *= un, uy *= un, uz *= un;
+    // Off the z axis (rr > 1e-30) the angles from (u_x, u_y); on it φ = 0 and sin θ = 0. Selected
+    // by an integer mask (rr >= 0, so its bits order as the floats): a floating-point compare
+    // feeding floating-point work keeps GCC from vectorising the AVX2 loop (-ftrapping-math).
     const float rr = ux * ux + uy * uy;
-    const bool tilted = rr > 1e-30f;
-    const float ri = tilted ? 1.0f / std::sqrt(rr) : 0.0f;
-    const float cp = tilted ? ux * ri : 1.0f, sp = uy * ri, st = rr * ri, ct = uz;
+    const std::int32_t on = -std::int32_t(__builtin_bit_cast(std::int32_t, rr) > __builtin_bit_cast(std::int32_t, 1e-30f));
+    const float ri = 1.0f / std::sqrt(select_bits(on, rr, 1.0f));
+    const float cp = select_bits(on, ux * ri, 1.0f), sp = select_bits(on, uy * ri, 0.0f);
+    const float st = select_bits(on, rr * ri, 0.0f), ct = uz;
     A.cp[i] = cp, A.sp[i] = sp, A.ct[i] = ct, A.st[i] = st;
     R.r[0][0][i] = ct * cp, R.r[0][1][i] = ct * sp, R.r[0][2][i] = -st;
     R.r[1][0][i] = -sp, R.r[1][1][i] = cp, R.r[1][2][i] = 0;
