@@ -631,6 +631,11 @@ void blend_bones(const SkinBlocks& s, const float* mats, std::size_t b, BlendLan
   for (int e = 0; e < 12; ++e) vstore(out.m[e], m[e]);
 }
 
+// max(q, 1e-30) for q >= 0 by the bits (select_bits: keeps the AVX2 loop vectorised).
+inline float max_tiny(float q) {
+  return select_bits(-std::int32_t(__builtin_bit_cast(std::int32_t, q) > __builtin_bit_cast(std::int32_t, 1e-30f)), q, 1e-30f);
+}
+
 ZH_LANES void skin_frames(const BlendLanes& B, const float* rest, VertexLanes& x) {
   ZH_SIMD
   for (int i = 0; i < W; ++i) {
@@ -649,13 +654,13 @@ ZH_LANES void skin_frames(const BlendLanes& B, const float* rest, VertexLanes& x
     const float det = a0x * c0x + a0y * c0y + a0z * c0z;
     float qx = c0x * nx + c1x * ny + c2x * nz, qy = c0y * nx + c1y * ny + c2y * nz, qz = c0z * nx + c1z * ny + c2z * nz;
     const float nl2 = qx * qx + qy * qy + qz * qz;
-    const float ninv = __builtin_copysignf(1.0f, det) / std::sqrt(nl2 > 1e-30f ? nl2 : 1e-30f);
+    const float ninv = __builtin_copysignf(1.0f, det) / std::sqrt(max_tiny(nl2));
     qx *= ninv, qy *= ninv, qz *= ninv;
     float ux = a0x * tx + a1x * ty + a2x * tz, uy = a0y * tx + a1y * ty + a2y * tz, uz = a0z * tx + a1z * ty + a2z * tz;
     const float d = ux * qx + uy * qy + uz * qz;
     ux -= d * qx, uy -= d * qy, uz -= d * qz;
     const float tl2 = ux * ux + uy * uy + uz * uz;
-    const float tinv = 1.0f / std::sqrt(tl2 > 1e-30f ? tl2 : 1e-30f);
+    const float tinv = 1.0f / std::sqrt(max_tiny(tl2));
     ux *= tinv, uy *= tinv, uz *= tinv;
     x.nx[i] = qx, x.ny[i] = qy, x.nz[i] = qz;
     x.tx[i] = ux, x.ty[i] = uy, x.tz[i] = uz;
