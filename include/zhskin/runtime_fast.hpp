@@ -8,12 +8,13 @@
 //   step 1  params = Σ_{j ∈ J_p} u_j X_p[j] over the step-1 inputs u (the clamped features x, or
 //           [g(x); 1] for a pose-code model; fused into the block loop: the model's rows re-laid)
 //   step 2  R = R_r (Phong, kernel about r: minimal rotation taking Fᵀr to +z; for (Fᵀr)_z < 0
-//           a half turn about x first) or I (diffuse, translucency, kernel about n)
+//           a half turn about x first; SH targets: R = Y(-θ) Z(-φ) for Fᵀr at (θ, φ), the same up
+//           to a twist about z that the shade does not see) or I (diffuse, translucency, about n)
 //   step 3  lobe targets: v*_i = Σ_x sqrt(4π/(2l+1)) g^x_l y_i(R a_x)   (zh.hpp, paper eq. 1)
-//           SH targets (METHOD.md §4 last bullet): R = I: v* = v; else v* = D(R) v by the fixed
-//           zonal axes of sh_axes.hpp, per band v*_l = Σ_k w_lk y_l(R u_k), w_l = Y_l(U)⁻¹ v_l (band 1
-//           as the 3-vector it is). The engine stores an SH model's rows as (v_0, v_1, w_2, w_3), so
-//           step 1 yields the w of the rotation directly (docs/runtime.md has the measurement).
+//           SH targets (METHOD.md §4 last bullet): the engine stores an SH model's rows as
+//           (v_0, v_1, w_2, w_3), w_l = Y_l(U)⁻¹ v_l the weights of the fixed zonal axes of
+//           sh_axes.hpp; v_l = Y_l(U) w_l, then R = I: v* = v; else v* = D(R) v in ZYZ form,
+//           Xᵀ D(Z(-θ)) X D(Z(-φ)) v with X = D(X(90°)) (docs/runtime.md, "What a frame does").
 //   step 4  t = M v*                                              (44 FMAs, brdf.hpp blocks)
 //   step 5  shade_c = t · D(Q) L_c, computed WITHOUT building D(Q): per band l the lighting is
 //           written once per frame as 2l+1 "zonal" pieces, L_l,c = Σ_k w^c_lk y_l(u_k) with fixed
