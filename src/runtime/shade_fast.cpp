@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <exception>
 
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
@@ -33,7 +34,7 @@ const Kernels& kernels(Isa isa) {
       break;
 #endif
   }
-  fail("", std::string("shade: no kernels for ISA ") + isa_name(isa) + " in this build");
+  fail(std::string("shade: no kernels for ISA ") + isa_name(isa) + " in this build");
 }
 
 void for_block_ranges(std::size_t blocks, Threading threading, void (*body)(const void*, std::size_t, std::size_t),
@@ -64,8 +65,8 @@ using fast::W;
 
 const PoseModel& validated(const PoseModel& m) {
   m.validate("model");
-  if (m.params_per_vertex > kMaxParams) fail("", "model: too many parameters per vertex");
-  if (m.vertex_count() == 0) fail("", "model: no vertices");
+  if (m.params_per_vertex > kMaxParams) fail("model: too many parameters per vertex");
+  if (m.vertex_count() == 0) fail("model: no vertices");
   return m;
 }
 
@@ -81,7 +82,7 @@ void stored_row(const PoseModel& m, std::size_t r, bool zonal, double* out) {
 Isa chosen_isa(const ShadeOptions& o) {
   if (!o.isa) return default_isa();
   if (!isa_supported(*o.isa))
-    fail("", std::string("shade: ISA ") + isa_name(*o.isa) +
+    fail(std::string("shade: ISA ") + isa_name(*o.isa) +
                  (isa_compiled(*o.isa) ? " is not supported by this CPU" : " is not compiled into this build"));
   return *o.isa;
 }
@@ -114,16 +115,25 @@ BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block) {
   return L;
 }
 
-const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
+namespace {
+
+// The features checked (length, finite), as float, clamped into the training range.
+void checked_features(const PoseModel& model, std::span<const double> features, float* out) {
   if (features.size() != model.feature_count())
-    fail("", "shade: feature vector has " + std::to_string(features.size()) + " values, the model expects " +
+    fail("shade: feature vector has " + std::to_string(features.size()) + " values, the model expects " +
                  std::to_string(model.feature_count()));
-  s.features.resize(features.size());
   for (std::size_t j = 0; j < features.size(); ++j) {
-    if (!std::isfinite(features[j])) fail("", "shade: feature " + std::to_string(j) + " is not finite");
-    s.features[j] = float(features[j]);
+    if (!std::isfinite(features[j])) fail("shade: feature " + std::to_string(j) + " is not finite");
+    out[j] = float(features[j]);
   }
-  model.clamp_features(s.features.data());  // into the training range, once
+  model.clamp_features(out);  // into the training range, once
+}
+
+}  // namespace
+
+const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
+  s.features.resize(model.feature_count());
+  checked_features(model, features, s.features.data());
   s.inputs.resize(model.input_count());
   model.inputs(s.features.data(), s.inputs.data(), s.code);
   return s.inputs;
@@ -177,11 +187,11 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
 ShadeTables::~ShadeTables() = default;
 
 ShadeEngine::ShadeEngine(std::shared_ptr<const ShadeTables> tables) : tables_(std::move(tables)) {
-  if (!tables_) fail("", "shade: no tables");
+  if (!tables_) fail("shade: no tables");
 }
 
 void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::span<const double> features, float* u,
-                                    float* mats, std::size_t crowd_index) const {
+                                    float* mats, std::size_t crowd_index, float* clamped) const {
   const Character& c = model_->character;
   const Pose& pose = pose_in.empty() ? rest_pose_ : pose_in;
   bool ok = pose.size() == c.joints.size();
@@ -194,8 +204,12 @@ void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::s
     pose_features(c, model_->feature_spec, pose, s.pose_features.data());
     features = s.pose_features;
   }
-  const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
-  std::copy(in.begin(), in.end(), u);
+  if (clamped != nullptr) {
+    checked_features(*model_, features, clamped);
+  } else {
+    const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
+    std::copy(in.begin(), in.end(), u);
+  }
   global_matrices(c, pose, s.globals);  // into the caller's scratch: no allocation
   skinning_matrices(c, s.globals, s.skinning);
   fast::pack_bone_matrices(s.skinning, mats);
@@ -215,8 +229,8 @@ void ShadeTables::shade(ShadeScratch& s, const Pose& pose, std::span<const doubl
 
 void ShadeTables::shade_skinned(const SkinnedMesh& mesh, std::span<const float> inputs, const FastShadeFrame& frame,
                                 std::vector<Eigen::Vector3f>& rgb, Threading threading) const {
-  if (mesh.count != n_) fail("", "shade: skinned mesh has the wrong vertex count");
-  if (inputs.size() != model_->input_count()) fail("", "shade: step-1 inputs of the wrong length");
+  if (mesh.count != n_) fail("shade: skinned mesh has the wrong vertex count");
+  if (inputs.size() != model_->input_count()) fail("shade: step-1 inputs of the wrong length");
   rgb.resize(n_);
   const fast::CharacterJob job{.mesh = &mesh, .inputs = inputs.data(), .rgb = reinterpret_cast<float*>(rgb.data())};
   run_blocks(std::span<const fast::CharacterJob>(&job, 1), frame, threading);
@@ -224,8 +238,8 @@ void ShadeTables::shade_skinned(const SkinnedMesh& mesh, std::span<const float> 
 
 void ShadeTables::shade_params(const SkinnedMesh& mesh, std::span<const float> params, const FastShadeFrame& frame,
                                std::vector<Eigen::Vector3f>& rgb, Threading threading) const {
-  if (mesh.count != n_) fail("", "shade: skinned mesh has the wrong vertex count");
-  if (params.size() != n_ * std::size_t(model_->params_per_vertex)) fail("", "shade: lobe parameters of the wrong length");
+  if (mesh.count != n_) fail("shade: skinned mesh has the wrong vertex count");
+  if (params.size() != n_ * std::size_t(model_->params_per_vertex)) fail("shade: lobe parameters of the wrong length");
   rgb.resize(n_);
   const fast::CharacterJob job{.mesh = &mesh, .params = params.data(), .rgb = reinterpret_cast<float*>(rgb.data())};
   run_blocks(std::span<const fast::CharacterJob>(&job, 1), frame, threading);
@@ -235,9 +249,9 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
                               const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,
                               Threading threading) const {
   const std::size_t K = poses.size();
-  if (K == 0) fail("", "shade: empty crowd");
+  if (K == 0) fail("shade: empty crowd");
   if (!features.empty() && features.size() != K)
-    fail("", "shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
+    fail("shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
                  " feature vectors");
   const std::size_t bones = model_->character.bones.size(), F = model_->input_count();
   s.crowd_inputs.resize(K * F);
@@ -245,11 +259,62 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
   rgb.resize(K);
   s.jobs.resize(K);
   for (std::size_t k = 0; k < K; ++k) {
-    const std::span<const double> x = features.empty() ? std::span<const double>() : std::span<const double>(features[k]);
-    prepare_character(s, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k);
     rgb[k].resize(n_);
     s.jobs[k] = fast::CharacterJob{.mats = s.mats.data() + k * bones * 12, .inputs = s.crowd_inputs.data() + k * F,
                                    .rgb = reinterpret_cast<float*>(rgb[k].data())};
+  }
+  // The characters' features, pose code and bone matrices on the frame's threads (a pose-code
+  // MLP is ~12 us per character: serial, a fifth of a 2-thread crowd frame), T equal ranges, each
+  // with its own workspace; the first bad character's error is the one reported, as when serial.
+  std::size_t T = 1;
+  if (threading == Threading::parallel) {
+    T = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+    T = std::min<std::size_t>(T, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    T = std::min<std::size_t>(T, K / 2);  // at least two characters per range
+    T = std::clamp<std::size_t>(T, 1, 64);
+  }
+  if (s.helpers.size() < T - 1) s.helpers.resize(T - 1);
+  // A pose code runs in batches of characters (PoseCode::evaluate_batch: bit for bit shade()'s).
+  const std::size_t X = model_->feature_count();
+  const bool code = model_->is_pose_code();
+  if (code) s.crowd_features.resize(K * X);
+  const auto prepare_range = [&](std::size_t t) {
+    ShadeScratch& w = t == 0 ? s : s.helpers[t - 1];
+    const std::size_t k0 = K * t / T, k1 = K * (t + 1) / T;
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::span<const double> x = features.empty() ? std::span<const double>() : std::span<const double>(features[k]);
+      prepare_character(w, poses[k], x, s.crowd_inputs.data() + k * F, s.mats.data() + k * bones * 12, k,
+                        code ? s.crowd_features.data() + k * X : nullptr);
+    }
+    if (!code) return;
+    constexpr std::size_t kBatch = 8;
+    for (std::size_t b = k0; b < k1; b += kBatch) {
+      const std::size_t m = std::min(kBatch, k1 - b);
+      const float* xs[kBatch];
+      float* us[kBatch];
+      for (std::size_t c = 0; c < m; ++c) xs[c] = s.crowd_features.data() + (b + c) * X, us[c] = s.crowd_inputs.data() + (b + c) * F;
+      model_->code.evaluate_batch(xs, us, m, w.inputs.code);
+      for (std::size_t c = 0; c < m; ++c) us[c][F - 1] = 1.0f;  // the constant input (PoseModel::inputs)
+    }
+  };
+  if (T == 1) {
+    prepare_range(0);
+  } else {
+    std::exception_ptr error[64];
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, T, 1),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+          for (std::size_t t = r.begin(); t != r.end(); ++t) {
+            try {
+              prepare_range(t);
+            } catch (...) {
+              error[t] = std::current_exception();
+            }
+          }
+        },
+        tbb::static_partitioner());
+    for (std::size_t t = 0; t < T; ++t)
+      if (error[t]) std::rethrow_exception(error[t]);
   }
   run_blocks(s.jobs, frame, threading);
 }
@@ -263,7 +328,7 @@ void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const Fas
   fast::LitConsts lit;
   const fast::LitConsts* litp = nullptr;
   if (frame.lit != nullptr) {
-    if (frame.lit->env == nullptr) fail("", "fast lit shading: no lit environment");
+    if (frame.lit->env == nullptr) fail("fast lit shading: no lit environment");
     if (frame.lit->mode == LightingMode::sh) {
       f.lighting = frame.lit->env->sh;
     } else {
