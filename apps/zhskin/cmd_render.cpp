@@ -28,6 +28,7 @@
 #include "zhskin/eval.hpp"
 #include "zhskin/image.hpp"
 #include "zhskin/io.hpp"
+#include "zhskin/light_shadows.hpp"
 #include "zhskin/raycast.hpp"
 #include "zhskin/render.hpp"
 #include "zhskin/runtime_fast.hpp"
@@ -275,9 +276,11 @@ void run_render(const RenderArgs& a) {
   const EnvironmentMap env_map = load_environment(a.env);
   const ShLighting lighting = project_environment(env_map);
   // --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
-  // prefiltered residual for hybrid; --compare's truth is SH-lit, so it stays with sh.
+  // prefiltered residual for hybrid, each light's visibility by one shadow ray per vertex
+  // (LightShadows). With --compare the truth is lit by the full map (not its SH projection) and
+  // the first panel is the same model in the sh mode (or the --baseline model, SH-lit).
   const LightingMode mode = parse_lighting_mode(a.mode);
-  if (mode != LightingMode::sh && a.compare) fail("--mode " + a.mode + ": --compare's truth is SH-lit (use --mode sh)");
+  const bool lit_mode = mode != LightingMode::sh;
   if (mode != LightingMode::sh && a.path == "gpu") fail("--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
   if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
   LitEnvironment lit_env;
@@ -359,11 +362,20 @@ void run_render(const RenderArgs& a) {
   const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
+  LightShadows shadows;
+  std::vector<float> light_visibility;
   for (std::size_t f = 0; f < poses.size(); ++f) {
+    if (lit_mode && !a.no_shadows) {  // the lights' visibility at this pose: one ray per vertex and light
+      shadows.trace(meshes[f], c.triangles, lit_env.lights, light_visibility);
+      lit.light_visibility = light_visibility;
+    }
     const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows,
-                               .lit = mode == LightingMode::sh ? nullptr : &lit};
+                               .lit = lit_mode ? &lit : nullptr};
     shade(poses[f], frame, shadowed);
-    if (baseline_engine) baseline_engine->shade(poses[f], {}, frame, base);
+    FastShadeFrame sh_frame = frame;  // the sh mode, SH-lit: the first panel of a lit --compare
+    sh_frame.lit = nullptr;
+    if (baseline_engine) baseline_engine->shade(poses[f], {}, sh_frame, base);
+    else if (lit_mode && a.compare) shade(poses[f], sh_frame, base);
     if (a.compare || exposure == 0) {
       FastShadeFrame open = frame;
       open.shadows = false;
@@ -390,14 +402,18 @@ void run_render(const RenderArgs& a) {
       ts.offset = float(BakeSettings{}.offset_fraction * bounding_box(c.rest_positions).diagonal());
       ts.seed = a.seed + 7919 * f;  // fresh rays per frame
       const TruthKernel kernels[] = {*kernel};
-      const TruthFrame truth = ground_truth(m, scene, cam.eye, kernels, &lighting, nullptr, ts);
-      const std::vector<Eigen::Vector3f>& g = truth.sh[0];
+      // The sh mode's truth is lit by the map's SH; the lit modes' by the full map (MIS).
+      const TruthFrame truth = lit_mode ? ground_truth(m, scene, cam.eye, kernels, nullptr, &env_map, ts)
+                                        : ground_truth(m, scene, cam.eye, kernels, &lighting, nullptr, ts);
+      const std::vector<Eigen::Vector3f>& g = lit_mode ? truth.env[0] : truth.sh[0];
+      const auto& g_var = lit_mode ? truth.env_var[0] : truth.sh_var[0];
       double var = 0, energy = 0;
-      for (std::size_t i = 0; i < g.size(); ++i) var += truth.sh_var[0][i].sum(), energy += g[i].squaredNorm();
+      for (std::size_t i = 0; i < g.size(); ++i) var += g_var[i].sum(), energy += g[i].squaredNorm();
       const double e_open = relative_rms(unshadowed, g), e_zh = relative_rms(shadowed, g);
-      const double e_first = baseline ? relative_rms(base, g) : e_open;
+      const bool first_is_base = baseline || lit_mode;
+      const double e_first = first_is_base ? relative_rms(base, g) : e_open;
       const double noise = energy > 0 ? std::sqrt(var / energy) : 0.0;
-      const ImageRGB8 panels = drawer.draw(skinning, positions, {baseline ? base : unshadowed, shadowed, g}, cam,
+      const ImageRGB8 panels = drawer.draw(skinning, positions, {first_is_base ? base : unshadowed, shadowed, g}, cam,
                                            a.width, a.height, exposure, background);
       // Under each panel its name and its number; then one line saying what the numbers are.
       const int scale = std::max(1, (a.width + 120) / 220), line = 12 * scale;
@@ -407,9 +423,10 @@ void run_render(const RenderArgs& a) {
       std::snprintf(num[0], sizeof num[0], "error %.3f", e_first);
       std::snprintf(num[1], sizeof num[1], "error %.3f", e_zh);
       std::snprintf(num[2], sizeof num[2], "noise %.3f (%d rays)", noise, a.rays);
-      const std::string first = baseline ? "paper (" + model_caption(*baseline) + ")" : "unshadowed";
-      const std::string ours = "zhskin (" + model_caption(model) + ")";
-      const char* captions[3] = {first.c_str(), ours.c_str(), "ray-traced truth"};
+      const std::string first = baseline ? "paper (" + model_caption(*baseline) + ")"
+                                : lit_mode ? "zhskin, SH lighting" : "unshadowed";
+      const std::string ours = lit_mode ? "zhskin, " + a.mode + " mode" : "zhskin (" + model_caption(model) + ")";
+      const char* captions[3] = {first.c_str(), ours.c_str(), lit_mode ? "ray-traced truth, full map" : "ray-traced truth"};
       for (int k = 0; k < 3; ++k) {
         draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
                   captions[k], scale, 0);
@@ -424,6 +441,7 @@ void run_render(const RenderArgs& a) {
       std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
                   "(truth noise %.4f)", f, times[f], e_open, e_zh, noise);
       if (baseline) std::printf(", baseline %s %.4f", a.baseline.c_str(), e_first);
+      else if (lit_mode) std::printf(", sh mode %.4f (truth lit by the full map; zhskin in the %s mode)", e_first, a.mode.c_str());
       std::printf("\n");
     }
     char name[64];
@@ -484,9 +502,9 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--seed", a->seed, "Ground-truth ray seed (--compare)")->capture_default_str();
   cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the model's visibility");
   cmd->add_option("--mode", a->mode,
-                  "Shading mode (docs/lighting.md): sh, lights (the map's brightest lights shaded exactly, SH "
-                  "visibility at each, the residual in SH) or hybrid (lights + the prefiltered residual x the SH "
-                  "ratio); CPU path")
+                  "Shading mode (docs/lighting.md): sh, lights (the map's brightest lights shaded exactly, one shadow "
+                  "ray per vertex each, the residual in SH) or hybrid (lights + the prefiltered residual x the SH "
+                  "ratio); CPU path. With --compare: the sh mode | this mode | truth lit by the full map")
       ->capture_default_str()
       ->check(CLI::IsMember({"sh", "lights", "hybrid"}));
   cmd->add_option("--mode-lights", a->mode_lights, "Lights taken out of the map for --mode lights / hybrid")

@@ -265,9 +265,23 @@ TEST(RenderCli, LitModesDrawAnotherPicture) {
   double diff = 0;
   for (std::size_t i = 0; i < imgs[0].rgb.size(); ++i) diff += std::abs(int(imgs[0].rgb[i]) - int(imgs[2].rgb[i]));
   EXPECT_GT(diff / double(imgs[0].rgb.size()), 0.5) << "hybrid draws the same picture as sh";
-  const auto r = render("--mode hybrid --compare -o " + shq(dir + "/cmp.png"));
-  EXPECT_NE(r.status, 0);
-  EXPECT_NE(r.output.find("SH-lit"), std::string::npos) << r.output;
+}
+
+// --compare --mode hybrid: the sh mode | hybrid | truth lit by the full map (not its SH), with
+// the lights' shadow rays; for a glossy kernel under forest.exr the hybrid mode is closer to
+// that truth than the SH lighting (docs/results.md: 2.7x on the default character).
+TEST(RenderCli, CompareInTheHybridModeAgainstTheFullMap) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir(), out = dir + "/cmp_hybrid.png";
+  const auto r = render("--mode hybrid --compare --brdf phong:32 --time 1 --rays 256 --width 96 --height 80 -o " + shq(out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::size_t z = r.output.find("zhskin "), m = r.output.find("sh mode ");
+  ASSERT_NE(z, std::string::npos) << r.output;
+  ASSERT_NE(m, std::string::npos) << r.output;
+  const double hybrid = std::stod(r.output.substr(z + 7)), sh = std::stod(r.output.substr(m + 8));
+  EXPECT_LT(hybrid, 0.8 * sh) << r.output;
+  const ImageRGB8 img = read_png(out);
+  EXPECT_EQ(img.width, 3 * 96) << r.output;
 }
 
 TEST(RenderCli, BadInputIsAClearError) {
