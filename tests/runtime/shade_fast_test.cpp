@@ -65,14 +65,7 @@ PoseModel make_tube_model(std::uint32_t seed = 7) {
   return m;
 }
 
-ShLighting random_lighting(std::uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> U(-1, 1);
-  ShLighting L;
-  for (int i = 0; i < 16; ++i)
-    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.5 : 0.0) + U(rng);
-  return L;
-}
+using test::random_lighting;
 
 Mat3 random_rotation(std::mt19937& rng) {
   std::normal_distribution<double> G(0, 1);

@@ -22,14 +22,7 @@ using namespace zhskin;
 
 namespace {
 
-ShLighting random_lighting(std::uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> U(-1, 1);
-  ShLighting L;
-  for (int i = 0; i < 16; ++i)
-    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.5 : 0.0) + U(rng);
-  return L;
-}
+using test::random_lighting;
 
 // max_p |a_p - b_p|_∞ / max_p |b_p|_∞
 double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {

@@ -18,6 +18,7 @@
 #include <limits>
 #include <random>
 
+#include "shading_cases.hpp"
 #include "test_support.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/runtime.hpp"
@@ -463,14 +464,7 @@ TubeModel make_tube_model() {
   return t;
 }
 
-ShLighting random_lighting(std::uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> U(-1, 1);
-  ShLighting L;
-  for (int i = 0; i < 16; ++i)
-    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.5 : 0.0) + U(rng);
-  return L;
-}
+using test::random_lighting;
 
 }  // namespace
 

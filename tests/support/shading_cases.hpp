@@ -5,12 +5,23 @@
 
 #include <cmath>
 #include <cstdint>
+#include <random>
 #include <vector>
 
 #include "zhskin/runtime.hpp"
 #include "zhskin/synthetic_model.hpp"
 
 namespace zhskin::test {
+
+// A random but well-lit order-4 SH lighting (band 0 of 2.5 plus uniform noise in [-1, 1]).
+inline ShLighting random_lighting(std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-1, 1);
+  ShLighting L;
+  for (int i = 0; i < 16; ++i)
+    for (int c = 0; c < 3; ++c) L(i, c) = (i == 0 ? 2.5 : 0.0) + U(rng);
+  return L;
+}
 
 struct BrdfCase {
   Brdf brdf;
