@@ -9,6 +9,7 @@
 #include <random>
 #include <sstream>
 
+#include "shading_cases.hpp"
 #include "test_support.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/eval.hpp"
@@ -90,15 +91,7 @@ std::vector<Eigen::Vector3f> read_npy(const std::string& path, std::size_t n) {
   return out;
 }
 
-double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double e = 0, m = 0;
-  for (std::size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
-    e = std::max(e, double((a[i] - b[i]).cwiseAbs().maxCoeff()));
-    m = std::max(m, double(b[i].cwiseAbs().maxCoeff()));
-  }
-  return e / m;
-}
+using zhskin::test::relative_error;
 
 }  // namespace
 

@@ -83,24 +83,8 @@ PoseModel make_tube_model(int lobes, ZhAxisEncoding enc, std::uint32_t seed = 7,
 
 using test::random_lighting;
 
-double max_abs(const std::vector<Eigen::Vector3f>& a) {
-  double m = 0;
-  for (const auto& v : a) m = std::max(m, double(v.cwiseAbs().maxCoeff()));
-  return m;
-}
-
-// max_p |a_p - b_p|_∞ / max_p |b_p|_∞ (NaN anywhere gives NaN, which fails every bound).
-double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  if (a.size() != b.size()) return INFINITY;
-  double e = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    const double d = (a[i] - b[i]).cwiseAbs().maxCoeff();
-    if (!(d == d)) return NAN;
-    e = std::max(e, d);
-  }
-  return e / max_abs(b);
-}
+using test::max_abs;
+using test::relative_error;
 
 using test::BrdfCase;
 

@@ -72,19 +72,8 @@ Mat3 random_rotation(std::mt19937& rng) {
   return Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix();
 }
 
-double max_abs(const std::vector<Eigen::Vector3f>& a) {
-  double m = 0;
-  for (const auto& v : a) m = std::max(m, double(v.cwiseAbs().maxCoeff()));
-  return m;
-}
-
-// max_p |a_p - b_p|_∞ / max_p |b_p|_∞
-double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double e = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) e = std::max(e, double((a[i] - b[i]).cwiseAbs().maxCoeff()));
-  return e / max_abs(b);
-}
+using test::max_abs;
+using test::relative_error;
 
 void gauss_legendre(int n, double a, double b, std::vector<double>& x, std::vector<double>& w) {
   const zhskin::test::GaussLegendre g = zhskin::test::gauss_legendre(n, a, b);  // tests/support/quadrature.hpp

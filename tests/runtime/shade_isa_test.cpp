@@ -24,16 +24,7 @@ namespace {
 
 using test::random_lighting;
 
-// max_p |a_p - b_p|_∞ / max_p |b_p|_∞
-double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double e = 0, m = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    e = std::max(e, double((a[i] - b[i]).cwiseAbs().maxCoeff()));
-    m = std::max(m, double(b[i].cwiseAbs().maxCoeff()));
-  }
-  return e / m;
-}
+using test::relative_error;
 
 // The models of the fast path: the paper's linear lobes, SH, the SH pose code (the default shape).
 std::vector<std::pair<std::string, PoseModel>> models() {

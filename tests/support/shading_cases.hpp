@@ -3,6 +3,8 @@
 // reference's input. Header-only, runtime library only.
 #pragma once
 
+#include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <random>
@@ -12,6 +14,26 @@
 #include "zhskin/synthetic_model.hpp"
 
 namespace zhskin::test {
+
+// max_p |a_p|_∞ over per-vertex RGB.
+inline double max_abs(const std::vector<Eigen::Vector3f>& a) {
+  double m = 0;
+  for (const auto& v : a) m = std::max(m, double(v.cwiseAbs().maxCoeff()));
+  return m;
+}
+
+// max_p |a_p - b_p|_∞ / max_p |b_p|_∞ over per-vertex RGB. Different sizes give +∞ and a NaN
+// anywhere gives NaN, so that either fails every bound.
+inline double relative_error(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
+  if (a.size() != b.size()) return INFINITY;
+  double e = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const double d = (a[i] - b[i]).cwiseAbs().maxCoeff();
+    if (!(d == d)) return NAN;
+    e = std::max(e, d);
+  }
+  return e / max_abs(b);
+}
 
 // A random but well-lit order-4 SH lighting (band 0 of 2.5 plus uniform noise in [-1, 1]).
 inline ShLighting random_lighting(std::uint32_t seed) {
