@@ -192,23 +192,29 @@ void load_vertices(const SkinnedMesh& m, std::size_t base, VertexLanes& x) {
 
 // ---- step 2: the lobe frame ------------------------------------------------------------------
 
+// Lane i's reflection axis in its vertex frame: ω_o = normalize(eye - p), r = 2(n·ω_o)n - ω_o,
+// u = Fᵀr normalised (steps 2 of both targets).
+inline void reflection_axis_lane(const FrameConsts& c, const VertexLanes& x, int i, float& ux, float& uy, float& uz) {
+  float wx = c.eye[0] - x.px[i], wy = c.eye[1] - x.py[i], wz = c.eye[2] - x.pz[i];
+  const float inv = 1.0f / std::sqrt(wx * wx + wy * wy + wz * wz);
+  wx *= inv, wy *= inv, wz *= inv;  // ω_o
+  const float nd = x.nx[i] * wx + x.ny[i] * wy + x.nz[i] * wz;
+  const float rx = 2 * nd * x.nx[i] - wx, ry = 2 * nd * x.ny[i] - wy, rz = 2 * nd * x.nz[i] - wz;  // r
+  ux = x.tx[i] * rx + x.ty[i] * ry + x.tz[i] * rz;  // u = Fᵀ r
+  uy = x.bx[i] * rx + x.by[i] * ry + x.bz[i] * rz;
+  uz = x.nx[i] * rx + x.ny[i] * ry + x.nz[i] * rz;
+  const float un = 1.0f / std::sqrt(ux * ux + uy * uy + uz * uz);
+  ux *= un, uy *= un, uz *= un;
+}
+
 // R = R_r: ω_o = normalize(eye - p), r = 2(n·ω_o)n - ω_o, u = Fᵀr normalised, R the minimal
 // rotation taking u' = diag(1,s,s) u to +z (s = sign u_z: a half turn about x first when u_z < 0,
 // so it stays exact near -z), then R = R_min diag(1,s,s).
 ZH_LANES void reflection_rotation(const FrameConsts& c, const VertexLanes& x, RotationLanes& R) {
-  const float ex = c.eye[0], ey = c.eye[1], ez = c.eye[2];
   ZH_SIMD
   for (int i = 0; i < W; ++i) {
-    float wx = ex - x.px[i], wy = ey - x.py[i], wz = ez - x.pz[i];
-    const float inv = 1.0f / std::sqrt(wx * wx + wy * wy + wz * wz);
-    wx *= inv, wy *= inv, wz *= inv;  // ω_o
-    const float nd = x.nx[i] * wx + x.ny[i] * wy + x.nz[i] * wz;
-    const float rx = 2 * nd * x.nx[i] - wx, ry = 2 * nd * x.ny[i] - wy, rz = 2 * nd * x.nz[i] - wz;  // r
-    float ux = x.tx[i] * rx + x.ty[i] * ry + x.tz[i] * rz;  // u = Fᵀ r
-    float uy = x.bx[i] * rx + x.by[i] * ry + x.bz[i] * rz;
-    float uz = x.nx[i] * rx + x.ny[i] * ry + x.nz[i] * rz;
-    const float un = 1.0f / std::sqrt(ux * ux + uy * uy + uz * uz);
-    ux *= un, uy *= un, uz *= un;
+    float ux, uy, uz;
+    reflection_axis_lane(c, x, i, ux, uy, uz);
     const float s = uz < 0 ? -1.0f : 1.0f;
     const float vy = s * uy, vz = s * uz;
     const float k = 1.0f / (1.0f + vz);
@@ -234,19 +240,10 @@ inline float select_bits(std::int32_t mask, float a, float b) {
 // METHOD.md §5 step 2), chosen because D(R) is then two z rotations and two fixed matrices
 // (rotate_sh_zyz). No division by 1 + u_z: exact near -z too.
 ZH_LANES void reflection_rotation_zyz(const FrameConsts& c, const VertexLanes& x, RotationLanes& R, AngleLanes& A) {
-  const float ex = c.eye[0], ey = c.eye[1], ez = c.eye[2];
   ZH_SIMD
   for (int i = 0; i < W; ++i) {
-    float wx = ex - x.px[i], wy = ey - x.py[i], wz = ez - x.pz[i];
-    const float inv = 1.0f / std::sqrt(wx * wx + wy * wy + wz * wz);
-    wx *= inv, wy *= inv, wz *= inv;  // ω_o
-    const float nd = x.nx[i] * wx + x.ny[i] * wy + x.nz[i] * wz;
-    const float rx = 2 * nd * x.nx[i] - wx, ry = 2 * nd * x.ny[i] - wy, rz = 2 * nd * x.nz[i] - wz;  // r
-    float ux = x.tx[i] * rx + x.ty[i] * ry + x.tz[i] * rz;  // u = Fᵀ r
-    float uy = x.bx[i] * rx + x.by[i] * ry + x.bz[i] * rz;
-    float uz = x.nx[i] * rx + x.ny[i] * ry + x.nz[i] * rz;
-    const float un = 1.0f / std::sqrt(ux * ux + uy * uy + uz * uz);
-    ux *= un, uy *= un, uz *= un;
+    float ux, uy, uz;
+    reflection_axis_lane(c, x, i, ux, uy, uz);
     // Off the z axis (rr > 1e-30) the angles from (u_x, u_y); on it φ = 0 and sin θ = 0. Selected
     // by an integer mask (rr >= 0, so its bits order as the floats): a floating-point compare
     // feeding floating-point work keeps GCC from vectorising the AVX2 loop (-ftrapping-math).
