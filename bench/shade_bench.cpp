@@ -130,4 +130,52 @@ BENCHMARK(BM_ShapesSideBySide)
     ->MinTime(1.0)
     ->Unit(benchmark::kMillisecond);
 
+// ---- the pose code g (pose_code.hpp): the shipped MLP's shape, 192-256-256-64 -----------------
+
+PoseCode random_mlp(int inputs, std::initializer_list<int> widths, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> G(0, 1);
+  PoseCode g;
+  g.inputs = inputs;
+  g.shift.assign(inputs, 0.1f), g.scale.assign(inputs, 0.9f);
+  int in = inputs;
+  for (int out : widths) {
+    PoseCode::Layer L;
+    L.in = in, L.out = out;
+    L.weights.resize(std::size_t(in) * out);
+    for (float& w : L.weights) w = G(rng) / std::sqrt(float(in));
+    L.bias.assign(out, 0.05f);
+    g.layers.push_back(std::move(L));
+    in = out;
+  }
+  g.outputs = in;
+  g.out_scale.assign(in, 1.5f);
+  return g;
+}
+
+// Characters per second of g for a crowd (Arg: batch size; 1 = one evaluate() per character).
+void BM_PoseCodeMlp(benchmark::State& state) {
+  const PoseCode g = random_mlp(192, {256, 256, 64}, 7);
+  constexpr std::size_t kChars = 256;
+  const std::size_t batch = std::size_t(state.range(0));
+  std::vector<std::vector<float>> x(kChars, std::vector<float>(192)), y(kChars, std::vector<float>(64));
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> U(-1, 1);
+  for (auto& v : x)
+    for (float& f : v) f = U(rng);
+  std::vector<const float*> xs(kChars);
+  std::vector<float*> ys(kChars);
+  for (std::size_t c = 0; c < kChars; ++c) xs[c] = x[c].data(), ys[c] = y[c].data();
+  std::vector<float> scratch;
+  for (auto _ : state) {
+    for (std::size_t c = 0; c < kChars; c += batch)
+      g.evaluate_batch(xs.data() + c, ys.data() + c, std::min(batch, kChars - c), scratch);
+    benchmark::DoNotOptimize(y[0].data());
+  }
+  state.SetItemsProcessed(state.iterations() * kChars);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * g.multiply_adds() * kChars * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_PoseCodeMlp)->Arg(1)->Arg(8)->Arg(256)->Unit(benchmark::kMicrosecond);
+
 }  // namespace

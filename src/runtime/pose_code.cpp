@@ -44,20 +44,53 @@ inline float tanh_float(float x) {
   return std::bit_cast<float>(t | (std::bit_cast<std::int32_t>(x) & std::int32_t(0x80000000u)));
 }
 
-// y[0..3] = (rows w, w + in, w + 2 in, w + 3 in) · h. Out of line (as dot1 and tanh_all), so that a
-// character's values are the same machine code's whether it is evaluated alone or in a batch.
-[[gnu::noinline]] void dot4(const float* w, std::size_t in, const float* h, float* y) {
-  const float *w0 = w, *w1 = w0 + in, *w2 = w1 + in, *w3 = w2 + in;
-  float s0 = 0, s1 = 0, s2 = 0, s3 = 0;
-#pragma omp simd reduction(+ : s0, s1, s2, s3)
-  for (std::size_t i = 0; i < in; ++i) s0 += w0[i] * h[i], s1 += w1[i] * h[i], s2 += w2[i] * h[i], s3 += w3[i] * h[i];
-  y[0] = s0, y[1] = s1, y[2] = s2, y[3] = s3;
+// Layer products in blocks of R weight rows × C characters (GCC/Clang vector extensions, 8
+// floats: AVX2 registers at the x86-64-v3 baseline). Every (row, character) value is one chain:
+// lane-wise FMAs over the 8-input chunks in order, then the lanes summed in a fixed tree, then
+// the tail inputs in order. Any R, C gives the same bits, so a character evaluated alone
+// (R = 8, C = 1) gets exactly what it gets in a batch (R = 4, C = 2); each weight load serves C
+// characters and each input load R rows.
+using V8 = float __attribute__((vector_size(32)));
+inline V8 load8(const float* p) {
+  V8 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
 }
-[[gnu::noinline]] float dot1(const float* w, std::size_t in, const float* h) {
-  float s = 0;
-#pragma omp simd reduction(+ : s)
-  for (std::size_t i = 0; i < in; ++i) s += w[i] * h[i];
-  return s;
+inline float lane_sum(V8 v) {
+  const float a0 = v[0] + v[4], a1 = v[1] + v[5], a2 = v[2] + v[6], a3 = v[3] + v[7];
+  return (a0 + a2) + (a1 + a3);
+}
+template <int R, int C>
+void dot_block(const float* w, std::size_t in, const float* const* h, float* const* y, int o) {
+  V8 acc[R][C];
+  for (int r = 0; r < R; ++r)
+    for (int c = 0; c < C; ++c) acc[r][c] = V8{};
+  std::size_t i = 0;
+  for (; i + 8 <= in; i += 8) {
+    V8 hv[C];
+    for (int c = 0; c < C; ++c) hv[c] = load8(h[c] + i);
+    for (int r = 0; r < R; ++r) {
+      const V8 wv = load8(w + std::size_t(r) * in + i);
+      for (int c = 0; c < C; ++c) acc[r][c] += wv * hv[c];
+    }
+  }
+  for (int r = 0; r < R; ++r)
+    for (int c = 0; c < C; ++c) {
+      float s = lane_sum(acc[r][c]);
+      for (std::size_t t = i; t < in; ++t) s += w[std::size_t(r) * in + t] * h[c][t];
+      y[c][o + r] = s;
+    }
+}
+// Rows [o, o + R) of W (row-major out × in) times the n characters' h: pairs of characters,
+// then a single one, while the R rows (R·in floats) stay in L1.
+template <int R>
+[[gnu::noinline]] void dot_rows(const float* W, int o, std::size_t in, const float* const* h, float* const* y,
+                                std::size_t n) {
+  const float* w = W + std::size_t(o) * in;
+  std::size_t c = 0;
+  for (; c + 3 <= n; c += 3) dot_block<R, 3>(w, in, h + c, y + c, o);
+  if (c + 2 == n) dot_block<R, 2>(w, in, h + c, y + c, o);
+  else if (c < n) dot_block<R, 1>(w, in, h + c, y + c, o);
 }
 [[gnu::noinline]] void tanh_all(float* y, int n) {
 #pragma omp simd
@@ -65,17 +98,15 @@ inline float tanh_float(float x) {
 }
 
 // y_c = W h_c + b for one layer (W row-major out × in) and the n characters c, then tanh when
-// `hidden`: four rows at a time share the loads of h, and each group of rows (4 kB for 256 inputs)
-// serves every character of the batch from L1.
+// `hidden`: one character in blocks of 8 rows, a batch in blocks of 4 rows, each serving the
+// characters two at a time (the same bits either way: dot_block).
 void apply_layer(const PoseCode::Layer& L, const float* const* h, float* const* y, std::size_t n, bool hidden) {
   const std::size_t in = std::size_t(L.in);
   int o = 0;
-  for (; o + 4 <= L.out; o += 4) {
-    const float* w = &L.weights[std::size_t(o) * in];
-    for (std::size_t c = 0; c < n; ++c) dot4(w, in, h[c], y[c] + o);
-  }
-  for (; o < L.out; ++o)
-    for (std::size_t c = 0; c < n; ++c) y[c][o] = dot1(&L.weights[std::size_t(o) * in], in, h[c]);
+  if (n == 1)
+    for (; o + 8 <= L.out; o += 8) dot_rows<8>(L.weights.data(), o, in, h, y, n);
+  for (; o + 4 <= L.out; o += 4) dot_rows<4>(L.weights.data(), o, in, h, y, n);
+  for (; o < L.out; ++o) dot_rows<1>(L.weights.data(), o, in, h, y, n);
   for (std::size_t c = 0; c < n; ++c) {
     for (int q = 0; q < L.out; ++q) y[c][q] += L.bias[q];
     if (hidden) tanh_all(y[c], L.out);
