@@ -67,7 +67,7 @@ target_link_libraries(zhskin_runtime PUBLIC Eigen3::Eigen TBB::tbb
   PRIVATE OpenEXR::OpenEXR PkgConfig::STB)
 set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
 # The fast CPU kernels (src/runtime/kernels/shade_kernels.cpp: skinning and METHOD.md §5 steps 1-5),
-# compiled once per ISA into the runtime library and chosen at run time (zhskin/isa.hpp; the
+# compiled once per ISA into the runtime library and chosen at run time (zhskin/runtime/isa.hpp; the
 # environment variable ZHSKIN_ISA forces one): scalar (no vector code), avx2 (x86-64-v3) and, where
 # the compiler takes x86-64-v4, avx512 (16 lanes per register). The rest of the library keeps
 # ZHSKIN_ARCH_FLAGS. The lane loops call sqrt: without errno it vectorises (nothing reads errno).
@@ -169,7 +169,14 @@ endif()
 install(TARGETS ${ZHSKIN_EXPORT_TARGETS} EXPORT zhskinTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY include/zhskin DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# Headers by library (include/zhskin/<library>/): a runtime-only build ships only the runtime's.
+install(DIRECTORY include/zhskin/runtime DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/zhskin)
+if(ZHSKIN_BUILD_OFFLINE)
+  install(DIRECTORY include/zhskin/offline DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/zhskin)
+endif()
+if(ZHSKIN_BUILD_GL)
+  install(DIRECTORY include/zhskin/gl DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/zhskin)
+endif()
 install(EXPORT zhskinTargets NAMESPACE zhskin:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/zhskin)
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/zhskinConfig.cmake.in

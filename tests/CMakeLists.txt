@@ -20,7 +20,7 @@ endfunction()
 
 zhskin_add_tests(runtime zhskin_runtime)
 # The shading tests once more per ISA compiled in (ZHSKIN_ISA forces the kernels,
-# zhskin/isa.hpp; a binary skips its tests where the CPU lacks the ISA).
+# zhskin/runtime/isa.hpp; a binary skips its tests where the CPU lacks the ISA).
 foreach(isa IN LISTS ZHSKIN_KERNEL_ISAS)
   foreach(t IN ITEMS shade_fast_test shade_fast_lit_test shade_alloc_test shade_isa_test)
     add_test(NAME ${t}_${isa} COMMAND ${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
@@ -73,3 +73,9 @@ set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
 if(TARGET zhskin_python)
   add_subdirectory(python)
 endif()
+
+# The library layering (scripts/check_layering.py, docs/architecture.md): headers by library,
+# no include from a higher library; and the checker's own self-test (a made-up violation).
+find_program(ZHSKIN_PYTHON3 NAMES python3 REQUIRED)
+add_test(NAME layering COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_layering.py ${PROJECT_SOURCE_DIR})
+add_test(NAME layering_self_test COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_layering.py --self-test)

@@ -8,8 +8,12 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::cli {
 
@@ -124,7 +128,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     std::string holdout;  // empty: the bake's
     // The text forms of the shipped settings' choices (the options override them).
     std::string model = zhskin::model_kind_name(settings.model), targets, code = "mlp", hidden = "256,256",
-                storage = settings.storage == zhskin::CoefficientStorage::f16 ? "f16" : "f32";
+                storage = zhskin::coefficient_storage_name(settings.storage);
     int threads = 0;
   };
   auto a = std::make_shared<Args>();
@@ -157,9 +161,11 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--synthetic", a->settings.synthetic_poses,
                   "Train on the bake's synthetic poses too (true), or on its clip frames only (false)")
       ->capture_default_str();
-  cmd->add_option("--storage", a->storage, "Coefficients in the model file: f16 (half the size) or f32")
+  cmd->add_option("--storage", a->storage,
+                  "Coefficients in the model file: i8 (int8 with a scale per vertex and row, about a quarter of "
+                  "f32), f16 (half) or f32 (docs/runtime.md)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"f16", "f32"}));
+      ->check(CLI::IsMember({"i8", "f16", "f32"}));
   cmd->add_option("--lobes", a->settings.lobes, "ZH lobes per vertex (1..3)")->capture_default_str()->check(CLI::Range(1, 3));
   cmd->add_option("--holdout", a->holdout,
                   "blocks:N | half | animation:NAME | every:K | perturb:S | none (default: the bake's own, "
@@ -205,7 +211,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     a->settings.ridge_per_vertex = a->ridge == "vertex";
     a->settings.holdout = a->holdout;
     a->settings.model = zhskin::parse_model_kind(a->model);
-    a->settings.storage = a->storage == "f16" ? zhskin::CoefficientStorage::f16 : zhskin::CoefficientStorage::f32;
+    a->settings.storage = zhskin::parse_coefficient_storage(a->storage);
     const bool code = a->settings.model == zhskin::ModelKind::pose_code;
     a->settings.target = (a->targets.empty() ? code : a->targets == "sh") ? zhskin::ModelTarget::sh : zhskin::ModelTarget::lobes;
     a->settings.code = a->code == "kernel" ? zhskin::PoseCode::Kind::kernel : zhskin::PoseCode::Kind::mlp;

@@ -1,4 +1,4 @@
-// The offline pipeline from Python: bake (zhskin/bake.hpp), fit (fit.hpp), the model
+// The offline pipeline from Python: bake (zhskin/offline/bake.hpp), fit (fit.hpp), the model
 // (model.hpp), evaluate (eval.hpp). The long calls release the GIL; their progress bars are
 // drawn only with progress=True.
 #include <unistd.h>
@@ -7,13 +7,17 @@
 #include <filesystem>
 
 #include "bindings.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/eval_lighting.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/lighting.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/offline/eval_lighting.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::python {
 
@@ -96,7 +100,7 @@ Bake run_bake(const Character& c, const BakeSettings& s, int threads, bool progr
 
 // ---- fit -------------------------------------------------------------------------------
 
-std::string storage_name(CoefficientStorage s) { return s == CoefficientStorage::f16 ? "f16" : "f32"; }
+std::string storage_name(CoefficientStorage s) { return coefficient_storage_name(s); }
 
 py::dict fit_settings_dict(const FitSettings& s) {
   py::dict d;
@@ -144,8 +148,7 @@ FitSettings fit_settings(const std::string& model, const FitOptions& o) {
   }
   if (o.features) s.features = parse_feature_encoding(*o.features);
   if (o.storage) {
-    if (*o.storage != "f16" && *o.storage != "f32") throw Error("fit: storage '" + *o.storage + "' (expected f16 or f32)");
-    s.storage = *o.storage == "f16" ? CoefficientStorage::f16 : CoefficientStorage::f32;
+    s.storage = parse_coefficient_storage(*o.storage);
   }
   if (o.code) {
     if (*o.code != "mlp" && *o.code != "kernel") throw Error("fit: code '" + *o.code + "' (expected mlp or kernel)");
@@ -257,7 +260,7 @@ py::object pose_kinds(const Bake& b) {
 
 void bind_pipeline(py::module_& m) {
   py::class_<Bake>(m, "Bake",
-                   "Baked SH visibility over a character's frames (zhskin/bake.hpp). Arrays are read-only views "
+                   "Baked SH visibility over a character's frames (zhskin/offline/bake.hpp). Arrays are read-only views "
                    "of the bake's own memory.")
       .def_static("load", [](const FilePath& path) {
         py::gil_scoped_release nogil;
@@ -338,7 +341,7 @@ void bind_pipeline(py::module_& m) {
   m.def("shipped_bake_settings", [] { return bake_settings_dict(shipped_bake_settings()); },
         "zhskin bake's defaults, as bake()'s keyword arguments");
 
-  py::class_<Model>(m, "Model", "A fitted pose model (zhskin/model.hpp): linear or pose code, lobes or SH targets.")
+  py::class_<Model>(m, "Model", "A fitted pose model (zhskin/runtime/model.hpp): linear or pose code, lobes or SH targets.")
       .def_static("load", [](const FilePath& path) {
         py::gil_scoped_release nogil;
         Model out;

@@ -1,6 +1,6 @@
-// The distributed bake (zhskin/bake_mpi.hpp): frames dealt round-robin to the ranks, part
+// The distributed bake (zhskin/mpi/bake_mpi.hpp): frames dealt round-robin to the ranks, part
 // files per rank, rank 0 gathers and writes the bake file.
-#include "zhskin/bake_mpi.hpp"
+#include "zhskin/mpi/bake_mpi.hpp"
 
 #include <mpi.h>
 #include <unistd.h>
@@ -14,7 +14,8 @@
 #include <thread>
 
 #include "bake_checkpoint.hpp"  // src/offline: bake_fingerprint, BakeCheckpoint
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::mpi {
 namespace {
@@ -211,7 +212,7 @@ DistributedBakeResult bake_distributed(const Character& c, const BakeSettings& s
     const std::filesystem::path dir = std::filesystem::path(run.output).parent_path();
     const std::string d = dir.empty() ? "." : dir.string();
     if (!std::filesystem::is_directory(d) || ::access(d.c_str(), W_OK) != 0)
-      fail(run.output, "cannot write there: " + d + " is not a writable directory");
+      fail(ErrorKind::io, run.output, "cannot write there: " + d + " is not a writable directory");
     if (rank != 0) return;
     const std::vector<std::string> parts = part_files(run.output);
     if (!run.resume) {

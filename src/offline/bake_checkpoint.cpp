@@ -8,8 +8,10 @@
 #include <cstring>
 #include <filesystem>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {
@@ -23,7 +25,7 @@ void write_all(int fd, const std::uint8_t* p, std::size_t n, const std::string& 
     const ssize_t w = ::write(fd, p, n);
     if (w < 0) {
       if (errno == EINTR) continue;
-      fail(path, std::string("cannot write checkpoint: ") + std::strerror(errno));
+      fail(ErrorKind::io, path, std::string("cannot write checkpoint: ") + std::strerror(errno));
     }
     p += w;
     n -= static_cast<std::size_t>(w);
@@ -69,7 +71,7 @@ void BakeCheckpoint::start() {
   write_file_atomic(path_, w.bytes());
   if (fd_ >= 0) ::close(fd_);
   fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
-  if (fd_ < 0) fail(path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
+  if (fd_ < 0) fail(ErrorKind::io, path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
 }
 
 std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
@@ -109,7 +111,7 @@ std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
   if (::truncate(path_.c_str(), static_cast<off_t>(good)) != 0)
     fail(path_, std::string("cannot truncate checkpoint: ") + std::strerror(errno));
   fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
-  if (fd_ < 0) fail(path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
+  if (fd_ < 0) fail(ErrorKind::io, path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
   return count;
 }
 

@@ -1,6 +1,10 @@
 // Fit: per-frame ZH lobes over a bake, then the ridge-regularised linear pose model
 // (METHOD.md §3, §4).
-#include "zhskin/fit.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/ridge.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -14,8 +18,9 @@
 #include <numeric>
 #include <set>
 
-#include "zhskin/error.hpp"
-#include "zhskin/progress.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/progress.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {
@@ -25,157 +30,6 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 
 }  // namespace
-
-JointSubsets parse_joint_subsets(const std::string& name) {
-  if (name == "global") return JointSubsets::global;
-  if (name == "chain") return JointSubsets::chain;
-  if (name == "select") return JointSubsets::select;
-  throw Error("unknown joint subset rule '" + name + "' (expected global, chain or select)");
-}
-
-const char* joint_subsets_name(JointSubsets s) {
-  switch (s) {
-    case JointSubsets::global: return "global";
-    case JointSubsets::chain: return "chain";
-    case JointSubsets::select: return "select";
-  }
-  return "?";
-}
-
-LobeFits fit_lobes(const Bake& bake, int lobes, ZhAxisEncoding encoding, double lobe_ridge, bool progress) {
-  const auto t0 = std::chrono::steady_clock::now();
-  LobeFits out;
-  out.lobes = lobes;
-  out.encoding = encoding;
-  out.d = zh_param_count(lobes, encoding);
-  const std::size_t nf = bake.frame_count(), nv = bake.vertex_count();
-  out.params.assign(nf * nv * out.d, 0.0f);
-  out.residual.assign(nf * nv, 0.0f);
-  ZhFitOptions options;
-  options.ridge = lobe_ridge;
-  options.sign = encoding == ZhAxisEncoding::kUnitXYZ ? ZhSignRule::kKeepWarm : ZhSignRule::kCanonical;
-  Progress bar("fit lobes", nv, progress);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 16), [&](const tbb::blocked_range<std::size_t>& r) {
-    std::vector<double> enc(out.d);
-    for (std::size_t p = r.begin(); p != r.end(); ++p) {
-      ZhLobes prev;
-      std::uint32_t prev_animation = UINT32_MAX;
-      for (std::size_t f = 0; f < nf; ++f) {  // clip frames grouped by animation, in index order
-        const float* vf = bake.vis(f, p);
-        ShVector v;
-        for (int i = 0; i < kShCoeffs; ++i) v(i) = vf[i];
-        const BakeFrame& fr = bake.frames[f];
-        if (!fr.is_clip()) {  // an augmented or hold-out pose: warm from its first source's fit
-          const std::uint32_t src = fr.source[0] < f ? fr.source[0] : 0;
-          for (int k = 0; k < out.d; ++k) enc[k] = out.params[(std::size_t(src) * nv + p) * out.d + k];
-          const ZhLobes start = zh_decode(std::span<const double>(enc.data(), out.d), lobes, encoding);
-          const ZhFit fit = zh_fit_warm(v, start.span(), options);
-          zh_encode(fit.lobes.span(), enc, encoding);
-          for (int k = 0; k < out.d; ++k) out.params[(f * nv + p) * out.d + k] = float(enc[k]);
-          out.residual[f * nv + p] = float(fit.residual);
-          prev_animation = UINT32_MAX;
-          continue;
-        }
-        const bool cold = fr.animation != prev_animation;
-        const ZhFit fit = cold ? zh_fit(v, lobes, options) : zh_fit_warm(v, prev.span(), options);
-        prev = fit.lobes;
-        prev_animation = bake.frames[f].animation;
-        zh_encode(fit.lobes.span(), enc, encoding);
-        for (int k = 0; k < out.d; ++k) out.params[(f * nv + p) * out.d + k] = float(enc[k]);
-        out.residual[f * nv + p] = float(fit.residual);
-      }
-    }
-    bar.advance(r.size());
-  });
-  bar.finish();
-  out.seconds = seconds_since(t0);
-  return out;
-}
-
-namespace {
-
-const std::vector<double>& ridge_grid() {
-  static const std::vector<double> g = {1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1, 3, 10, 30};
-  return g;
-}
-
-// Centres rows `rows` of A (all columns but the last, the constant) and B.
-struct Centred {
-  Eigen::MatrixXd A, B;
-  Eigen::RowVectorXd mean_a, mean_b;
-};
-Centred centre(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const std::vector<int>& rows) {
-  const int m = int(A.cols()) - 1;
-  Centred c;
-  c.A.resize(rows.size(), m);
-  c.B.resize(rows.size(), B.cols());
-  for (std::size_t r = 0; r < rows.size(); ++r) {
-    c.A.row(r) = A.row(rows[r]).head(m);
-    c.B.row(r) = B.row(rows[r]);
-  }
-  c.mean_a = c.A.colwise().mean();
-  c.mean_b = c.B.colwise().mean();
-  c.A.rowwise() -= c.mean_a;
-  c.B.rowwise() -= c.mean_b;
-  return c;
-}
-
-// X (m+1 rows) for ridge weight λ on centred data; the last row is the intercept.
-Eigen::MatrixXd solve_centred(const Centred& c, const Eigen::MatrixXd& G, const Eigen::MatrixXd& R, double lambda) {
-  const int m = int(G.rows());
-  Eigen::MatrixXd X(m + 1, R.cols());
-  if (m > 0) {
-    const Eigen::MatrixXd H = G + lambda * Eigen::MatrixXd::Identity(m, m);
-    X.topRows(m) = H.ldlt().solve(R);
-    X.row(m) = c.mean_b - c.mean_a * X.topRows(m);
-  } else {
-    X.row(0) = c.mean_b;
-  }
-  return X;
-}
-
-}  // namespace
-
-Eigen::MatrixXd ridge_solve(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, double lambda) {
-  std::vector<int> rows(A.rows());
-  for (int r = 0; r < int(A.rows()); ++r) rows[r] = r;
-  const Centred c = centre(A, B, rows);
-  const Eigen::MatrixXd G = c.A.transpose() * c.A, R = c.A.transpose() * c.B;
-  return solve_centred(c, G, R, lambda);
-}
-
-RidgeSolution ridge_cv(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, int folds) {
-  if (A.rows() != B.rows() || A.cols() < 1) throw Error("ridge: inconsistent matrices");
-  const int n = int(A.rows()), m = int(A.cols()) - 1;
-  folds = std::clamp(folds, 2, std::max(2, n));
-  RidgeSolution sol;
-  sol.grid_relative = ridge_grid();
-  sol.cv_error.assign(sol.grid_relative.size(), 0.0);
-  if (n >= 2 * folds && m > 0) {
-    for (int k = 0; k < folds; ++k) {
-      std::vector<int> train, val;
-      for (int r = 0; r < n; ++r) (r * folds / n == k ? val : train).push_back(r);
-      const Centred c = centre(A, B, train);
-      const Eigen::MatrixXd G = c.A.transpose() * c.A, R = c.A.transpose() * c.B;
-      const double scale = std::max(G.trace() / m, 1e-300);
-      Eigen::MatrixXd Av(val.size(), m + 1), Bv(val.size(), B.cols());
-      for (std::size_t r = 0; r < val.size(); ++r) Av.row(r) = A.row(val[r]), Bv.row(r) = B.row(val[r]);
-      for (std::size_t g = 0; g < sol.grid_relative.size(); ++g) {
-        const Eigen::MatrixXd X = solve_centred(c, G, R, sol.grid_relative[g] * scale);
-        sol.cv_error[g] += (Av * X - Bv).squaredNorm();
-      }
-    }
-  }
-  const std::size_t best = std::min_element(sol.cv_error.begin(), sol.cv_error.end()) - sol.cv_error.begin();
-  sol.lambda_relative = sol.grid_relative[best];
-  std::vector<int> rows(n);
-  for (int r = 0; r < n; ++r) rows[r] = r;
-  const Centred c = centre(A, B, rows);
-  const Eigen::MatrixXd G = c.A.transpose() * c.A, R = c.A.transpose() * c.B;
-  sol.lambda = m > 0 ? sol.lambda_relative * std::max(G.trace() / m, 1e-300) : 0.0;
-  sol.X = solve_centred(c, G, R, sol.lambda);
-  return sol;
-}
 
 namespace {
 
@@ -432,35 +286,6 @@ PoseModel constant_model(const Bake& bake, FitReport& rep) {
 
 }  // namespace
 
-FitSettings shipped_fit_settings() {
-  FitSettings s;
-  s.model = ModelKind::pose_code;
-  s.target = ModelTarget::sh;
-  s.features = FeatureEncoding::geometric;
-  s.storage = CoefficientStorage::f16;
-  // Measured on the default character's shipped bake, blocks:20 (docs/generalisation.md):
-  // 6000 steps of 512 rows leave 0.118 of the held-out variance and 0.048 diffuse error,
-  // against 0.129 and 0.051 at the library's 3000 x 256, for about twice the fit time.
-  s.mlp.steps = 6000;
-  s.mlp.batch = 512;
-  return s;
-}
-
-FitSettings paper_fit_settings() {
-  FitSettings s;
-  s.synthetic_poses = false;
-  s.features = FeatureEncoding::axis_angle;
-  return s;
-}
-
-ModelKind parse_model_kind(const std::string& name) {
-  if (name == "linear") return ModelKind::linear;
-  if (name == "pose-code") return ModelKind::pose_code;
-  throw Error("unknown model '" + name + "' (expected pose-code or linear)");
-}
-
-const char* model_kind_name(ModelKind k) { return k == ModelKind::pose_code ? "pose-code" : "linear"; }
-
 PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   if (s.model == ModelKind::linear && s.features && *s.features != bake.feature_spec.encoding) {
     Bake encoded = bake;
@@ -487,88 +312,6 @@ PoseModel fit_model(const Bake& bake, const FitSettings& s, FitReport* report) {
   model.fit_seconds = seconds_since(t0);
   model.validate("fit");
   return model;
-}
-
-std::vector<float> lobe_params_to_sh(const std::vector<float>& params, std::size_t nv, int lobes,
-                                     ZhAxisEncoding encoding, const std::vector<std::uint32_t>& frames) {
-  const int d = zh_param_count(lobes, encoding);
-  std::vector<float> out(frames.size() * nv * kShCoeffs);
-  tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
-    ZhLobeF l[kZhMaxLobes];
-    for (std::size_t p = 0; p < nv; ++p) {
-      zh_decode(&params[(std::size_t(frames[i]) * nv + p) * d], lobes, encoding, l);
-      zh_to_sh(l, lobes, &out[(i * nv + p) * kShCoeffs]);
-    }
-  });
-  return out;
-}
-
-std::vector<float> model_sh(const PoseModel& model, const Bake& bake, const std::vector<std::uint32_t>& frames) {
-  if (model.vertex_count() != bake.vertex_count())
-    throw Error("model and bake are of different characters (" + std::to_string(model.vertex_count()) + " vs " +
-                std::to_string(bake.vertex_count()) + " vertices)");
-  if (model.feature_spec.joints != bake.feature_spec.joints)
-    throw Error("model and bake have different pose features (" + std::to_string(model.feature_spec.joints.size()) +
-                " vs " + std::to_string(bake.feature_spec.joints.size()) + " moving joints): not the same bake");
-  // The bake's own features when the encodings agree, else the model's from the stored poses.
-  const bool own = model.feature_spec.encoding == bake.feature_spec.encoding;
-  const std::size_t nv = bake.vertex_count();
-  std::vector<float> out(frames.size() * nv * kShCoeffs);
-  tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
-    std::vector<double> x;
-    if (own) x.assign(bake.frame_features(frames[i]), bake.frame_features(frames[i]) + bake.feature_spec.size());
-    else x = pose_features(model.character, model.feature_spec, bake.pose(frames[i]));
-    std::vector<float> sh;
-    model.synthesize_sh(x, sh);
-    std::copy(sh.begin(), sh.end(), out.begin() + i * nv * kShCoeffs);
-  });
-  return out;
-}
-
-std::vector<float> select_frames(const std::vector<float>& per_frame, std::size_t nv,
-                                 const std::vector<std::uint32_t>& frames) {
-  std::vector<float> out(frames.size() * nv * kShCoeffs);
-  for (std::size_t i = 0; i < frames.size(); ++i)
-    std::copy_n(&per_frame[std::size_t(frames[i]) * nv * kShCoeffs], nv * kShCoeffs, &out[i * nv * kShCoeffs]);
-  return out;
-}
-
-ErrorStats visibility_error(const std::vector<float>& predicted, const std::vector<float>& reference,
-                            std::size_t nv, const std::vector<std::uint32_t>& frames) {
-  std::vector<double> e(frames.size());
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    double num = 0, den = 0;
-    for (std::size_t k = 0; k < nv * kShCoeffs; ++k) {
-      const double r = reference[std::size_t(frames[i]) * nv * kShCoeffs + k];
-      const double dlt = predicted[i * nv * kShCoeffs + k] - r;
-      num += dlt * dlt;
-      den += r * r;
-    }
-    e[i] = den > 0 ? num / den : 0;
-  }
-  ErrorStats s;
-  if (e.empty()) return s;
-  for (double x : e) s.mean += x / e.size();
-  for (double x : e) s.std += (x - s.mean) * (x - s.mean) / e.size();
-  s.std = std::sqrt(s.std);
-  return s;
-}
-
-double variance_share(const std::vector<float>& predicted, const std::vector<float>& reference, std::size_t nv,
-                      const std::vector<std::uint32_t>& heldout, const std::vector<std::uint32_t>& training) {
-  const std::size_t n = nv * kShCoeffs;
-  std::vector<double> mean(n, 0.0);
-  for (std::uint32_t f : training)
-    for (std::size_t k = 0; k < n; ++k) mean[k] += reference[std::size_t(f) * n + k] / training.size();
-  double num = 0, den = 0;
-  for (std::size_t i = 0; i < heldout.size(); ++i)
-    for (std::size_t k = 0; k < n; ++k) {
-      const double r = reference[std::size_t(heldout[i]) * n + k];
-      const double a = predicted[i * n + k] - r, b = mean[k] - r;
-      num += a * a;
-      den += b * b;
-    }
-  return den > 0 ? num / den : 0;
 }
 
 }  // namespace zhskin

@@ -12,22 +12,21 @@
 #include <cmath>
 #include <limits>
 
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/ridge.hpp"
 
 namespace zhskin {
 
-namespace {
-const std::vector<double>& selection_grid() {
-  static const std::vector<double> g = {1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1, 3, 10, 30, 100};
-  return g;
+std::vector<double> RidgeCv::selection_grid() { return {1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1, 3, 10, 30, 100}; }
+std::vector<double> RidgeCv::global_grid() {
+  return {1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1, 3, 10, 30};
 }
-}  // namespace
 
-const std::vector<double>& RidgeCv::grid() const { return selection_grid(); }
+const std::vector<double>& RidgeCv::grid() const { return grid_; }
 
-RidgeCv::RidgeCv(const Eigen::MatrixXd& A, int folds) : A_(&A) {
-  if (A.cols() < 1) throw Error("ridge: feature matrix without columns");
+RidgeCv::RidgeCv(const Eigen::MatrixXd& A, int folds, std::vector<double> grid) : grid_(std::move(grid)), A_(&A) {
+  if (A.cols() < 1) fail("ridge: feature matrix without columns");
+  if (grid_.empty()) fail("ridge: an empty grid of weights");
   const int n = int(A.rows());
   m_ = int(A.cols()) - 1;
   folds = std::max(2, folds);
@@ -52,7 +51,7 @@ RidgeCv::RidgeCv(const Eigen::MatrixXd& A, int folds) : A_(&A) {
 }
 
 RidgeCv::Target RidgeCv::target(const Eigen::MatrixXd& B) const {
-  if (B.rows() != A_->rows()) throw Error("ridge: target rows differ from feature rows");
+  if (B.rows() != A_->rows()) fail("ridge: target rows differ from feature rows");
   Target t;
   for (int k = 0; k <= folds_; ++k) {
     const auto& tr = train_rows_[k];
@@ -75,7 +74,7 @@ RidgeCv::Target RidgeCv::target(const Eigen::MatrixXd& B) const {
 }
 
 std::vector<double> RidgeCv::cv_errors(const Target& t, const std::vector<int>& cols) const {
-  const auto& grid = selection_grid();
+  const auto& grid = grid_;
   std::vector<double> err(grid.size(), 0.0);
   const int s = int(cols.size());
   for (int k = 0; k < folds_; ++k) {

@@ -1,4 +1,4 @@
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/io.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -10,16 +10,30 @@
 
 namespace zhskin {
 
-void fail(const std::string& path, const std::string& problem) {
-  throw Error(path.empty() ? problem : path + ": " + problem);
+const char* error_kind_name(ErrorKind k) {
+  switch (k) {
+    case ErrorKind::bad_input: return "bad input";
+    case ErrorKind::bad_argument: return "bad argument";
+    case ErrorKind::io: return "I/O";
+    case ErrorKind::internal: return "internal";
+  }
+  return "?";
 }
 
-void fail(const std::string& problem) { throw Error(problem); }
+void fail(ErrorKind kind, const std::string& path, const std::string& problem) {
+  throw Error(path.empty() ? problem : path + ": " + problem, kind);
+}
+
+void fail(const std::string& path, const std::string& problem) {
+  fail(path.empty() ? ErrorKind::bad_argument : ErrorKind::bad_input, path, problem);
+}
+
+void fail(const std::string& problem) { throw Error(problem, ErrorKind::bad_argument); }
 
 void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) fail(path, std::string("cannot write: ") + std::strerror(errno));
+  if (fd < 0) fail(ErrorKind::io, path, std::string("cannot write: ") + std::strerror(errno));
   std::size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
@@ -28,19 +42,19 @@ void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>&
       const int e = errno;
       ::close(fd);
       ::unlink(tmp.c_str());
-      fail(path, std::string("write failed: ") + std::strerror(e));
+      fail(ErrorKind::io, path, std::string("write failed: ") + std::strerror(e));
     }
     done += static_cast<std::size_t>(w);
   }
   if (::fsync(fd) != 0 || ::close(fd) != 0) {
     const int e = errno;
     ::unlink(tmp.c_str());
-    fail(path, std::string("write failed: ") + std::strerror(e));
+    fail(ErrorKind::io, path, std::string("write failed: ") + std::strerror(e));
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     const int e = errno;
     ::unlink(tmp.c_str());
-    fail(path, std::string("cannot rename temporary file into place: ") + std::strerror(e));
+    fail(ErrorKind::io, path, std::string("cannot rename temporary file into place: ") + std::strerror(e));
   }
   // The rename itself survives a power cut only once the directory is synced.
   const std::string dir = std::filesystem::path(path).parent_path().string();
@@ -64,25 +78,25 @@ const char* file_type_name(mode_t mode) {
 }
 
 [[noreturn]] void not_regular(const std::string& path, mode_t mode) {
-  fail(path, std::string("not a regular file (") + file_type_name(mode) + ")");
+  fail(ErrorKind::io, path, std::string("not a regular file (") + file_type_name(mode) + ")");
 }
 
 // Why stat() failed, in the words of InputFile's contract.
 [[noreturn]] void cannot_stat(const std::string& path, int e) {
-  if (e == ELOOP) fail(path, std::string("cannot open: a symbolic link loop (") + std::strerror(e) + ")");
+  if (e == ELOOP) fail(ErrorKind::io, path, std::string("cannot open: a symbolic link loop (") + std::strerror(e) + ")");
   if (e == ENOENT || e == ENOTDIR) {
     struct stat ls;
-    if (::lstat(path.c_str(), &ls) == 0 && S_ISLNK(ls.st_mode)) fail(path, "does not exist (a dangling symbolic link)");
-    fail(path, "does not exist");
+    if (::lstat(path.c_str(), &ls) == 0 && S_ISLNK(ls.st_mode)) fail(ErrorKind::io, path, "does not exist (a dangling symbolic link)");
+    fail(ErrorKind::io, path, "does not exist");
   }
-  fail(path, std::string("cannot open: ") + std::strerror(e));
+  fail(ErrorKind::io, path, std::string("cannot open: ") + std::strerror(e));
 }
 
 }  // namespace
 
 InputFile::InputFile(const std::string& path) : path_(path) {
   struct stat st;
-  if (path.empty()) fail(path, "no file name given (an empty path)");
+  if (path.empty()) fail(ErrorKind::io, path, "no file name given (an empty path)");
   if (::stat(path.c_str(), &st) != 0) cannot_stat(path, errno);
   if (!S_ISREG(st.st_mode)) not_regular(path, st.st_mode);
   // O_NONBLOCK: should the path have become a named pipe since the stat, open() returns at
@@ -92,7 +106,7 @@ InputFile::InputFile(const std::string& path) : path_(path) {
   if (fd_ < 0) {
     const int e = errno;
     if (e == ELOOP || e == ENOENT || e == ENOTDIR) cannot_stat(path, e);
-    fail(path, std::string("cannot open: ") + std::strerror(e));
+    fail(ErrorKind::io, path, std::string("cannot open: ") + std::strerror(e));
   }
   if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
     const mode_t mode = st.st_mode;
@@ -115,7 +129,7 @@ std::size_t InputFile::read_some(void* out, std::size_t n) {
   while (done < n) {
     const ssize_t k = ::read(fd_, p + done, n - done);
     if (k < 0 && errno == EINTR) continue;
-    if (k < 0) fail(path_, std::string("read failed: ") + std::strerror(errno));
+    if (k < 0) fail(ErrorKind::io, path_, std::string("read failed: ") + std::strerror(errno));
     if (k == 0) break;
     done += static_cast<std::size_t>(k);
   }

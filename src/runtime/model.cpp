@@ -1,5 +1,7 @@
 // The pose model: synthesis (METHOD.md §5 step 1) and the model file.
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/model.hpp"
+
+#include "zhskin/runtime/sh_axes.hpp"
 
 #include <immintrin.h>
 
@@ -8,8 +10,10 @@
 #include <cstring>
 #include <filesystem>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 
@@ -43,6 +47,13 @@ void PoseModel::validate(const std::string& what) const {
     fail(what, "coefficient count disagrees with offsets");
   for (float c : coefficients)
     if (!std::isfinite(c)) fail(what, "non-finite coefficient");
+  if (storage == CoefficientStorage::i8) {
+    if (coefficient_scales.size() != feature_offsets[nv]) fail(what, "i8 coefficient scales disagree with offsets");
+    for (float c : coefficient_scales)
+      if (!std::isfinite(c) || c < 0) fail(what, "i8 coefficient scale negative or not finite");
+  } else if (!coefficient_scales.empty()) {
+    fail(what, "coefficient scales without i8 storage");
+  }
   if (feature_lo.size() != feature_hi.size() || (!feature_lo.empty() && feature_lo.size() != nf))
     fail(what, "feature range has the wrong size");
   for (std::size_t j = 0; j < feature_lo.size(); ++j)
@@ -55,11 +66,82 @@ namespace {
 std::uint16_t to_half(float v) { return static_cast<std::uint16_t>(_cvtss_sh(v, _MM_FROUND_TO_NEAREST_INT)); }
 float from_half(std::uint16_t h) { return _cvtsh_ss(h); }
 
+constexpr int kMaxRowParams = 3 * 7;  // d <= 21
+
+// The fast path's form of a coefficient row (sh_axes.hpp) and back: SH targets as zonal rows.
+void to_fast_form(const PoseModel& m, const double* v, double* z) {
+  if (m.target == ModelTarget::sh) sh_row_to_zonal(v, z);
+  else std::copy_n(v, m.params_per_vertex, z);
+}
+void from_fast_form(const PoseModel& m, const double* z, double* v) {
+  if (m.target == ModelTarget::sh) zonal_row_to_sh(z, v);
+  else std::copy_n(z, m.params_per_vertex, v);
+}
+
+// q = round(z / s), s = max|z|/127 (0 for a zero row).
+float quantize_i8(const double* z, int d, std::int8_t* q) {
+  double m = 0;
+  for (int k = 0; k < d; ++k) m = std::max(m, std::abs(z[k]));
+  const float s = float(m / 127.0);
+  for (int k = 0; k < d; ++k) q[k] = s > 0 ? std::int8_t(std::clamp(std::lround(z[k] / s), -127l, 127l)) : 0;
+  return s;
+}
+
+// Row r's coefficients from its int8 values and scale: the SH (or parameters) of q·s.
+void dequantize_row(PoseModel& m, std::size_t r, const std::int8_t* q, float s) {
+  const int d = m.params_per_vertex;
+  double z[kMaxRowParams], v[kMaxRowParams];
+  for (int k = 0; k < d; ++k) z[k] = double(q[k]) * double(s);
+  from_fast_form(m, z, v);
+  for (int k = 0; k < d; ++k) m.coefficients[r * d + k] = float(v[k]);
+}
+
 }  // namespace
+
+const char* coefficient_storage_name(CoefficientStorage s) {
+  switch (s) {
+    case CoefficientStorage::f32: return "f32";
+    case CoefficientStorage::f16: return "f16";
+    case CoefficientStorage::i8: return "i8";
+  }
+  return "?";
+}
+
+CoefficientStorage parse_coefficient_storage(const std::string& name) {
+  for (CoefficientStorage s : {CoefficientStorage::f32, CoefficientStorage::f16, CoefficientStorage::i8})
+    if (name == coefficient_storage_name(s)) return s;
+  fail("coefficient storage '" + name + "': expected f32, f16 or i8");
+}
+
+float PoseModel::quantized_row(std::size_t r, std::int8_t* q) const {
+  const int d = params_per_vertex;
+  double v[kMaxRowParams], z[kMaxRowParams];
+  for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
+  to_fast_form(*this, v, z);
+  if (storage != CoefficientStorage::i8) return quantize_i8(z, d, q);
+  const float s = coefficient_scales[r];  // the stored values: z = q·s up to float rounding
+  for (int k = 0; k < d; ++k) q[k] = s > 0 ? std::int8_t(std::clamp(std::lround(z[k] / s), -127l, 127l)) : 0;
+  return s;
+}
 
 void PoseModel::round_coefficients_to_storage() {
   if (storage == CoefficientStorage::f16)
     for (float& c : coefficients) c = from_half(to_half(c));
+  if (storage != CoefficientStorage::i8) {
+    coefficient_scales.clear();
+    return;
+  }
+  const std::size_t rows = feature_offsets.empty() ? 0 : feature_offsets.back();
+  const int d = params_per_vertex;
+  coefficient_scales.assign(rows, 0.0f);
+  for (std::size_t r = 0; r < rows; ++r) {
+    double v[kMaxRowParams], z[kMaxRowParams];
+    std::int8_t q[kMaxRowParams];
+    for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
+    to_fast_form(*this, v, z);
+    coefficient_scales[r] = quantize_i8(z, d, q);
+    dequantize_row(*this, r, q, coefficient_scales[r]);
+  }
 }
 
 void PoseModel::clamp_features(float* f) const {
@@ -141,6 +223,12 @@ void save_model(const std::string& path, const PoseModel& m) {
     std::vector<std::uint16_t> halves(m.coefficients.size());
     for (std::size_t i = 0; i < halves.size(); ++i) halves[i] = to_half(m.coefficients[i]);
     w.put_vector(halves);
+  } else if (m.storage == CoefficientStorage::i8) {  // version 5: int8 values, a scale per row
+    const std::size_t d = std::size_t(m.params_per_vertex);
+    std::vector<std::int8_t> q(m.coefficients.size());
+    for (std::size_t r = 0; r < m.coefficient_scales.size(); ++r) (void)m.quantized_row(r, &q[r * d]);
+    w.put_vector(q);
+    w.put_vector(m.coefficient_scales);
   } else {
     w.put_vector(m.coefficients);
   }
@@ -179,13 +267,21 @@ PoseModel load_model(const std::string& path) {
   m.feature_index = b.get_vector<std::uint16_t>();
   if (version >= 4) {
     const auto storage = b.get<std::int32_t>();
-    if (storage != 0 && storage != 1) b.corrupt("unknown coefficient storage " + std::to_string(storage));
+    if (storage < 0 || storage > (version >= 5 ? 2 : 1)) b.corrupt("unknown coefficient storage " + std::to_string(storage));
     m.storage = static_cast<CoefficientStorage>(storage);
   }
+  std::vector<std::int8_t> quantized;  // i8: made floats once the target is known
   if (m.storage == CoefficientStorage::f16) {
     const std::vector<std::uint16_t> halves = b.get_vector<std::uint16_t>();
     m.coefficients.resize(halves.size());
     for (std::size_t i = 0; i < halves.size(); ++i) m.coefficients[i] = from_half(halves[i]);
+  } else if (m.storage == CoefficientStorage::i8) {
+    quantized = b.get_vector<std::int8_t>();
+    m.coefficient_scales = b.get_vector<float>(m.feature_offsets.back());
+    for (const std::int8_t q : quantized)
+      if (q < -127) b.corrupt("i8 coefficient out of range");
+    for (const float c : m.coefficient_scales)
+      if (!std::isfinite(c) || c < 0) b.corrupt("i8 coefficient scale negative or not finite");
   } else {
     m.coefficients = b.get_vector<float>();
   }
@@ -206,6 +302,13 @@ PoseModel load_model(const std::string& path) {
     m.code = read_pose_code(b, int(m.feature_spec.size()) - 1);
   }
   if (b.remaining() != 0) b.corrupt("trailing bytes");
+  if (m.storage == CoefficientStorage::i8) {
+    const std::size_t d = std::size_t(m.params_per_vertex), rows = m.coefficient_scales.size();
+    if (d < 1 || d > std::size_t(kMaxRowParams) || quantized.size() != rows * d)
+      b.corrupt("i8 coefficient count disagrees with offsets");
+    m.coefficients.resize(quantized.size());
+    for (std::size_t r = 0; r < rows; ++r) dequantize_row(m, r, &quantized[r * d], m.coefficient_scales[r]);
+  }
   try {
     m.validate("model");
   } catch (const Error& e) {
@@ -217,7 +320,7 @@ PoseModel load_model(const std::string& path) {
 std::uint64_t model_file_bytes(const std::string& path) {
   std::error_code ec;
   const auto n = std::filesystem::file_size(path, ec);
-  if (ec) fail(path, "cannot stat: " + ec.message());
+  if (ec) fail(ErrorKind::io, path, "cannot stat: " + ec.message());
   return n;
 }
 

@@ -1,5 +1,5 @@
 // The fixed axes of the zonal factorisation of SH lighting (sh_axes.hpp).
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
@@ -66,6 +66,20 @@ std::array<double, kZonalWeights> sh_zonal_weights(const ShVector& f) {
   Eigen::Map<Eigen::Matrix<double, 5, 1>>(w.data() + 3) = B.inv2 * f.segment<5>(4);
   Eigen::Map<Eigen::Matrix<double, 7, 1>>(w.data() + 8) = B.inv3 * f.segment<7>(9);
   return w;
+}
+
+void sh_row_to_zonal(const double* v, double* z) {
+  const ShZonalAxes& B = sh_zonal_axes();
+  for (int q = 0; q < 4; ++q) z[q] = v[q];  // bands 0 and 1 as they are
+  Eigen::Map<Eigen::Matrix<double, 5, 1>>(z + 4) = B.inv2 * Eigen::Map<const Eigen::Matrix<double, 5, 1>>(v + 4);
+  Eigen::Map<Eigen::Matrix<double, 7, 1>>(z + 9) = B.inv3 * Eigen::Map<const Eigen::Matrix<double, 7, 1>>(v + 9);
+}
+
+void zonal_row_to_sh(const double* z, double* v) {
+  const ShZonalAxes& B = sh_zonal_axes();
+  for (int q = 0; q < 4; ++q) v[q] = z[q];
+  Eigen::Map<Eigen::Matrix<double, 5, 1>>(v + 4) = B.band2 * Eigen::Map<const Eigen::Matrix<double, 5, 1>>(z + 4);
+  Eigen::Map<Eigen::Matrix<double, 7, 1>>(v + 9) = B.band3 * Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z + 9);
 }
 
 }  // namespace zhskin

@@ -1,4 +1,4 @@
-// The fast float shading (runtime_fast.hpp, docs/runtime.md): the tables built once per model,
+// The fast float shading (shade_fast.hpp, docs/runtime.md): the tables built once per model,
 // storage and ISA, the frame entry points and the fixed split over threads. The per-ISA kernels of
 // steps 0-5 are kernels/shade_kernels.cpp.
 #include <immintrin.h>
@@ -15,9 +15,12 @@
 #include <tbb/task_arena.h>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 
@@ -75,7 +78,7 @@ void stored_row(const PoseModel& m, std::size_t r, bool zonal, double* out) {
   const int d = m.params_per_vertex;
   double v[kMaxParams];
   for (int q = 0; q < d; ++q) v[q] = m.coefficients[r * d + q];
-  if (zonal) fast::sh_rows_to_zonal(v, out);
+  if (zonal) sh_row_to_zonal(v, out);  // sh_axes.hpp
   else std::copy_n(v, d, out);
 }
 
@@ -139,6 +142,12 @@ const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const
   return s.inputs;
 }
 
+// The int8 step-1 tables (CoefficientStorage::i8): values in the row layout, scales [row][lane].
+struct I8Tables {
+  fast::AlignedVector<std::int8_t> values;
+  fast::AlignedVector<float> scales;
+};
+
 ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
     : model_(&validated(model)),
       n_(model.vertex_count()),
@@ -172,7 +181,24 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
   rows_->inputs = block_inputs_.data();
   rows_->d = d;
   rows_->group = group;
-  if (storage_ == CoefficientStorage::f16) {
+  if (storage_ == CoefficientStorage::i8) {  // int8 values and a scale per (row, lane)
+    auto q8 = std::make_shared<I8Tables>();
+    q8->values.assign(values, 0);
+    q8->scales.assign(block_inputs_.size() * W, 0.0f);
+    std::int8_t q[kMaxParams];
+    for (std::size_t p = 0; p < n_; ++p) {
+      const std::size_t b = p / W;
+      const std::size_t rows = block_rows_[b + 1] - block_rows_[b], base = std::size_t(block_rows_[b]) * d * W;
+      for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r) {
+        q8->scales[std::size_t(layout.row_of[r]) * W + p % W] = model.quantized_row(r, q);
+        for (int k = 0; k < d; ++k)
+          q8->values[fast::row_layout_index(base, rows, d, group, layout.row_of[r] - block_rows_[b], k, int(p % W))] = q[k];
+      }
+    }
+    rows_->i8 = q8->values.data();
+    rows_->scales = q8->scales.data();
+    coeffs_ = std::move(q8);
+  } else if (storage_ == CoefficientStorage::f16) {
     auto halves = std::make_shared<fast::AlignedVector<std::uint16_t>>(values);
     for (std::size_t i = 0; i < values; ++i)
       (*halves)[i] = static_cast<std::uint16_t>(_cvtss_sh((*coeffs)[i], _MM_FROUND_TO_NEAREST_INT));

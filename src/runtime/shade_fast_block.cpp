@@ -1,12 +1,12 @@
-// The per-frame constants of the fast CPU shading (runtime_fast.hpp, shared with the GPU engine),
+// The per-frame constants of the fast CPU shading (shade_fast.hpp, shared with the GPU engine),
 // the zonal tables and the conversion of SH rows to zonal weights; the per-ISA kernels that use them
 // are kernels/shade_kernels.cpp.
 #include <algorithm>
 #include <cmath>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
 
 namespace zhskin::fast {
 
@@ -67,13 +67,6 @@ FrameConsts make_consts(const PoseModel& model, const FastShadeFrame& f, ShRows 
   c.d = model.params_per_vertex;
   c.encoding = model.encoding;
   return c;
-}
-
-void sh_rows_to_zonal(const double* v, double* zonal) {
-  const ShZonalAxes& B = sh_zonal_axes();
-  for (int q = 0; q < 4; ++q) zonal[q] = v[q];  // bands 0 and 1 as they are
-  Eigen::Map<Eigen::Matrix<double, 5, 1>>(zonal + 4) = B.inv2 * Eigen::Map<const Eigen::Matrix<double, 5, 1>>(v + 4);
-  Eigen::Map<Eigen::Matrix<double, 7, 1>>(zonal + 9) = B.inv3 * Eigen::Map<const Eigen::Matrix<double, 7, 1>>(v + 9);
 }
 
 }  // namespace zhskin::fast

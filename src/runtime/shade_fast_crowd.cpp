@@ -11,8 +11,9 @@
 #include <tbb/parallel_for.h>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 namespace {
@@ -109,8 +110,11 @@ double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool s
 }
 
 double ShadeTables::model_bytes_per_frame() const {
-  const double value = storage_ == CoefficientStorage::f16 ? 2 : 4;
-  return double(block_inputs_.size()) * (model_->params_per_vertex * kShadeLanes * value + 2) +
+  // Per block row: d × lanes values (4, 2 or 1 bytes; i8 adds a float scale per lane) and its
+  // input index; per block its row range.
+  const double value = storage_ == CoefficientStorage::f16 ? 2 : storage_ == CoefficientStorage::i8 ? 1 : 4;
+  const double scales = storage_ == CoefficientStorage::i8 ? kShadeLanes * 4.0 : 0.0;
+  return double(block_inputs_.size()) * (model_->params_per_vertex * kShadeLanes * value + scales + 2) +
          double(block_rows_.size()) * 4;
 }
 

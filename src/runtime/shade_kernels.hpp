@@ -11,9 +11,10 @@
 #include <new>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/isa.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 namespace zhskin::fast {
 
@@ -66,9 +67,6 @@ struct ZonalTables {
 };
 const ZonalTables& zonal_tables();  // shade_fast_block.cpp
 
-// The 16 step-1 values of one SH vertex in ShRows::zonal form, from its SH coefficients (double:
-// the engine converts a model's coefficient rows once, before rounding them to float).
-void sh_rows_to_zonal(const double* v, double* zonal);
 
 // Step 1's rows re-laid per block of W vertices (ShadeTables): block b's rows (the union of its
 // vertices' inputs) hold d × W values each, grouped by `group` parameters: for the parameters
@@ -77,8 +75,10 @@ void sh_rows_to_zonal(const double* v, double* zonal);
 struct RowTables {
   const std::uint32_t* rows = nullptr;   // blocks + 1
   const std::uint16_t* inputs = nullptr; // per block row: the input index j
-  const float* f32 = nullptr;            // one of the two
+  const float* f32 = nullptr;            // one of the three
   const std::uint16_t* f16 = nullptr;    // IEEE halves
+  const std::int8_t* i8 = nullptr;       // int8, times scales[row][lane] (the row's scale per vertex)
+  const float* scales = nullptr;
   int d = 0, group = 4;
 };
 inline std::size_t row_layout_index(std::size_t block_base, std::size_t rows, int d, int group, std::size_t row, int q,
@@ -87,7 +87,7 @@ inline std::size_t row_layout_index(std::size_t block_base, std::size_t rows, in
   return block_base + (std::size_t(q0) * rows + row * nq + std::size_t(q - q0)) * W + std::size_t(lane);
 }
 
-// The lit modes' per-frame constants (FastLitFrame, runtime_fast.hpp; shade_fast_lit.cpp builds
+// The lit modes' per-frame constants (FastLitFrame, shade_fast.hpp; shade_fast_lit.cpp builds
 // them): the light terms' kernel, the lights and their pieces, the prefiltered residual's levels.
 struct LitLevel {
   const float* rgb = nullptr;  // PrefilteredEnvironment::map: width × height × 3

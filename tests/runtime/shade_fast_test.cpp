@@ -1,4 +1,4 @@
-// The fast float shading (runtime_fast.hpp) against (a) direct quadrature of METHOD.md §5's
+// The fast float shading (shade_fast.hpp) against (a) direct quadrature of METHOD.md §5's
 // integral  ∫ ρ(s·axis) h(Fᵀ s) L(s) ds  with the same synthesized lobes (independent of any
 // operator or rotation code), and (b) the scalar double reference shade_reference, itself tested
 // against quadrature, over several α, views, kernels, translucency and rotated lightings.
@@ -15,10 +15,14 @@
 #include <functional>
 #include <random>
 
-#include "zhskin/error.hpp"
-#include "zhskin/pose_code.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/pose_code.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 
@@ -480,7 +484,7 @@ TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
   const std::vector<PoseModel> models = {make_tube_model(), make_sh_model(0), make_sh_model(7)};
   for (const PoseModel& model : models) {
     const Character& c = model.character;
-    for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16}) {
+    for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16, CoefficientStorage::i8}) {
       ShadeEngine engine(model, storage);
       for (const Brdf& brdf : {phong_brdf(6), diffuse_brdf()}) {
         const FastShadeFrame frame{.lighting = random_lighting(4), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};

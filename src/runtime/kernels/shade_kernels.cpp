@@ -1,7 +1,7 @@
 // The fast CPU kernels of METHOD.md §5 steps 0-5 and §6 for structure-of-arrays blocks of W = 16
 // vertices (shade_kernels.hpp). One source compiled once per ISA (CMakeLists.txt: an object library
 // per ISA with its flags and ZHSKIN_KERNEL_ISA = 0 scalar, 1 avx2, 2 avx512), each into its own
-// namespace zhskin::fast::<isa>; shade_fast.cpp picks one at run time (zhskin/isa.hpp).
+// namespace zhskin::fast::<isa>; shade_fast.cpp picks one at run time (zhskin/runtime/isa.hpp).
 // Steps 2-5 are one function per step: each a lane loop over plain float arrays that the compiler
 // vectorises for the ISA (16 lanes: one AVX-512 register, two AVX2 ones; the scalar build has no
 // vector code). Steps 0 and 1 use VF, 16 lanes of float in this ISA's registers. Nothing here may
@@ -21,10 +21,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "../shade_kernels.hpp"
-#include "zhskin/sh.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/zh.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 #if !defined(ZHSKIN_KERNEL_ISA)
 #error "compiled per ISA by CMakeLists.txt with ZHSKIN_KERNEL_ISA"
@@ -66,7 +68,12 @@ inline VF vload(const float* x) { return {_mm512_load_ps(x)}; }
 inline VF vload(const std::uint16_t* x) {
   return {_mm512_cvtph_ps(_mm256_load_si256(reinterpret_cast<const __m256i*>(x)))};
 }
+inline VF vload(const std::int8_t* x) {
+  return {_mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(_mm_load_si128(reinterpret_cast<const __m128i*>(x))))};
+}
 inline void vfma(VF& acc, float u, const VF& x) { acc.v = _mm512_fmadd_ps(_mm512_set1_ps(u), x.v, acc.v); }
+inline void vfma(VF& acc, const VF& w, const VF& x) { acc.v = _mm512_fmadd_ps(w.v, x.v, acc.v); }
+inline VF vmul(const VF& a, float u) { return {_mm512_mul_ps(a.v, _mm512_set1_ps(u))}; }
 inline void vstore(float* p, const VF& a) { _mm512_store_ps(p, a.v); }
 constexpr int kGroup = 8;    // step 1, one character: 8 accumulators (8 independent FMA chains)
 constexpr int kCrowdNQ = 4;  // a crowd: 4 parameters × kCrowdChunk characters = 24 accumulators
@@ -80,10 +87,22 @@ inline VF vload(const std::uint16_t* x) {
   return {_mm256_cvtph_ps(_mm_load_si128(reinterpret_cast<const __m128i*>(x))),
           _mm256_cvtph_ps(_mm_load_si128(reinterpret_cast<const __m128i*>(x + 8)))};
 }
+inline VF vload(const std::int8_t* x) {
+  return {_mm256_cvtepi32_ps(_mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(x)))),
+          _mm256_cvtepi32_ps(_mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(x + 8))))};
+}
 inline void vfma(VF& acc, float u, const VF& x) {
   const __m256 s = _mm256_set1_ps(u);
   acc.lo = _mm256_fmadd_ps(s, x.lo, acc.lo);
   acc.hi = _mm256_fmadd_ps(s, x.hi, acc.hi);
+}
+inline void vfma(VF& acc, const VF& w, const VF& x) {
+  acc.lo = _mm256_fmadd_ps(w.lo, x.lo, acc.lo);
+  acc.hi = _mm256_fmadd_ps(w.hi, x.hi, acc.hi);
+}
+inline VF vmul(const VF& a, float u) {
+  const __m256 s = _mm256_set1_ps(u);
+  return {_mm256_mul_ps(a.lo, s), _mm256_mul_ps(a.hi, s)};
 }
 inline void vstore(float* p, const VF& a) { _mm256_store_ps(p, a.lo), _mm256_store_ps(p + 8, a.hi); }
 constexpr int kGroup = 4;    // 8 ymm accumulators
@@ -120,8 +139,21 @@ inline VF vload(const std::uint16_t* x) {
   for (int i = 0; i < W; ++i) r.v[i] = half_to_float(x[i]);
   return r;
 }
+inline VF vload(const std::int8_t* x) {
+  VF r;
+  for (int i = 0; i < W; ++i) r.v[i] = float(x[i]);
+  return r;
+}
 inline void vfma(VF& acc, float u, const VF& x) {
   for (int i = 0; i < W; ++i) acc.v[i] = __builtin_fmaf(u, x.v[i], acc.v[i]);
+}
+inline void vfma(VF& acc, const VF& w, const VF& x) {
+  for (int i = 0; i < W; ++i) acc.v[i] = __builtin_fmaf(w.v[i], x.v[i], acc.v[i]);
+}
+inline VF vmul(const VF& a, float u) {
+  VF r;
+  for (int i = 0; i < W; ++i) r.v[i] = a.v[i] * u;
+  return r;
 }
 inline void vstore(float* p, const VF& a) {
   for (int i = 0; i < W; ++i) p[i] = a.v[i];
@@ -268,7 +300,7 @@ void identity_rotation(RotationLanes& R) {
 
 // ---- step 3, lobe targets: decode, rotate, ZH -> SH -------------------------------------------
 
-// Shadows off: the unoccluded hemisphere, one lobe about +z (runtime.hpp).
+// Shadows off: the unoccluded hemisphere, one lobe about +z (shade_reference.hpp).
 void hemisphere_lobe(const FrameConsts& c, LobeLanes& a) {
   for (int i = 0; i < W; ++i) {
     a.ax[i] = 0, a.ay[i] = 0, a.az[i] = 1;
@@ -695,8 +727,10 @@ void skin_lanes(const SkinBlocks& s, const float* mats, std::size_t b, VertexLan
 // starting at q and KC characters. X points at row 0's parameter q, rows are `stride` values apart.
 // The NQ·KC accumulators stay in registers, each coefficient load serves KC characters, and every
 // accumulator is one chain of FMAs in row order (so any NQ, KC gives the same sums).
+// int8 rows (T = std::int8_t) carry a scale per row and lane, S[r][lane]: the term is then
+// (u_c[j_r] S[r]) ∘ X[r], the scaled input one vector per character and row.
 template <int NQ, int KC, class T>
-void synthesize_pass(const T* X, std::size_t stride, const std::uint16_t* inputs, std::size_t rows,
+void synthesize_pass(const T* X, std::size_t stride, const float* S, const std::uint16_t* inputs, std::size_t rows,
                      const float* const* u, ParamBlock* const* P, int q) {
   VF acc[KC][NQ];
   for (int c = 0; c < KC; ++c)
@@ -706,9 +740,17 @@ void synthesize_pass(const T* X, std::size_t stride, const std::uint16_t* inputs
     VF xv[NQ];
     for (int t = 0; t < NQ; ++t) xv[t] = vload(x + t * W);
     const std::uint16_t j = inputs[r];
-    for (int c = 0; c < KC; ++c) {
-      const float uj = u[c][j];
-      for (int t = 0; t < NQ; ++t) vfma(acc[c][t], uj, xv[t]);
+    if constexpr (std::is_same_v<T, std::int8_t>) {
+      const VF sv = vload(S + r * W);
+      for (int c = 0; c < KC; ++c) {
+        const VF w = vmul(sv, u[c][j]);
+        for (int t = 0; t < NQ; ++t) vfma(acc[c][t], w, xv[t]);
+      }
+    } else {
+      for (int c = 0; c < KC; ++c) {
+        const float uj = u[c][j];
+        for (int t = 0; t < NQ; ++t) vfma(acc[c][t], uj, xv[t]);
+      }
     }
   }
   for (int c = 0; c < KC; ++c)
@@ -717,44 +759,44 @@ void synthesize_pass(const T* X, std::size_t stride, const std::uint16_t* inputs
 
 // synthesize_pass<nq, KC> for a run-time nq in 1..N.
 template <int N, int KC, class T>
-void synthesize_pass_n(int nq, const T* X, std::size_t stride, const std::uint16_t* inputs, std::size_t rows,
-                       const float* const* u, ParamBlock* const* P, int q) {
+void synthesize_pass_n(int nq, const T* X, std::size_t stride, const float* S, const std::uint16_t* inputs,
+                       std::size_t rows, const float* const* u, ParamBlock* const* P, int q) {
   if constexpr (N > 1)
-    if (nq < N) return synthesize_pass_n<N - 1, KC>(nq, X, stride, inputs, rows, u, P, q);
-  synthesize_pass<N, KC>(X, stride, inputs, rows, u, P, q);
+    if (nq < N) return synthesize_pass_n<N - 1, KC>(nq, X, stride, S, inputs, rows, u, P, q);
+  synthesize_pass<N, KC>(X, stride, S, inputs, rows, u, P, q);
 }
 
 // Step 1 for one block and KC characters: params_p = Σ_{j ∈ J_p} u_j X_p[j] (model.hpp), from the
 // row layout (X at the block's first row). One character: a pass per parameter group (kGroup
 // accumulators); several: passes of kCrowdNQ parameters, every load shared by the KC characters.
 template <int KC, class T>
-void synthesize_block(const T* X, const std::uint16_t* inputs, std::size_t rows, int d, const float* const* u,
-                      ParamBlock* const* P) {
+void synthesize_block(const T* X, const float* S, const std::uint16_t* inputs, std::size_t rows, int d,
+                      const float* const* u, ParamBlock* const* P) {
   for (int q0 = 0; q0 < d; q0 += kGroup) {
     const int nq = imin(kGroup, d - q0);
     const T* group = X + std::size_t(q0) * rows * W;
     const std::size_t stride = std::size_t(nq) * W;
     if constexpr (KC == 1) {
-      synthesize_pass_n<kGroup, 1>(nq, group, stride, inputs, rows, u, P, q0);
+      synthesize_pass_n<kGroup, 1>(nq, group, stride, S, inputs, rows, u, P, q0);
     } else {
       for (int t = 0; t < nq; t += kCrowdNQ)
-        synthesize_pass_n<kCrowdNQ, KC>(imin(kCrowdNQ, nq - t), group + t * W, stride, inputs, rows, u, P, q0 + t);
+        synthesize_pass_n<kCrowdNQ, KC>(imin(kCrowdNQ, nq - t), group + t * W, stride, S, inputs, rows, u, P, q0 + t);
     }
   }
 }
 
 // Step 1 for kc <= kCrowdChunk characters (a crowd's chunk, or one character).
 template <class T>
-void synthesize_characters(int kc, const T* X, const std::uint16_t* inputs, std::size_t rows, int d,
+void synthesize_characters(int kc, const T* X, const float* S, const std::uint16_t* inputs, std::size_t rows, int d,
                            const float* const* u, ParamBlock* const* P) {
   static_assert(kCrowdChunk == 6, "synthesize_characters dispatches 1..6");
   switch (kc) {
-    case 1: return synthesize_block<1>(X, inputs, rows, d, u, P);
-    case 2: return synthesize_block<2>(X, inputs, rows, d, u, P);
-    case 3: return synthesize_block<3>(X, inputs, rows, d, u, P);
-    case 4: return synthesize_block<4>(X, inputs, rows, d, u, P);
-    case 5: return synthesize_block<5>(X, inputs, rows, d, u, P);
-    default: return synthesize_block<6>(X, inputs, rows, d, u, P);
+    case 1: return synthesize_block<1>(X, S, inputs, rows, d, u, P);
+    case 2: return synthesize_block<2>(X, S, inputs, rows, d, u, P);
+    case 3: return synthesize_block<3>(X, S, inputs, rows, d, u, P);
+    case 4: return synthesize_block<4>(X, S, inputs, rows, d, u, P);
+    case 5: return synthesize_block<5>(X, S, inputs, rows, d, u, P);
+    default: return synthesize_block<6>(X, S, inputs, rows, d, u, P);
   }
 }
 
@@ -814,8 +856,10 @@ void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
           ParamBlock* Pk[kCrowdChunk];
           const float* u[kCrowdChunk];
           for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = ch[j].inputs;
-          if (T.f16 != nullptr) synthesize_characters(kc, T.f16 + r0 * d * W, T.inputs + r0, rows, d, u, Pk);
-          else synthesize_characters(kc, T.f32 + r0 * d * W, T.inputs + r0, rows, d, u, Pk);
+          if (T.i8 != nullptr)
+            synthesize_characters(kc, T.i8 + r0 * d * W, T.scales + r0 * W, T.inputs + r0, rows, d, u, Pk);
+          else if (T.f16 != nullptr) synthesize_characters(kc, T.f16 + r0 * d * W, nullptr, T.inputs + r0, rows, d, u, Pk);
+          else synthesize_characters(kc, T.f32 + r0 * d * W, nullptr, T.inputs + r0, rows, d, u, Pk);
         } else {
           for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
         }
