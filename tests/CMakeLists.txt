@@ -73,3 +73,13 @@ set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
 if(TARGET zhskin_python)
   add_subdirectory(python)
 endif()
+
+# The structure check (scripts/check_structure.py, issue 19): no source file in src/, include/
+# or apps/ over 600 lines, no function over 120; and its self-test, that it fails on oversize code.
+find_program(ZHSKIN_PYTHON3 NAMES python3 HINTS /usr/bin)
+if(ZHSKIN_PYTHON3)
+  add_test(NAME check_structure COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_structure.py
+    --root ${PROJECT_SOURCE_DIR})
+  add_test(NAME check_structure_self_test COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_structure.py
+    --self-test)
+endif()
