@@ -2,9 +2,8 @@
 // (runtime_fast.hpp) and, where an OpenGL 4.5 device is present, of the GPU compute path
 // (gpu_shade.hpp, docs/gpu.md) for one character and crowds, beside a STREAM-like triad and an
 // FMA-throughput loop measured in the same run, and against ray tracing each frame's visibility
-// with Embree (docs/runtime.md, docs/formats.md "Bench JSON").
-#include <immintrin.h>
-
+// with Embree (docs/runtime.md, docs/formats.md "Bench JSON"). The machine measurements are in
+// bench_machine.cpp, the GPU cases in bench_gpu.cpp (bench_support.hpp).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -21,9 +20,9 @@
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
-#include <tbb/parallel_for.h>
 
 #include "bench_lit.hpp"
+#include "bench_support.hpp"
 #include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/bake.hpp"
@@ -31,124 +30,11 @@
 #include "zhskin/isa.hpp"
 #include "zhskin/raycast.hpp"
 #include "zhskin/runtime_fast.hpp"
-#ifdef ZHSKIN_HAVE_GL
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
-#endif
 
 namespace zhskin::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-
-// STREAM triad a = b + s c over 3 × 32 MiB, best of 5, on `threads` threads: GB/s (3 arrays).
-double stream_triad_gbps(int threads) {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-  const std::size_t n = std::size_t(8) << 20;
-  std::vector<float> a(n, 0.0f), b(n, 1.0f), c(n, 2.0f);
-  double best = 1e300;
-  for (int rep = 0; rep < 5; ++rep) {
-    const auto t0 = Clock::now();
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1 << 16), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t i = r.begin(); i != r.end(); ++i) a[i] = b[i] + 1.5f * c[i];
-    });
-    best = std::min(best, seconds_since(t0));
-  }
-  volatile float sink = a[n / 2];
-  (void)sink;
-  return 3.0 * 4.0 * double(n) / best / 1e9;
-}
-
-// Independent FMA chains per thread: GFLOP/s (an FMA = 2 flops per lane), in the widest registers
-// of the ISA the shading runs (AVX-512: 16 lanes, else AVX2: 8; scalar is measured as AVX2, the
-// machine's own FMA peak for a build without vector code).
-template <class Loop>
-double fma_gflops_with(int threads, int lanes, Loop loop) {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-  const long iters = 20'000'000;
-  double best = 1e300;
-  for (int rep = 0; rep < 3; ++rep) {
-    const auto t0 = Clock::now();
-    tbb::parallel_for(0, threads, [&](int) { loop(iters); });
-    best = std::min(best, seconds_since(t0));
-  }
-  return double(threads) * iters * 10 * 2 * lanes / best / 1e9;
-}
-
-void fma_loop_avx2(long iters) {
-  __m256 acc[10];
-  for (int k = 0; k < 10; ++k) acc[k] = _mm256_set1_ps(float(k));
-  const __m256 m = _mm256_set1_ps(0.999999f), ad = _mm256_set1_ps(1e-7f);
-  for (long i = 0; i < iters; ++i)
-    for (int k = 0; k < 10; ++k) acc[k] = _mm256_fmadd_ps(acc[k], m, ad);
-  float out[8];
-  __m256 s = acc[0];
-  for (int k = 1; k < 10; ++k) s = _mm256_add_ps(s, acc[k]);
-  _mm256_storeu_ps(out, s);
-  volatile float sink = out[0];
-  (void)sink;
-}
-
-[[gnu::target("avx512f")]] void fma_loop_avx512(long iters) {
-  __m512 acc[10];
-  for (int k = 0; k < 10; ++k) acc[k] = _mm512_set1_ps(float(k));
-  const __m512 m = _mm512_set1_ps(0.999999f), ad = _mm512_set1_ps(1e-7f);
-  for (long i = 0; i < iters; ++i)
-    for (int k = 0; k < 10; ++k) acc[k] = _mm512_fmadd_ps(acc[k], m, ad);
-  __m512 s = acc[0];
-  for (int k = 1; k < 10; ++k) s = _mm512_add_ps(s, acc[k]);
-  volatile float sink = _mm512_reduce_add_ps(s);
-  (void)sink;
-}
-
-double fma_gflops(int threads, Isa isa) {
-  if (isa == Isa::avx512) return fma_gflops_with(threads, 16, fma_loop_avx512);
-  return fma_gflops_with(threads, 8, fma_loop_avx2);
-}
-
-// The machine's two roofs for one thread count and ISA (same run): STREAM triad GB/s, FMA GFLOP/s.
-struct Roofs {
-  double gbps = 0, gflops = 0;
-};
-
-// A case's bounds from its bytes and flops per frame: fps at STREAM speed, fps at the FMA peak, and
-// the achieved fraction of the lower.
-nlohmann::json bounds_json(double bytes, double flops, double fps, const Roofs& roof) {
-  const double bw = roof.gbps * 1e9 / bytes, fl = roof.gflops * 1e9 / flops, lower = std::min(bw, fl);
-  return {{"bandwidth_bound_fps", bw},
-          {"flop_bound_fps", fl},
-          {"bound", bw < fl ? "bandwidth" : "flops"},
-          {"fraction_of_bound", fps / lower},
-          {"roof_gbps", roof.gbps},
-          {"roof_gflops", roof.gflops}};
-}
-
-struct Scenario {
-  std::mt19937 rng{42};
-  const PoseModel* model;
-  ShLighting base;
-  Box3 box;
-  Pose random_pose() {
-    const Character& c = model->character;
-    if (c.clips.empty()) return rest_pose(c);
-    const Clip& clip = c.clips[std::uniform_int_distribution<std::size_t>(0, c.clips.size() - 1)(rng)];
-    return sample_clip(c, clip, std::uniform_real_distribution<double>(0, clip.duration)(rng));
-  }
-  void next_frame(ShLighting& L, Vec3& eye, Brdf& brdf) {
-    std::normal_distribution<double> G(0, 1);
-    L = rotate_lighting(base, Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix());
-    const Vec3 centre = 0.5 * (box.min + box.max);
-    eye = centre + 1.5 * box.diagonal() * Vec3(G(rng), G(rng), G(rng)).normalized();
-    brdf = phong_brdf(std::uniform_real_distribution<double>(2, 64)(rng));
-  }
-};
-
-struct CaseResult {
-  double fps = 0, seconds = 0;
-  int frames = 0;
-};
+using namespace bench;
 
 // Frames of K characters (new poses, light rotation, view and α each frame) for >= seconds.
 CaseResult run_case(ShadeEngine& engine, Scenario& sc, std::size_t K, int threads, double seconds, bool shadows) {
@@ -196,109 +82,6 @@ double raytrace_frame_seconds(const PoseModel& model, Scenario& sc) {
   return best;
 }
 
-
-#ifdef ZHSKIN_HAVE_GL
-// GPU frames (as run_case: new poses, light rotation, view and α each frame) for >= seconds. A
-// frame ends when the GPU has finished (glFinish), the shades left in GPU buffers for drawing, or,
-// with readback, once they are back in CPU memory (K = 1 only).
-CaseResult run_gpu_case(gl::GpuShadeEngine& engine, Scenario& sc, std::size_t K, double seconds, bool shadows,
-                        bool readback) {
-  std::vector<Pose> poses(K);
-  std::vector<Eigen::Vector3f> rgb;
-  ShLighting L;
-  Vec3 eye;
-  Brdf brdf;
-  CaseResult r;
-  double busy = 0;
-  const auto t_all = Clock::now();
-  for (int warm = 0; warm < 2; ++warm) {  // shader and buffer warm-up, not timed
-    for (auto& p : poses) p = sc.random_pose();
-    sc.next_frame(L, eye, brdf);
-    engine.shade_crowd(poses, {}, {.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows});
-    engine.finish();
-  }
-  while (r.frames < 3 || seconds_since(t_all) < seconds) {
-    for (auto& p : poses) p = sc.random_pose();  // scenario generation is not timed
-    const auto t0 = Clock::now();
-    sc.next_frame(L, eye, brdf);
-    const FastShadeFrame frame{.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows};
-    engine.shade_crowd(poses, {}, frame);
-    if (readback) engine.read_shades(rgb, 0);
-    else engine.finish();
-    busy += seconds_since(t0);
-    ++r.frames;
-  }
-  r.seconds = busy;
-  r.fps = r.frames / busy;
-  return r;
-}
-
-// The "gpu" path cases: K ∈ {1, 16, 256} with step 1 on the GPU and on the CPU, plus the single
-// character with its shades read back. Skipped, saying why, without an OpenGL 4.5 device.
-void run_gpu_cases(const PoseModel& model, Scenario& sc, double rt, double seconds, int all_threads,
-                   nlohmann::json& j) {
-  std::unique_ptr<gl::HeadlessContext> context;
-  try {
-    context = gl::HeadlessContext::create();
-  } catch (const Error& e) {
-    std::printf("gpu: skipped: %s\n", e.what());
-    j["gpu"] = {{"available", false}, {"reason", e.what()}};
-    return;
-  }
-  const std::string device = context->renderer();
-  j["gpu"] = {{"available", true}, {"renderer", device}, {"version", context->version()},
-              {"platform", context->platform()}};
-  std::printf("gpu: %s, OpenGL %s, EGL platform %s\n", device.c_str(), context->version().c_str(),
-              context->platform().c_str());
-  const double n = double(model.vertex_count());
-  const auto cpu_fps = [&](std::size_t K) {  // the CPU path's all-threads figure of this run, 0 if none
-    for (const auto& c : j["cases"])
-      if (c["path"] == "cpu" && c["characters"] == K && c["threads"] == all_threads && c["name"] != "character_f16")
-        return c["fps"].get<double>();
-    return 0.0;
-  };
-  for (gl::Synthesis synthesis : {gl::Synthesis::gpu, gl::Synthesis::cpu}) {
-    gl::GpuShadeEngine engine(model, {.synthesis = synthesis});
-    const double shade_flops_v = engine.shading_flops_per_vertex(phong_brdf(16), true);
-    struct Variant {
-      std::size_t K;
-      bool readback;
-    };
-    for (const Variant v : {Variant{1, false}, Variant{1, true}, Variant{16, false}, Variant{256, false}}) {
-      const std::size_t K = v.K;
-      const double secs = K == 256 ? std::max(seconds, 2.0) : seconds;
-      const CaseResult r = run_gpu_case(engine, sc, K, secs, true, v.readback);
-      const CaseResult u = run_gpu_case(engine, sc, K, secs / 2, false, v.readback);
-      const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
-      const double rt_frame = double(K) * rt + 1.0 / r.fps;
-      const double cpu = cpu_fps(K);
-      const std::string name = v.readback ? "character_readback" : K == 1 ? "character" : "crowd_" + std::to_string(K);
-      nlohmann::json cj = {{"name", name},
-                           {"characters", K},
-                           {"path", "gpu"},
-                           {"synthesis", gl::synthesis_name(synthesis)},
-                           {"device", device},
-                           {"threads", all_threads},
-                           {"frames", r.frames},
-                           {"fps", r.fps},
-                           {"vertex_shades_per_s", r.fps * n * double(K)},
-                           {"flops_per_frame", flops},
-                           {"achieved_gflops", flops * r.fps / 1e9},
-                           {"speedup_vs_raytrace", rt_frame * r.fps},
-                           {"unshadowed_fps", u.fps},
-                           {"cost_over_unshadowed", u.fps / r.fps}};
-      if (cpu > 0) cj["speedup_vs_cpu"] = r.fps / cpu;
-      char vs_cpu[64] = "";
-      if (cpu > 0) std::snprintf(vs_cpu, sizeof vs_cpu, ", %.3gx the CPU path (all threads)", r.fps / cpu);
-      std::printf("gpu %-18s K=%3zu synthesis=%s: %9.1f fps, %.3g vertex-shades/s, %.1f GFLOP/s, %.0fx vs ray "
-                  "tracing, %.2fx the unshadowed cost%s\n",
-                  name.c_str(), K, gl::synthesis_name(synthesis), r.fps, r.fps * n * double(K), flops * r.fps / 1e9,
-                  rt_frame * r.fps, u.fps / r.fps, vs_cpu);
-      j["cases"].push_back(cj);
-    }
-  }
-}
-#endif
 
 // Without MODEL: the default character baked and fitted as zhskin ships them (and the paper's
 // linear model, the baseline) into out/bench-cache/, reused when they are already there.
@@ -427,78 +210,86 @@ struct BenchOptions {
   std::string plot, from;  // roofline SVG to write; a saved bench JSON to plot instead of measuring
 };
 
-void run_bench(const BenchArgs& a, const BenchOptions& o) {
-  if (!o.from.empty()) {  // replot a saved bench JSON, measure nothing
-    if (o.plot.empty()) fail("bench: --from needs --plot");
-    const std::vector<std::uint8_t> bytes = read_file(o.from);
-    nlohmann::json saved;
-    try {
-      saved = nlohmann::json::parse(bytes.begin(), bytes.end());
-    } catch (const std::exception& e) {
-      fail(o.from, std::string("not a bench JSON: ") + e.what());
-    }
-    write_roofline_svg(saved, o.plot);
-    return;
+// --from: replot a saved bench JSON, measure nothing.
+void replot_saved(const BenchOptions& o) {
+  if (o.plot.empty()) fail("bench: --from needs --plot");
+  const std::vector<std::uint8_t> bytes = read_file(o.from);
+  nlohmann::json saved;
+  try {
+    saved = nlohmann::json::parse(bytes.begin(), bytes.end());
+  } catch (const std::exception& e) {
+    fail(o.from, std::string("not a bench JSON: ") + e.what());
   }
-  bool want_cpu = false, want_gpu = false;
-  for (std::size_t b = 0; b <= a.paths.size();) {
-    const std::size_t e = std::min(a.paths.find(',', b), a.paths.size());
-    const std::string p = a.paths.substr(b, e - b);
+  write_roofline_svg(saved, o.plot);
+}
+
+// --paths: which of the cpu and gpu paths to measure.
+void parse_paths(const std::string& paths, bool& want_cpu, bool& want_gpu) {
+  for (std::size_t b = 0; b <= paths.size();) {
+    const std::size_t e = std::min(paths.find(',', b), paths.size());
+    const std::string p = paths.substr(b, e - b);
     if (p == "cpu") want_cpu = true;
     else if (p == "gpu") want_gpu = true;
     else fail("bench: unknown path '" + p + "' in --paths (expected cpu, gpu or cpu,gpu)");
     b = e + 1;
-  }
-  std::string model_path = a.model, baseline_path = a.baseline;
-  if (model_path.empty()) std::tie(model_path, baseline_path) = cached_default_models();
-  const PoseModel model = load_model(model_path);
-  std::unique_ptr<PoseModel> baseline;
-  if (!baseline_path.empty()) {
-    baseline = std::make_unique<PoseModel>(load_model(baseline_path));
-    if (baseline->vertex_count() != model.vertex_count() || baseline->character.joints.size() != model.character.joints.size())
-      fail(baseline_path, "the baseline model is of another character than " + model_path);
-  }
-  const EnvironmentMap env = load_environment(a.env);  // every input read before the machine is measured
-  const int all = tbb::info::default_concurrency();
-  // The ISAs to measure: --isa (a list, or all), else the one the engine picks (ZHSKIN_ISA or the best).
+}
+}
+
+// The ISAs to measure: --isa (a list, or all), else the one the engine picks (ZHSKIN_ISA or the best).
+std::vector<Isa> bench_isas(const std::string& isa_option) {
   std::vector<Isa> isas;
-  if (o.isa.empty()) {
+  if (isa_option.empty()) {
     isas.push_back(default_isa());
-  } else if (o.isa == "all") {
+  } else if (isa_option == "all") {
     for (Isa isa : available_isas()) isas.insert(isas.begin(), isa);  // best first
   } else {
-    for (std::size_t b = 0; b <= o.isa.size();) {
-      const std::size_t e = std::min(o.isa.find(',', b), o.isa.size());
-      const std::string name = o.isa.substr(b, e - b);
+    for (std::size_t b = 0; b <= isa_option.size();) {
+      const std::size_t e = std::min(isa_option.find(',', b), isa_option.size());
+      const std::string name = isa_option.substr(b, e - b);
       const std::optional<Isa> isa = parse_isa(name);
       if (!isa) fail("bench: unknown ISA '" + name + "' in --isa (expected scalar, avx2, avx512 or all)");
       if (!isa_supported(*isa)) fail("bench: ISA " + name + " is not available on this machine");
       isas.push_back(*isa);
       b = e + 1;
     }
-  }
-  nlohmann::json j;
-  std::printf("machine: measuring STREAM triad and FMA throughput (%d threads)...\n", all);
-  const double stream = stream_triad_gbps(all), stream1 = stream_triad_gbps(1);
-  const double fma = fma_gflops(all, Isa::avx2), fma1 = fma_gflops(1, Isa::avx2);
-  std::vector<std::string> available;
-  for (Isa isa : available_isas()) available.push_back(isa_name(isa));
-  j["machine"] = {{"threads", all}, {"stream_gbps", stream}, {"stream_gbps_1thread", stream1},
-                  {"fma_gflops", fma}, {"fma_gflops_1thread", fma1}, {"isa", isa_name(isas.front())},
-                  {"isas_available", available}, {"baseline_isa", "x86-64-v3"}};
-  double fma512 = 0, fma512_1 = 0;
-  if (isa_supported(Isa::avx512)) {
-    fma512 = fma_gflops(all, Isa::avx512), fma512_1 = fma_gflops(1, Isa::avx512);
-    j["machine"]["fma512_gflops"] = fma512;
-    j["machine"]["fma512_gflops_1thread"] = fma512_1;
-  }
-  std::printf("  stream %.1f GB/s (1 thread %.1f), FMA (AVX2) %.1f GFLOP/s (1 thread %.1f)", stream, stream1, fma, fma1);
-  if (fma512 > 0) std::printf(", FMA (AVX-512) %.1f GFLOP/s (1 thread %.1f)", fma512, fma512_1);
-  std::printf("\n");
-  const auto roofs = [&](int threads, Isa isa) {
+}
+  return isas;
+}
+
+// The machine's figures of this run: STREAM triad and FMA throughput (AVX2 and, where the CPU
+// runs it, AVX-512), for all threads and one.
+struct Machine {
+  double stream = 0, stream1 = 0, fma = 0, fma1 = 0, fma512 = 0, fma512_1 = 0;
+  Roofs roofs(int threads, Isa isa) const {
     const bool one = threads == 1;
     return Roofs{one ? stream1 : stream, isa == Isa::avx512 ? (one ? fma512_1 : fma512) : (one ? fma1 : fma)};
-  };
+  }
+};
+
+// Measures the machine, prints its figures and adds them to j["machine"].
+Machine measure_machine(int all, Isa measured, nlohmann::json& j) {
+  Machine m;
+  std::printf("machine: measuring STREAM triad and FMA throughput (%d threads)...\n", all);
+  m.stream = stream_triad_gbps(all), m.stream1 = stream_triad_gbps(1);
+  m.fma = fma_gflops(all, Isa::avx2), m.fma1 = fma_gflops(1, Isa::avx2);
+  std::vector<std::string> available;
+  for (Isa isa : available_isas()) available.push_back(isa_name(isa));
+  j["machine"] = {{"threads", all}, {"stream_gbps", m.stream}, {"stream_gbps_1thread", m.stream1},
+                  {"fma_gflops", m.fma}, {"fma_gflops_1thread", m.fma1}, {"isa", isa_name(measured)},
+                  {"isas_available", available}, {"baseline_isa", "x86-64-v3"}};
+  if (isa_supported(Isa::avx512)) {
+    m.fma512 = fma_gflops(all, Isa::avx512), m.fma512_1 = fma_gflops(1, Isa::avx512);
+    j["machine"]["fma512_gflops"] = m.fma512;
+    j["machine"]["fma512_gflops_1thread"] = m.fma512_1;
+  }
+  std::printf("  stream %.1f GB/s (1 thread %.1f), FMA (AVX2) %.1f GFLOP/s (1 thread %.1f)", m.stream, m.stream1, m.fma, m.fma1);
+  if (m.fma512 > 0) std::printf(", FMA (AVX-512) %.1f GFLOP/s (1 thread %.1f)", m.fma512, m.fma512_1);
+  std::printf("\n");
+  return m;
+}
+
+// The model's figures in the bench JSON, and a line saying what it is.
+void describe_model(const PoseModel& model, const std::string& model_path, nlohmann::json& j) {
   j["model_mb"] = double(model_file_bytes(model_path)) / 1e6;  // file bytes / 1e6, as everywhere
   j["vertices"] = model.vertex_count();
   j["target"] = model_target_name(model.target);
@@ -511,13 +302,151 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
   std::printf("model: %s target, %s, %zu vertices, %zu step-1 inputs x %d parameters per vertex, %s coefficients\n",
               model_target_name(model.target), model.kind_name(), model.vertex_count(), model.input_count(),
               model.params_per_vertex, j["storage"].get<std::string>().c_str());
+}
+
+// What the CPU cases of one run share.
+struct CpuRun {
+  const PoseModel& model;
+  const PoseModel* baseline;  // measured alternately with the model, or null
+  Scenario& sc;
+  Scenario& base_sc;          // the baseline's
+  double rt;                  // a ray-traced frame's seconds
+  const Machine& machine;
+  int all;                    // threads of the "all threads" cases
+  double seconds;             // per case
+};
+
+// One CPU case: K characters on `threads` threads with the kernels of isa (and the baseline's, when
+// there is one, alternately), printed; its JSON.
+nlohmann::json run_cpu_case(const CpuRun& run, Isa isa, ShadeEngine& engine, ShadeEngine* base_engine,
+                            double shade_flops_v, std::size_t K, int threads) {
+  const double n = double(run.model.vertex_count());
+  const Brdf probe = phong_brdf(16);
+  const double secs = K == 256 ? std::max(run.seconds, 2.0) : run.seconds;
+  CaseResult r, rb;
+  if (base_engine) std::tie(r, rb) = run_side_by_side(engine, run.sc, *base_engine, run.base_sc, K, threads, secs);
+  else r = run_case(engine, run.sc, K, threads, secs, true);
+  const CaseResult u = run_case(engine, run.sc, K, threads, secs / 2, false);
+  const double bytes = K == 1 ? engine.bytes_per_frame() : engine.crowd_bytes_per_frame(K);
+  const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
+  // The ray-traced frame, per character, plus our shading of it (same steps 2-5).
+  const double rt_frame = double(K) * run.rt + 1.0 / r.fps;
+  nlohmann::json cj = {{"name", K == 1 ? std::string("character") : "crowd_" + std::to_string(K)},
+                       {"characters", K},
+                       {"path", "cpu"},
+                       {"isa", isa_name(engine.isa())},
+                       {"threads", threads},
+                       {"frames", r.frames},
+                       {"fps", r.fps},
+                       {"vertex_shades_per_s", r.fps * n * double(K)},
+                       {"bytes_per_frame", bytes},
+                       {"achieved_gbps", bytes * r.fps / 1e9},
+                       {"flops_per_frame", flops},
+                       {"achieved_gflops", flops * r.fps / 1e9},
+                       {"speedup_vs_raytrace", rt_frame * r.fps},
+                       {"unshadowed_fps", u.fps},
+                       {"cost_over_unshadowed", u.fps / r.fps}};
+  cj.update(bounds_json(bytes, flops, r.fps, run.machine.roofs(threads, isa)));
+  std::printf("%-10s K=%3zu threads=%d %-6s: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s, %.1f GFLOP/s; bounds "
+              "%.0f fps (bandwidth), %.0f fps (flops): %.0f %% of the lower; %.0fx vs ray tracing, %.2fx the "
+              "unshadowed cost\n",
+              cj["name"].get<std::string>().c_str(), K, threads, isa_name(isa), r.fps, r.fps * n * double(K),
+              bytes * r.fps / 1e9, flops * r.fps / 1e9, cj["bandwidth_bound_fps"].get<double>(),
+              cj["flop_bound_fps"].get<double>(), 100 * cj["fraction_of_bound"].get<double>(), rt_frame * r.fps,
+              u.fps / r.fps);
+  if (base_engine) {
+    const double bb = K == 1 ? base_engine->bytes_per_frame() : base_engine->crowd_bytes_per_frame(K);
+    const double bf = double(K) * (base_engine->synthesis_flops() + n * base_engine->shading_flops_per_vertex(probe));
+    cj["baseline_fps"] = rb.fps;
+    cj["fps_over_baseline"] = r.fps / rb.fps;
+    cj["baseline_bytes_per_frame"] = bb;
+    cj["baseline_flops_per_frame"] = bf;
+    nlohmann::json bj = bounds_json(bb, bf, rb.fps, run.machine.roofs(threads, isa));
+    for (const char* key : {"bandwidth_bound_fps", "flop_bound_fps", "bound", "fraction_of_bound"})
+      cj[std::string("baseline_") + key] = bj[key];
+    std::printf("%-10s K=%3zu threads=%d %-6s: %9.1f fps the baseline (%s, %s), %.0f %% of its lower bound: the "
+                "model runs at %.2fx its rate\n",
+                "", K, threads, isa_name(isa), rb.fps, run.baseline->kind_name(), model_target_name(run.baseline->target),
+                100 * bj["fraction_of_bound"].get<double>(), r.fps / rb.fps);
+  }
+  return cj;
+}
+
+// The "cpu" path cases: K in crowds ({1, 16, 256}, or none) for 1 and all threads, per ISA, added to
+// j["cases"]; j["model_coefficient_mb"] as the first ISA's engine reads them.
+void run_cpu_cases(const CpuRun& run, const std::vector<Isa>& isas, const std::vector<std::size_t>& crowds,
+                   nlohmann::json& j) {
+  const Brdf probe = phong_brdf(16);
+  for (Isa isa : isas) {
+    const ShadeOptions options{.storage = {}, .isa = isa};
+    ShadeEngine engine(run.model, options);
+    if (isa == isas.front()) j["model_coefficient_mb"] = engine.model_bytes_per_frame() / 1e6;  // as the engine reads them
+    const double shade_flops_v = engine.shading_flops_per_vertex(probe, true);
+    // The baseline (the paper's linear model): every CPU case measured alternately with the model.
+    std::unique_ptr<ShadeEngine> base_engine;
+    if (run.baseline) base_engine = std::make_unique<ShadeEngine>(*run.baseline, options);
+    for (std::size_t K : crowds)
+      for (int threads : {1, run.all})
+        j["cases"].push_back(run_cpu_case(run, isa, engine, base_engine.get(), shade_flops_v, K, threads));
+  }
+}
+
+// Step 1 alone for the crowd of 256 as one matrix-matrix product (synthesize_crowd: the GPU
+// path's step 1 with --synthesis cpu) against the FMA bound. shade_crowd itself runs step 1
+// per vertex block inside its shading loop.
+void run_crowd_synthesis(const PoseModel& model, Scenario& sc, const Machine& machine, int all, nlohmann::json& j) {
+  ShadeEngine engine(model);
+  const std::size_t K = 256, U = model.input_count();
+  std::vector<float> inputs(K * U), params;
+  InputScratch scratch;
+  for (std::size_t k = 0; k < K; ++k) {
+    const std::vector<float>& u =
+        checked_inputs(model, pose_features(model.character, model.feature_spec, sc.random_pose()), scratch);
+    std::copy(u.begin(), u.end(), inputs.begin() + k * U);
+  }
+  for (int threads : {1, all}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    engine.synthesize_crowd(inputs, K, params);  // warm
+    double best = 1e300;
+    for (int rep = 0; rep < 5; ++rep) {
+      const auto t0 = Clock::now();
+      engine.synthesize_crowd(inputs, K, params);
+      best = std::min(best, seconds_since(t0));
+    }
+    const double gflops = double(K) * engine.synthesis_flops() / best / 1e9;
+    const double bound = threads == 1 ? machine.fma1 : machine.fma;
+    j["crowd_256_synthesis"].push_back(
+        {{"threads", threads}, {"ms", best * 1e3}, {"gflops", gflops}, {"fraction_of_fma", gflops / bound}});
+    std::printf("crowd of 256, step 1 alone (synthesize_crowd, AVX2), %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of "
+                "the AVX2 FMA loop\n",
+                threads, best * 1e3, gflops, 100 * gflops / bound);
+  }
+}
+
+void run_bench(const BenchArgs& a, const BenchOptions& o) {
+  if (!o.from.empty()) return replot_saved(o);
+  bool want_cpu = false, want_gpu = false;
+  parse_paths(a.paths, want_cpu, want_gpu);
+  std::string model_path = a.model, baseline_path = a.baseline;
+  if (model_path.empty()) std::tie(model_path, baseline_path) = cached_default_models();
+  const PoseModel model = load_model(model_path);
+  std::unique_ptr<PoseModel> baseline;
+  if (!baseline_path.empty()) {
+    baseline = std::make_unique<PoseModel>(load_model(baseline_path));
+    if (baseline->vertex_count() != model.vertex_count() || baseline->character.joints.size() != model.character.joints.size())
+      fail(baseline_path, "the baseline model is of another character than " + model_path);
+  }
+  const EnvironmentMap env = load_environment(a.env);  // every input read before the machine is measured
+  const int all = tbb::info::default_concurrency();
+  const std::vector<Isa> isas = bench_isas(o.isa);
+  nlohmann::json j;
+  const Machine machine = measure_machine(all, isas.front(), j);
+  describe_model(model, model_path, j);
 
   Scenario sc;
   sc.model = &model;
   sc.base = project_environment(env);
   sc.box = bounding_box(model.character.rest_positions);
-  const double n = double(model.vertex_count());
-  const Brdf probe = phong_brdf(16);
   const double rt = raytrace_frame_seconds(model, sc);
   j["raytrace_frame_ms"] = rt * 1e3;
   std::printf("ray-traced visibility (Embree, 256 rays/vertex): %.2f ms per character frame\n", rt * 1e3);
@@ -532,100 +461,10 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
                      {"storage", baseline->storage == CoefficientStorage::f16 ? "f16" : "f32"}};
   }
   const std::vector<std::size_t> cpu_crowds = want_cpu ? std::vector<std::size_t>{1, 16, 256} : std::vector<std::size_t>{};
-  for (Isa isa : isas) {
-    const ShadeOptions options{.storage = {}, .isa = isa};
-    ShadeEngine engine(model, options);
-    if (isa == isas.front()) j["model_coefficient_mb"] = engine.model_bytes_per_frame() / 1e6;  // as the engine reads them
-    const double shade_flops_v = engine.shading_flops_per_vertex(probe, true);
-    // The baseline (the paper's linear model): every CPU case measured alternately with the model.
-    std::unique_ptr<ShadeEngine> base_engine;
-    if (baseline) base_engine = std::make_unique<ShadeEngine>(*baseline, options);
-    for (std::size_t K : cpu_crowds) {
-      for (int threads : {1, all}) {
-        const double secs = K == 256 ? std::max(a.seconds, 2.0) : a.seconds;
-        CaseResult r, rb;
-        if (base_engine) std::tie(r, rb) = run_side_by_side(engine, sc, *base_engine, base_sc, K, threads, secs);
-        else r = run_case(engine, sc, K, threads, secs, true);
-        const CaseResult u = run_case(engine, sc, K, threads, secs / 2, false);
-        const double bytes = K == 1 ? engine.bytes_per_frame() : engine.crowd_bytes_per_frame(K);
-        const double flops = double(K) * (engine.synthesis_flops() + n * shade_flops_v);
-        // The ray-traced frame, per character, plus our shading of it (same steps 2-5).
-        const double rt_frame = double(K) * rt + 1.0 / r.fps;
-        nlohmann::json cj = {{"name", K == 1 ? std::string("character") : "crowd_" + std::to_string(K)},
-                             {"characters", K},
-                             {"path", "cpu"},
-                             {"isa", isa_name(engine.isa())},
-                             {"threads", threads},
-                             {"frames", r.frames},
-                             {"fps", r.fps},
-                             {"vertex_shades_per_s", r.fps * n * double(K)},
-                             {"bytes_per_frame", bytes},
-                             {"achieved_gbps", bytes * r.fps / 1e9},
-                             {"flops_per_frame", flops},
-                             {"achieved_gflops", flops * r.fps / 1e9},
-                             {"speedup_vs_raytrace", rt_frame * r.fps},
-                             {"unshadowed_fps", u.fps},
-                             {"cost_over_unshadowed", u.fps / r.fps}};
-        cj.update(bounds_json(bytes, flops, r.fps, roofs(threads, isa)));
-        std::printf("%-10s K=%3zu threads=%d %-6s: %9.1f fps, %.3g vertex-shades/s, %.1f GB/s, %.1f GFLOP/s; bounds "
-                    "%.0f fps (bandwidth), %.0f fps (flops): %.0f %% of the lower; %.0fx vs ray tracing, %.2fx the "
-                    "unshadowed cost\n",
-                    cj["name"].get<std::string>().c_str(), K, threads, isa_name(isa), r.fps, r.fps * n * double(K),
-                    bytes * r.fps / 1e9, flops * r.fps / 1e9, cj["bandwidth_bound_fps"].get<double>(),
-                    cj["flop_bound_fps"].get<double>(), 100 * cj["fraction_of_bound"].get<double>(), rt_frame * r.fps,
-                    u.fps / r.fps);
-        if (base_engine) {
-          const double bb = K == 1 ? base_engine->bytes_per_frame() : base_engine->crowd_bytes_per_frame(K);
-          const double bf = double(K) * (base_engine->synthesis_flops() + n * base_engine->shading_flops_per_vertex(probe));
-          cj["baseline_fps"] = rb.fps;
-          cj["fps_over_baseline"] = r.fps / rb.fps;
-          cj["baseline_bytes_per_frame"] = bb;
-          cj["baseline_flops_per_frame"] = bf;
-          nlohmann::json bj = bounds_json(bb, bf, rb.fps, roofs(threads, isa));
-          for (const char* key : {"bandwidth_bound_fps", "flop_bound_fps", "bound", "fraction_of_bound"})
-            cj[std::string("baseline_") + key] = bj[key];
-          std::printf("%-10s K=%3zu threads=%d %-6s: %9.1f fps the baseline (%s, %s), %.0f %% of its lower bound: the "
-                      "model runs at %.2fx its rate\n",
-                      "", K, threads, isa_name(isa), rb.fps, baseline->kind_name(), model_target_name(baseline->target),
-                      100 * bj["fraction_of_bound"].get<double>(), r.fps / rb.fps);
-        }
-        j["cases"].push_back(cj);
-      }
-    }
-  }
+  run_cpu_cases({model, baseline.get(), sc, base_sc, rt, machine, all, a.seconds}, isas, cpu_crowds, j);
   // The lit modes (hybrid with one light) beside sh, same run (cmd_bench_lit.cpp).
   if (want_cpu) j["lit"] = run_lit_bench(model, env, a.env, isas.front(), all, a.seconds);
-  // Step 1 alone for the crowd of 256 as one matrix-matrix product (synthesize_crowd: the GPU
-  // path's step 1 with --synthesis cpu) against the FMA bound. shade_crowd itself runs step 1
-  // per vertex block inside its shading loop.
-  if (want_cpu) {
-    ShadeEngine engine(model);
-    const std::size_t K = 256, U = model.input_count();
-    std::vector<float> inputs(K * U), params;
-    InputScratch scratch;
-    for (std::size_t k = 0; k < K; ++k) {
-      const std::vector<float>& u =
-          checked_inputs(model, pose_features(model.character, model.feature_spec, sc.random_pose()), scratch);
-      std::copy(u.begin(), u.end(), inputs.begin() + k * U);
-    }
-    for (int threads : {1, all}) {
-      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-      engine.synthesize_crowd(inputs, K, params);  // warm
-      double best = 1e300;
-      for (int rep = 0; rep < 5; ++rep) {
-        const auto t0 = Clock::now();
-        engine.synthesize_crowd(inputs, K, params);
-        best = std::min(best, seconds_since(t0));
-      }
-      const double gflops = double(K) * engine.synthesis_flops() / best / 1e9;
-      const double bound = threads == 1 ? fma1 : fma;
-      j["crowd_256_synthesis"].push_back(
-          {{"threads", threads}, {"ms", best * 1e3}, {"gflops", gflops}, {"fraction_of_fma", gflops / bound}});
-      std::printf("crowd of 256, step 1 alone (synthesize_crowd, AVX2), %d threads: %.2f ms, %.1f GFLOP/s = %.0f %% of "
-                  "the AVX2 FMA loop\n",
-                  threads, best * 1e3, gflops, 100 * gflops / bound);
-    }
-  }
+  if (want_cpu) run_crowd_synthesis(model, sc, machine, all, j);
   if (want_gpu) {
 #ifdef ZHSKIN_HAVE_GL
     run_gpu_cases(model, sc, rt, a.seconds, all, j);
