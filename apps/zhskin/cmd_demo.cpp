@@ -26,6 +26,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
+using zhskin::cli::DemoReport;
 const char* kDefaultCharacter = "/usr/share/assimp/models/X/BCN_Epileptic.X";
 
 std::string hex(std::uint64_t v) {
@@ -120,33 +121,18 @@ std::vector<std::string> pngs_starting(const std::string& dir, const std::string
   return out;
 }
 
-void run_demo(const DemoOptions& o) {
+// The files of one demo run and their hashes (the stage keys), filled stage by stage.
+struct DemoFiles {
+  std::string stem;  // the character file's
+  std::string light_png, bake_path, bake_hash, ambient_png, model_path, paper_path, model_hash, paper_hash;
+  std::string eval_path, bench_path;
+  Json bake, fit, paper_fit;  // the stages' figures
+};
+
+// Stage 3: the bake, with the shipped settings and the demo's options.
+Json bake_stage(const DemoOptions& o, Stages& stages, const std::string& bake_path) {
   using namespace zhskin;
   using namespace zhskin::cli;
-  const auto t0 = std::chrono::steady_clock::now();
-  std::error_code ec;
-  fs::create_directories(o.out, ec);
-  if (ec) fail(o.out, "cannot create the output directory: " + ec.message());
-  check_input_file(o.character);  // missing, a directory, a pipe, ...: one line (io.hpp)
-  check_input_file(o.env);
-  const std::string stem = fs::path(o.character).stem().string();
-  DemoReport report;
-  report.character = o.character;
-  report.env = o.env;
-  Stages stages(report);
-  std::printf("== zhskin demo: %s under %s, outputs in %s\n\n", o.character.c_str(), o.env.c_str(), o.out.c_str());
-
-  std::printf("== 1/8 character: %s\n", o.character.c_str());
-  run_info(o.character, o.clips);
-
-  std::printf("\n== 2/8 lighting: %s\n", o.env.c_str());
-  const std::string light_png = o.out + "/lighting_sh.png";
-  stages.run("lighting", light_png, "light " + file_hash(o.env), [&] {
-    run_light(o.env, light_png, 512);
-    return Json::object();
-  });
-
-  std::printf("\n== 3/8 bake\n");
   BakeSettings bs = shipped_bake_settings();
   bs.animations = o.animations;
   bs.frames = o.frames;
@@ -154,149 +140,139 @@ void run_demo(const DemoOptions& o) {
   bs.augment = parse_bake_augment(o.augment);
   bs.augment_rays = o.augment_rays;
   bs.holdout = o.holdout;
-  const std::string bake_path = o.out + "/" + stem + ".zhbake";
   std::ostringstream bake_key;
   bake_key << "bake " << file_hash(o.character) << " frames " << bs.frames << " rays " << bs.rays << " seed "
            << bs.seed << " offset " << bs.offset_fraction << " augment " << bs.augment.spec() << " at "
            << bs.augment_rays << " holdout " << bs.holdout;
   for (const auto& a : bs.animations) bake_key << " anim " << a;
   for (const auto& c : o.clips) bake_key << " clip " << c;
-  const Json bake = stages.run("bake", bake_path, bake_key.str(), [&] {
+  return stages.run("bake", bake_path, bake_key.str(), [&] {
     const BakeSummary s = run_bake(o.character, bs, 0, false, bake_path, false, o.clips);
     return Json{{"seconds", s.seconds}, {"frames", s.frames}, {"vertices", s.vertices},
                 {"mrays_per_second", s.rays_per_second / 1e6}};
   });
-  const std::string bake_hash = file_hash(bake_path);
+}
 
-  std::printf("\n== 4/8 ambient-visibility picture\n");
-  const std::string ambient_png = o.out + "/bake_ambient.png";
-  stages.run("ambient picture", ambient_png, "ambient " + bake_hash, [&] {
-    run_ambient(bake_path, ambient_png, {}, 400, 0);
-    return Json::object();
-  });
-
-  std::printf("\n== 5/8 fit: the model, and the paper's linear model beside it\n");
+// Stage 5: the model and the paper's linear model beside it.
+void fit_stages(const DemoOptions& o, Stages& stages, DemoFiles& f) {
+  using namespace zhskin;
+  using namespace zhskin::cli;
+  const std::string &bake_path = f.bake_path, &bake_hash = f.bake_hash, &model_path = f.model_path,
+                    &paper_path = f.paper_path;
   FitSettings fs_ = parse_model_kind(o.model) == ModelKind::pose_code ? shipped_fit_settings() : paper_fit_settings();
   fs_.holdout = o.holdout;
   FitSettings paper_fs = paper_fit_settings();
   paper_fs.holdout = o.holdout;
-  const std::string model_path = o.out + "/" + stem + ".zhmodel", paper_path = o.out + "/" + stem + ".paper_linear.zhmodel";
-  const Json fit = stages.run("fit", model_path, "fit " + bake_hash + " " + fit_key(fs_), [&] {
+  f.fit = stages.run("fit", model_path, "fit " + bake_hash + " " + fit_key(fs_), [&] {
     const FitSummary s = run_fit(bake_path, fs_, 0, model_path, false);
     return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
   });
-  const Json paper_fit = stages.run("fit paper_linear", paper_path, "fit " + bake_hash + " " + fit_key(paper_fs), [&] {
+  f.paper_fit = stages.run("fit paper_linear", paper_path, "fit " + bake_hash + " " + fit_key(paper_fs), [&] {
     const FitSummary s = run_fit(bake_path, paper_fs, 0, paper_path, false);
     return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
   });
-  const std::string model_hash = file_hash(model_path), paper_hash = file_hash(paper_path);
+}
 
-  std::printf("\n== 6/8 evaluation against ray-traced ground truth (held-out frames)\n");
-  const std::string eval_path = o.out + "/eval.json";
-  stages.run("eval", eval_path,
-             "eval " + model_hash + " " + bake_hash + " " + file_hash(o.env) + " rays " + std::to_string(o.eval_rays) +
-                 " frames " + std::to_string(o.eval_frames),
+// Stage 7: three of the held-out frames that eval traced (first, middle, last), three Phong
+// exponents at each, translucency at the middle one; then the whole clip as a sequence.
+void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, const DemoFiles& files) {
+  using namespace zhskin;
+  using namespace zhskin::cli;
+  const std::string &bake_path = files.bake_path, &eval_path = files.eval_path, &model_path = files.model_path,
+                    &paper_path = files.paper_path, &model_hash = files.model_hash, &paper_hash = files.paper_hash;
+  std::error_code ec;
+  const auto eb = read_file(eval_path);
+  const Json ej = Json::parse(eb.begin(), eb.end(), nullptr, false);
+  std::vector<std::size_t> shown;
+  if (!ej.is_discarded() && ej["shading_frames"].is_array() && !ej["shading_frames"].empty()) {
+    const auto& sf = ej["shading_frames"];
+    for (std::size_t i : {std::size_t(0), sf.size() / 2, sf.size() - 1})
+      if (shown.empty() || shown.back() != sf[i].get<std::size_t>()) shown.push_back(sf[i].get<std::size_t>());
+  }
+  const Bake b = load_bake(bake_path);
+  const std::string dir = o.out + "/compare";
+  fs::create_directories(dir, ec);
+  std::vector<std::pair<std::string, std::string>> jobs;  // brdf, frame label
+  for (std::size_t k = 0; k < shown.size(); ++k) {
+    const BakeFrame& f = b.frames.at(shown[k]);
+    std::vector<std::string> brdfs = {"phong:2", "phong:16", "phong:128"};
+    if (k == shown.size() / 2) brdfs.push_back("translucency:0.5");
+    for (const auto& brdf : brdfs) {
+      char name[160];
+      std::snprintf(name, sizeof name, "%s/%s_frame%03zu.png", dir.c_str(),
+                    brdf.substr(0, brdf.find(':')) == "phong" ? ("phong" + brdf.substr(6)).c_str() : "translucency",
+                    shown[k]);
+      const std::string png = name;
+      const std::string caption = brdf + " at held-out frame " + std::to_string(shown[k]) + " (" +
+                                  b.settings.animations.at(f.animation) + ", t = " + std::to_string(f.time).substr(0, 4) +
+                                  " s): the paper's linear model | zhskin | ray-traced truth";
+      stages.run("picture " + fs::path(png).filename().string(), png,
+                 "compare " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + brdf + " " +
+                     std::to_string(f.time),
+                 [&] {
+                   RenderArgs ra;
+                   ra.model = model_path;
+                   ra.baseline = paper_path;
+                   ra.env = o.env;
+                   ra.brdf = brdf;
+                   ra.animation = b.settings.animations.at(f.animation);
+                   ra.time = f.time;
+                   ra.compare = true;
+                   ra.rays = o.picture_rays;
+                   ra.output = png;
+                   run_render(ra);
+                   return Json::object();
+                 });
+      report.comparisons.push_back({png, caption});
+    }
+  }
+  const std::string anim_dir = o.out + "/animation";
+  stages.run("animation", anim_dir + "/frame_0000.png",
+             "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " frames " +
+                 std::to_string(o.animation_frames),
              [&] {
-               const EvalSummary s = run_eval(model_path, bake_path, o.env, eval_path, o.out + "/plots", o.eval_rays,
-                                              o.eval_frames, 0, false);
-               return Json{{"seconds", s.seconds}};
+               RenderArgs ra;
+               ra.model = model_path;
+               ra.baseline = paper_path;
+               ra.env = o.env;
+               ra.brdf = "phong:16";
+               ra.animation = b.settings.animations.front();  // what was baked (a sub-clip, say)
+               ra.frames = o.animation_frames;
+               ra.compare = true;
+               ra.rays = o.animation_rays;
+               ra.width = ra.height = 320;
+               ra.output = anim_dir;
+               run_render(ra);
+               return Json::object();
              });
+  if (fs::exists(anim_dir + "/animation.mp4")) report.animation = anim_dir + "/animation.mp4";
+}
 
-  std::printf("\n== 7/8 pictures: the paper's linear model | zhskin | ray-traced ground truth\n");
-  if (o.pictures) {
-    // Three of the held-out frames that eval traced (first, middle, last), three Phong
-    // exponents at each, translucency at the middle one; then the whole clip as a sequence.
-    const auto eb = read_file(eval_path);
-    const Json ej = Json::parse(eb.begin(), eb.end(), nullptr, false);
-    std::vector<std::size_t> shown;
-    if (!ej.is_discarded() && ej["shading_frames"].is_array() && !ej["shading_frames"].empty()) {
-      const auto& sf = ej["shading_frames"];
-      for (std::size_t i : {std::size_t(0), sf.size() / 2, sf.size() - 1})
-        if (shown.empty() || shown.back() != sf[i].get<std::size_t>()) shown.push_back(sf[i].get<std::size_t>());
-    }
-    const Bake b = load_bake(bake_path);
-    const std::string dir = o.out + "/compare";
-    fs::create_directories(dir, ec);
-    std::vector<std::pair<std::string, std::string>> jobs;  // brdf, frame label
-    for (std::size_t k = 0; k < shown.size(); ++k) {
-      const BakeFrame& f = b.frames.at(shown[k]);
-      std::vector<std::string> brdfs = {"phong:2", "phong:16", "phong:128"};
-      if (k == shown.size() / 2) brdfs.push_back("translucency:0.5");
-      for (const auto& brdf : brdfs) {
-        char name[160];
-        std::snprintf(name, sizeof name, "%s/%s_frame%03zu.png", dir.c_str(),
-                      brdf.substr(0, brdf.find(':')) == "phong" ? ("phong" + brdf.substr(6)).c_str() : "translucency",
-                      shown[k]);
-        const std::string png = name;
-        const std::string caption = brdf + " at held-out frame " + std::to_string(shown[k]) + " (" +
-                                    b.settings.animations.at(f.animation) + ", t = " + std::to_string(f.time).substr(0, 4) +
-                                    " s): the paper's linear model | zhskin | ray-traced truth";
-        stages.run("picture " + fs::path(png).filename().string(), png,
-                   "compare " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + brdf + " " +
-                       std::to_string(f.time),
-                   [&] {
-                     RenderArgs ra;
-                     ra.model = model_path;
-                     ra.baseline = paper_path;
-                     ra.env = o.env;
-                     ra.brdf = brdf;
-                     ra.animation = b.settings.animations.at(f.animation);
-                     ra.time = f.time;
-                     ra.compare = true;
-                     ra.rays = o.picture_rays;
-                     ra.output = png;
-                     run_render(ra);
-                     return Json::object();
-                   });
-        report.comparisons.push_back({png, caption});
-      }
-    }
-    const std::string anim_dir = o.out + "/animation";
-    stages.run("animation", anim_dir + "/frame_0000.png",
-               "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " frames " +
-                   std::to_string(o.animation_frames),
-               [&] {
-                 RenderArgs ra;
-                 ra.model = model_path;
-                 ra.baseline = paper_path;
-                 ra.env = o.env;
-                 ra.brdf = "phong:16";
-                 ra.animation = b.settings.animations.front();  // what was baked (a sub-clip, say)
-                 ra.frames = o.animation_frames;
-                 ra.compare = true;
-                 ra.rays = o.animation_rays;
-                 ra.width = ra.height = 320;
-                 ra.output = anim_dir;
-                 run_render(ra);
-                 return Json::object();
-               });
-    if (fs::exists(anim_dir + "/animation.mp4")) report.animation = anim_dir + "/animation.mp4";
-  } else {
-    std::printf("skipped (--no-pictures)\n");
-  }
+// Stage 8: the bench of the model beside the paper's, into bench.json.
+void bench_stage(const DemoOptions& o, Stages& stages, const DemoFiles& f) {
+  using namespace zhskin;
+  using namespace zhskin::cli;
+  const std::string &bench_path = f.bench_path, &model_path = f.model_path, &paper_path = f.paper_path,
+                    &model_hash = f.model_hash, &paper_hash = f.paper_hash;
+  stages.run("bench", bench_path, "bench " + model_hash + " " + paper_hash + " seconds " + std::to_string(o.bench_seconds), [&] {
+    BenchArgs a;
+    a.model = model_path;
+    a.baseline = paper_path;
+    a.json = bench_path;
+    a.env = o.env;
+    a.seconds = o.bench_seconds;
+    run_bench(a);
+    return Json::object();
+  });
+}
 
-  std::printf("\n== 8/8 bench\n");
-  const std::string bench_path = o.out + "/bench.json";
-  if (o.bench) {
-    stages.run("bench", bench_path, "bench " + model_hash + " " + paper_hash + " seconds " + std::to_string(o.bench_seconds), [&] {
-      BenchArgs a;
-      a.model = model_path;
-      a.baseline = paper_path;
-      a.json = bench_path;
-      a.env = o.env;
-      a.seconds = o.bench_seconds;
-      run_bench(a);
-      return Json::object();
-    });
-  } else {
-    std::printf("skipped (--no-bench)\n");
-  }
-
-  // The report and the summary read the stages' own outputs, fresh or reused.
-  const auto bytes = read_file(eval_path);
-  const Json eval = Json::parse(bytes.begin(), bytes.end(), nullptr, false);
-  if (eval.is_discarded()) fail(eval_path, "not valid JSON");
-  const Json& zhc = eval["methods"]["model"];
+// report.html, from the stages' own outputs, fresh or reused; its path.
+std::string write_report(const DemoOptions& o, DemoReport& report, const DemoFiles& f, const Json& eval) {
+  using namespace zhskin;
+  using namespace zhskin::cli;
+  const std::string &eval_path = f.eval_path, &bench_path = f.bench_path, &ambient_png = f.ambient_png,
+                    &light_png = f.light_png;
+  const Json &bake = f.bake, &fit = f.fit;
   report.settings = {{"character", o.character},
                      {"environment", o.env},
                      {"animations", o.animations.empty() ? std::string(o.clips.empty() ? "all" : "the --clip sub-clips") : o.animations.front()},
@@ -317,8 +293,19 @@ void run_demo(const DemoOptions& o) {
   report.figures.push_back({light_png, "The environment map and its order-4 SH projection"});
   const std::string report_path = o.out + "/report.html";
   write_demo_report(report_path, report);
+  return report_path;
+}
 
-  std::printf("\n== summary (%.1f s)\n", seconds_since(t0));
+// The summary: what was made, what was reused, and the figures beside the paper's.
+void print_summary(const DemoOptions& o, const Stages& stages, const DemoReport& report, const DemoFiles& f,
+                   const Json& eval, const std::string& report_path, double seconds) {
+  using namespace zhskin;
+  using namespace zhskin::cli;
+  const std::string& stem = f.stem;
+  const std::string& bench_path = f.bench_path;
+  const Json &bake = f.bake, &paper_fit = f.paper_fit;
+  const Json& zhc = eval["methods"]["model"];
+  std::printf("\n== summary (%.1f s)\n", seconds);
   std::printf("  report:          %s\n", report_path.c_str());
   std::printf("  files:           %s/{%s.zhbake, %s.zhmodel, eval.json, bench.json, compare/, animation/, plots/}\n", o.out.c_str(),
               stem.c_str(), stem.c_str());
@@ -371,6 +358,84 @@ void run_demo(const DemoOptions& o) {
                       where.c_str(), c.value("speedup_vs_raytrace", 0.0), versus);
         }
   }
+}
+
+void run_demo(const DemoOptions& o) {
+  using namespace zhskin;
+  using namespace zhskin::cli;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::error_code ec;
+  fs::create_directories(o.out, ec);
+  if (ec) fail(o.out, "cannot create the output directory: " + ec.message());
+  check_input_file(o.character);  // missing, a directory, a pipe, ...: one line (io.hpp)
+  check_input_file(o.env);
+  DemoFiles f;
+  f.stem = fs::path(o.character).stem().string();
+  const std::string& stem = f.stem;
+  DemoReport report;
+  report.character = o.character;
+  report.env = o.env;
+  Stages stages(report);
+  std::printf("== zhskin demo: %s under %s, outputs in %s\n\n", o.character.c_str(), o.env.c_str(), o.out.c_str());
+
+  std::printf("== 1/8 character: %s\n", o.character.c_str());
+  run_info(o.character, o.clips);
+
+  std::printf("\n== 2/8 lighting: %s\n", o.env.c_str());
+  f.light_png = o.out + "/lighting_sh.png";
+  const std::string& light_png = f.light_png;
+  stages.run("lighting", light_png, "light " + file_hash(o.env), [&] {
+    run_light(o.env, light_png, 512);
+    return Json::object();
+  });
+
+  std::printf("\n== 3/8 bake\n");
+  f.bake_path = o.out + "/" + stem + ".zhbake";
+  f.bake = bake_stage(o, stages, f.bake_path);
+  f.bake_hash = file_hash(f.bake_path);
+
+  std::printf("\n== 4/8 ambient-visibility picture\n");
+  f.ambient_png = o.out + "/bake_ambient.png";
+  const std::string& ambient_png = f.ambient_png;
+  stages.run("ambient picture", ambient_png, "ambient " + f.bake_hash, [&] {
+    run_ambient(f.bake_path, ambient_png, {}, 400, 0);
+    return Json::object();
+  });
+
+  std::printf("\n== 5/8 fit: the model, and the paper's linear model beside it\n");
+  f.model_path = o.out + "/" + stem + ".zhmodel", f.paper_path = o.out + "/" + stem + ".paper_linear.zhmodel";
+  fit_stages(o, stages, f);
+  f.model_hash = file_hash(f.model_path), f.paper_hash = file_hash(f.paper_path);
+  const std::string &bake_path = f.bake_path, &bake_hash = f.bake_hash, &model_path = f.model_path,
+                    &model_hash = f.model_hash;
+
+  std::printf("\n== 6/8 evaluation against ray-traced ground truth (held-out frames)\n");
+  f.eval_path = o.out + "/eval.json";
+  const std::string& eval_path = f.eval_path;
+  stages.run("eval", eval_path,
+             "eval " + model_hash + " " + bake_hash + " " + file_hash(o.env) + " rays " + std::to_string(o.eval_rays) +
+                 " frames " + std::to_string(o.eval_frames),
+             [&] {
+               const EvalSummary s = run_eval(model_path, bake_path, o.env, eval_path, o.out + "/plots", o.eval_rays,
+                                              o.eval_frames, 0, false);
+               return Json{{"seconds", s.seconds}};
+             });
+
+  std::printf("\n== 7/8 pictures: the paper's linear model | zhskin | ray-traced ground truth\n");
+  if (o.pictures) picture_stages(o, stages, report, f);
+  else std::printf("skipped (--no-pictures)\n");
+
+  std::printf("\n== 8/8 bench\n");
+  f.bench_path = o.out + "/bench.json";
+  if (o.bench) bench_stage(o, stages, f);
+  else std::printf("skipped (--no-bench)\n");
+
+  // The report and the summary read the stages' own outputs, fresh or reused.
+  const auto bytes = read_file(eval_path);
+  const Json eval = Json::parse(bytes.begin(), bytes.end(), nullptr, false);
+  if (eval.is_discarded()) fail(eval_path, "not valid JSON");
+  const std::string report_path = write_report(o, report, f, eval);
+  print_summary(o, stages, report, f, eval, report_path, seconds_since(t0));
 }
 
 ZHSKIN_COMMAND([](CLI::App& app) {

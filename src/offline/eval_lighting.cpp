@@ -80,13 +80,32 @@ const ShadingModeCell* ShadingModesReport::find(const std::string& mode, const s
   return nullptr;
 }
 
-ShadingModesReport evaluate_shading_modes(const PoseModel& model, const Bake& bake, const ShadingModesSettings& s) {
-  const auto t0 = Clock::now();
+namespace {
+
+// evaluate_shading_modes' inputs: maps, enough rays, the model of the bake's character.
+void check_shading_modes_inputs(const PoseModel& model, const Bake& bake, const ShadingModesSettings& s) {
   if (s.maps.empty()) throw Error("eval shading modes: no environment maps");
   if (s.rays < 16) throw Error("eval shading modes: rays must be >= 16");
   if (model.character.vertex_count() != bake.vertex_count() || model.character.triangles != bake.character.triangles)
     throw Error("eval shading modes: the model's character '" + model.character.name + "' is not the bake's '" +
                 bake.character.name + "'");
+}
+
+// One map's K lights' visibility (per vertex, K values) out of every map's (per vertex, nl values),
+// its lights starting at first.
+std::vector<float> map_light_visibility(const std::vector<float>& light_vis, std::size_t nv, std::size_t nl,
+                                        std::size_t first, std::size_t K) {
+  std::vector<float> lv(nv * K);
+  for (std::size_t p = 0; p < nv; ++p)
+    for (std::size_t j = 0; j < K; ++j) lv[p * K + j] = light_vis[p * nl + first + j];
+  return lv;
+}
+
+}  // namespace
+
+ShadingModesReport evaluate_shading_modes(const PoseModel& model, const Bake& bake, const ShadingModesSettings& s) {
+  const auto t0 = Clock::now();
+  check_shading_modes_inputs(model, bake, s);
   const Holdout split = make_holdout(bake, model.holdout);
   if (split.heldout.empty()) throw Error("eval shading modes: the model's hold-out '" + model.holdout + "' has no held-out frames");
   auto log = [&](const std::string& what) {
@@ -160,9 +179,7 @@ ShadingModesReport evaluate_shading_modes(const PoseModel& model, const Bake& ba
     std::size_t light_offset = 0;
     for (std::size_t m = 0; m < nmaps; ++m) {
       const std::size_t K = envs[m].lights.size();
-      std::vector<float> lv(nv * K);
-      for (std::size_t p = 0; p < nv; ++p)
-        for (std::size_t j = 0; j < K; ++j) lv[p * K + j] = light_vis[p * nl + light_offset + j];
+      const std::vector<float> lv = map_light_visibility(light_vis, nv, nl, light_offset, K);
       light_offset += K;
       TruthSettings ts;
       ts.rays = s.rays, ts.offset = offset, ts.seed = s.seed * 1000003ull + f * 131 + m;

@@ -177,6 +177,44 @@ TruthKernel translucency_truth(double tau) {
   return k;
 }
 
+namespace {
+
+// Occlusion rays from one vertex (origin: offset along the normal n), traced 16 at a time.
+// queue(d, result): *result is 0 below the tangent plane, else whether the ray along d is
+// unoccluded, once the batch is flushed (when 16 are queued, or by flush()).
+struct OcclusionBatch {
+  explicit OcclusionBatch(const RayScene& s) : scene(s) {}
+  void flush() {
+    for (int j = lanes; j < 16; ++j) valid[j] = 0;
+    scene.occluded16(valid, packet);
+    for (int j = 0; j < lanes; ++j) *lane_out[j] = packet.tfar[j] >= 0;
+    lanes = 0;
+  }
+  void queue(const Vec3& d, char* result) {
+    *result = 0;
+    if (!(d.dot(n) > 0)) return;
+    const int j = lanes++;
+    packet.ox[j] = origin.x(), packet.oy[j] = origin.y(), packet.oz[j] = origin.z();
+    packet.dx[j] = float(d.x()), packet.dy[j] = float(d.y()), packet.dz[j] = float(d.z());
+    packet.tnear[j] = 0.0f;
+    packet.tfar[j] = std::numeric_limits<float>::infinity();
+    packet.time[j] = 0, packet.mask[j] = 0xFFFFFFFFu, packet.id[j] = j, packet.flags[j] = 0;
+    valid[j] = -1;
+    lane_out[j] = result;
+    if (lanes == 16) flush();
+  }
+
+  const RayScene& scene;
+  Eigen::Vector3f origin;
+  Vec3 n;
+  alignas(64) RayPacket16 packet;
+  int valid[16];
+  char* lane_out[16];
+  int lanes = 0;
+};
+
+}  // namespace
+
 TruthFrame ground_truth(const SkinnedMesh& mesh, const RayScene& scene, const Vec3& eye,
                         std::span<const TruthKernel> kernels, const ShLighting* sh, const EnvironmentMap* env,
                         const TruthSettings& settings) {
@@ -210,33 +248,12 @@ TruthFrame ground_truth(const SkinnedMesh& mesh, const RayScene& scene, const Ve
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 16), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<Vec3> dirs(N), edirs(N);
     std::vector<char> vis(N), evis(N);
-    alignas(64) RayPacket16 packet;
-    int valid[16];
-    char* lane_out[16];
+    OcclusionBatch batch(scene);
     for (std::size_t p = r.begin(); p != r.end(); ++p) {
       const Vec3 pos = mesh.position(p).cast<double>();
       const Vec3 n = mesh.normal(p).cast<double>().normalized();
-      const Eigen::Vector3f origin = (pos + double(settings.offset) * n).cast<float>();
-      int lanes = 0;
-      auto flush = [&] {
-        for (int j = lanes; j < 16; ++j) valid[j] = 0;
-        scene.occluded16(valid, packet);
-        for (int j = 0; j < lanes; ++j) *lane_out[j] = packet.tfar[j] >= 0;
-        lanes = 0;
-      };
-      auto queue = [&](const Vec3& d, char* result) {  // V: 0 below the tangent plane, else a ray
-        *result = 0;
-        if (!(d.dot(n) > 0)) return;
-        const int j = lanes++;
-        packet.ox[j] = origin.x(), packet.oy[j] = origin.y(), packet.oz[j] = origin.z();
-        packet.dx[j] = float(d.x()), packet.dy[j] = float(d.y()), packet.dz[j] = float(d.z());
-        packet.tnear[j] = 0.0f;
-        packet.tfar[j] = std::numeric_limits<float>::infinity();
-        packet.time[j] = 0, packet.mask[j] = 0xFFFFFFFFu, packet.id[j] = j, packet.flags[j] = 0;
-        valid[j] = -1;
-        lane_out[j] = result;
-        if (lanes == 16) flush();
-      };
+      batch.origin = (pos + double(settings.offset) * n).cast<float>();
+      batch.n = n;
       for (std::size_t k = 0; k < nk; ++k) {
         const TruthKernel& K = kernels[k];
         const ZSampler& Z = samplers[k];
@@ -268,15 +285,15 @@ TruthFrame ground_truth(const SkinnedMesh& mesh, const RayScene& scene, const Ve
           const Mat3 T = frame_from_z(a);
           for (int i = 0; i < N; ++i) {
             dirs[i] = direction(i, T);
-            if (shadowed) queue(dirs[i], &vis[i]);
+            if (shadowed) batch.queue(dirs[i], &vis[i]);
             else vis[i] = 1;
             if (env) {
               edirs[i] = env_direction(i);
-              if (shadowed && Z.value(edirs[i].dot(a)) > 0) queue(edirs[i], &evis[i]);
+              if (shadowed && Z.value(edirs[i].dot(a)) > 0) batch.queue(edirs[i], &evis[i]);
               else evis[i] = !shadowed;
             }
           }
-          if (lanes) flush();
+          if (batch.lanes) batch.flush();
           Eigen::Vector3d ls = Eigen::Vector3d::Zero(), le = Eigen::Vector3d::Zero();
           for (int i = 0; i < N; ++i) {
             const double z = dirs[i].dot(a);
