@@ -13,24 +13,24 @@ namespace {
 
 using namespace zhskin;
 
-// A different α every iteration, so nothing can be hoisted or cached.
-void BM_PhongBuild(benchmark::State& state) {
+// build(α) for a different α every iteration, so nothing can be hoisted or cached.
+template <class Build>
+void build_every_alpha(benchmark::State& state, Build build) {
   double alpha = 1.0;
   for (auto _ : state) {
     alpha = alpha < 200 ? alpha + 0.37 : 1.0;
-    BrdfOperator op = phong_operator(alpha);
+    BrdfOperator op = build(alpha);
     benchmark::DoNotOptimize(op);
   }
+}
+
+void BM_PhongBuild(benchmark::State& state) {
+  build_every_alpha(state, [](double alpha) { return phong_operator(alpha); });
 }
 BENCHMARK(BM_PhongBuild);
 
 void BM_PhongRhBuild(benchmark::State& state) {
-  double alpha = 1.0;
-  for (auto _ : state) {
-    alpha = alpha < 200 ? alpha + 0.37 : 1.0;
-    BrdfOperator op = phong_operator_rh(alpha);
-    benchmark::DoNotOptimize(op);
-  }
+  build_every_alpha(state, [](double alpha) { return phong_operator_rh(alpha); });
 }
 BENCHMARK(BM_PhongRhBuild);
 

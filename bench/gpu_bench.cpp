@@ -37,6 +37,22 @@ gl::HeadlessContext* gpu_context(std::string& why) {
   return c.get();
 }
 
+// The frames both benchmarks shade, one per iteration: a new pose along the clip, view and Phong α
+// under one random lighting; then the vertices shaded per second.
+template <class Shade>
+void shade_frames(benchmark::State& state, Shade&& shade) {
+  const Character& c = gpu_model().character;
+  const ShLighting L = ShLighting::Random();
+  double t = 0;
+  for (auto _ : state) {
+    const Brdf brdf = phong_brdf(2 + 30 * t);
+    const Pose pose = sample_clip(c, c.clips[0], t);
+    shade(pose, FastShadeFrame{.lighting = L, .eye = Vec3(1, -3, 1 + t), .brdf = &brdf});
+    t = t > 0.95 ? 0 : t + 0.05;
+  }
+  state.SetItemsProcessed(state.iterations() * gpu_model().vertex_count());
+}
+
 // range(0): 0 = step 1 on the GPU, 1 = on the CPU; range(1): 1 = read the shades back.
 void BM_GpuShadeFrame(benchmark::State& state) {
   std::string why;
@@ -48,38 +64,24 @@ void BM_GpuShadeFrame(benchmark::State& state) {
   context->make_current();
   const gl::Synthesis synthesis = state.range(0) ? gl::Synthesis::cpu : gl::Synthesis::gpu;
   gl::GpuShadeEngine engine(gpu_model(), {.synthesis = synthesis});
-  const Character& c = gpu_model().character;
-  const ShLighting L = ShLighting::Random();
   std::vector<Eigen::Vector3f> rgb;
-  double t = 0;
-  for (auto _ : state) {
-    const Brdf brdf = phong_brdf(2 + 30 * t);
-    const Pose pose = sample_clip(c, c.clips[0], t);
-    engine.shade(pose, {}, {.lighting = L, .eye = Vec3(1, -3, 1 + t), .brdf = &brdf});
+  shade_frames(state, [&](const Pose& pose, const FastShadeFrame& frame) {
+    engine.shade(pose, {}, frame);
     if (state.range(1)) engine.read_shades(rgb);
     else engine.finish();
-    t = t > 0.95 ? 0 : t + 0.05;
-  }
+  });
   state.SetLabel(context->renderer());
-  state.SetItemsProcessed(state.iterations() * gpu_model().vertex_count());
 }
 BENCHMARK(BM_GpuShadeFrame)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 // The CPU fast path on the same model in the same process, for the ratio.
 void BM_GpuBenchCpuReference(benchmark::State& state) {
   ShadeEngine engine(gpu_model());
-  const Character& c = gpu_model().character;
-  const ShLighting L = ShLighting::Random();
   std::vector<Eigen::Vector3f> rgb;
-  double t = 0;
-  for (auto _ : state) {
-    const Brdf brdf = phong_brdf(2 + 30 * t);
-    const Pose pose = sample_clip(c, c.clips[0], t);
-    engine.shade(pose, {}, {.lighting = L, .eye = Vec3(1, -3, 1 + t), .brdf = &brdf}, rgb);
+  shade_frames(state, [&](const Pose& pose, const FastShadeFrame& frame) {
+    engine.shade(pose, {}, frame, rgb);
     benchmark::DoNotOptimize(rgb.data());
-    t = t > 0.95 ? 0 : t + 0.05;
-  }
-  state.SetItemsProcessed(state.iterations() * gpu_model().vertex_count());
+  });
 }
 BENCHMARK(BM_GpuBenchCpuReference)->Unit(benchmark::kMicrosecond)->UseRealTime();
 

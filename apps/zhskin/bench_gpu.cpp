@@ -20,34 +20,25 @@ namespace {
 // with readback, once they are back in CPU memory (K = 1 only).
 CaseResult run_gpu_case(gl::GpuShadeEngine& engine, Scenario& sc, std::size_t K, double seconds, bool shadows,
                         bool readback) {
-  std::vector<Pose> poses(K);
-  std::vector<Eigen::Vector3f> rgb;
-  ShLighting L;
-  Vec3 eye;
-  Brdf brdf;
-  CaseResult r;
-  double busy = 0;
   const auto t_all = Clock::now();
-  for (int warm = 0; warm < 2; ++warm) {  // shader and buffer warm-up, not timed
-    for (auto& p : poses) p = sc.random_pose();
-    sc.next_frame(L, eye, brdf);
-    engine.shade_crowd(poses, {}, {.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows});
-    engine.finish();
+  {
+    std::vector<Pose> poses(K);
+    ShLighting L;
+    Vec3 eye;
+    Brdf brdf;
+    for (int warm = 0; warm < 2; ++warm) {  // shader and buffer warm-up, not timed
+      for (auto& p : poses) p = sc.random_pose();
+      sc.next_frame(L, eye, brdf);
+      engine.shade_crowd(poses, {}, {.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows});
+      engine.finish();
+    }
   }
-  while (r.frames < 3 || seconds_since(t_all) < seconds) {
-    for (auto& p : poses) p = sc.random_pose();  // scenario generation is not timed
-    const auto t0 = Clock::now();
-    sc.next_frame(L, eye, brdf);
-    const FastShadeFrame frame{.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows};
+  std::vector<Eigen::Vector3f> rgb;
+  return time_frames(sc, K, seconds, shadows, t_all, [&](const std::vector<Pose>& poses, const FastShadeFrame& frame) {
     engine.shade_crowd(poses, {}, frame);
     if (readback) engine.read_shades(rgb, 0);
     else engine.finish();
-    busy += seconds_since(t0);
-    ++r.frames;
-  }
-  r.seconds = busy;
-  r.fps = r.frames / busy;
-  return r;
+  });
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <vector>
 
 #include "zhskin/isa.hpp"
 #include "zhskin/runtime_fast.hpp"
@@ -57,6 +58,30 @@ struct CaseResult {
   double fps = 0, seconds = 0;
   int frames = 0;
 };
+
+// Frames of K characters for >= seconds since t_all (and at least 3): new poses each frame (not
+// timed), then the light rotation, view and α of sc.next_frame and shade(poses, frame), timed.
+template <class Shade>
+CaseResult time_frames(Scenario& sc, std::size_t K, double seconds, bool shadows, Clock::time_point t_all,
+                       Shade&& shade) {
+  std::vector<Pose> poses(K);
+  ShLighting L;
+  Vec3 eye;
+  Brdf brdf;
+  CaseResult r;
+  double busy = 0;
+  while (r.frames < 3 || seconds_since(t_all) < seconds) {
+    for (auto& p : poses) p = sc.random_pose();  // scenario generation is not timed
+    const auto t0 = Clock::now();
+    sc.next_frame(L, eye, brdf);  // light rotation and operator build: part of the frame
+    shade(poses, FastShadeFrame{.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows});
+    busy += seconds_since(t0);
+    ++r.frames;
+  }
+  r.seconds = busy;
+  r.fps = r.frames / busy;
+  return r;
+}
 
 #ifdef ZHSKIN_HAVE_GL
 // The "gpu" path cases: K ∈ {1, 16, 256} with step 1 on the GPU and on the CPU, plus the single

@@ -39,28 +39,12 @@ using namespace bench;
 // Frames of K characters (new poses, light rotation, view and α each frame) for >= seconds.
 CaseResult run_case(ShadeEngine& engine, Scenario& sc, std::size_t K, int threads, double seconds, bool shadows) {
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-  std::vector<Pose> poses(K);
   std::vector<Eigen::Vector3f> rgb;
   std::vector<std::vector<Eigen::Vector3f>> crowd;
-  ShLighting L;
-  Vec3 eye;
-  Brdf brdf;
-  CaseResult r;
-  double busy = 0;
-  const auto t_all = Clock::now();
-  while (r.frames < 3 || seconds_since(t_all) < seconds) {
-    for (auto& p : poses) p = sc.random_pose();  // scenario generation is not timed
-    const auto t0 = Clock::now();
-    sc.next_frame(L, eye, brdf);  // light rotation and operator build: part of the frame
-    const FastShadeFrame frame{.lighting = L, .eye = eye, .brdf = &brdf, .shadows = shadows};
+  return time_frames(sc, K, seconds, shadows, Clock::now(), [&](const std::vector<Pose>& poses, const FastShadeFrame& frame) {
     if (K == 1) engine.shade(poses[0], {}, frame, rgb);
     else engine.shade_crowd(poses, {}, frame, crowd);
-    busy += seconds_since(t0);
-    ++r.frames;
-  }
-  r.seconds = busy;
-  r.fps = r.frames / busy;
-  return r;
+  });
 }
 
 // One frame ray traced: skin, BVH build, 512 directions over the sphere (256 traced), shading.

@@ -173,13 +173,28 @@ void fit_stages(const DemoOptions& o, Stages& stages, DemoFiles& f) {
   });
 }
 
+// zhskin render's arguments for the demo's comparisons: the paper's linear model | zhskin |
+// ray-traced truth under the demo's map, with brdf, along animation, into output.
+zhskin::cli::RenderArgs comparison_args(const DemoOptions& o, const DemoFiles& files, const std::string& brdf,
+                                        const std::string& animation, const std::string& output) {
+  zhskin::cli::RenderArgs ra;
+  ra.model = files.model_path;
+  ra.baseline = files.paper_path;
+  ra.env = o.env;
+  ra.brdf = brdf;
+  ra.animation = animation;
+  ra.compare = true;
+  ra.output = output;
+  return ra;
+}
+
 // Stage 7: three of the held-out frames that eval traced (first, middle, last), three Phong
 // exponents at each, translucency at the middle one; then the whole clip as a sequence.
 void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, const DemoFiles& files) {
   using namespace zhskin;
   using namespace zhskin::cli;
-  const std::string &bake_path = files.bake_path, &eval_path = files.eval_path, &model_path = files.model_path,
-                    &paper_path = files.paper_path, &model_hash = files.model_hash, &paper_hash = files.paper_hash;
+  const std::string &bake_path = files.bake_path, &eval_path = files.eval_path, &model_hash = files.model_hash,
+                    &paper_hash = files.paper_hash;
   std::error_code ec;
   const auto eb = read_file(eval_path);
   const Json ej = Json::parse(eb.begin(), eb.end(), nullptr, false);
@@ -210,16 +225,9 @@ void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, co
                  "compare " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + brdf + " " +
                      std::to_string(f.time),
                  [&] {
-                   RenderArgs ra;
-                   ra.model = model_path;
-                   ra.baseline = paper_path;
-                   ra.env = o.env;
-                   ra.brdf = brdf;
-                   ra.animation = b.settings.animations.at(f.animation);
+                   RenderArgs ra = comparison_args(o, files, brdf, b.settings.animations.at(f.animation), png);
                    ra.time = f.time;
-                   ra.compare = true;
                    ra.rays = o.picture_rays;
-                   ra.output = png;
                    run_render(ra);
                    return Json::object();
                  });
@@ -231,17 +239,11 @@ void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, co
              "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " frames " +
                  std::to_string(o.animation_frames),
              [&] {
-               RenderArgs ra;
-               ra.model = model_path;
-               ra.baseline = paper_path;
-               ra.env = o.env;
-               ra.brdf = "phong:16";
-               ra.animation = b.settings.animations.front();  // what was baked (a sub-clip, say)
+               // The clip that was baked (a sub-clip, say).
+               RenderArgs ra = comparison_args(o, files, "phong:16", b.settings.animations.front(), anim_dir);
                ra.frames = o.animation_frames;
-               ra.compare = true;
                ra.rays = o.animation_rays;
                ra.width = ra.height = 320;
-               ra.output = anim_dir;
                run_render(ra);
                return Json::object();
              });

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "test_support.hpp"
+#include "tubes.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/character.hpp"
 
@@ -20,38 +21,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string file_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), {});
-}
-
-std::string tube_file() {
-  static const std::string path = [] {
-    TubeParams p;
-    p.segments = 20;
-    p.rings = 15;
-    p.clip_keys = 8;
-    const std::string f = zhskin::test::temp_dir() + "/tube.zhchar";
-    save_character(f, make_bending_tube(p).character);
-    return f;
-  }();
-  return path;
-}
-
-pid_t spawn(const std::vector<std::string>& args) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    std::vector<char*> argv;
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    const int devnull = ::open("/dev/null", O_WRONLY);
-    ::dup2(devnull, 1);
-    ::dup2(devnull, 2);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  return pid;
-}
+using zhskin::test::file_bytes;
+const std::string& tube_file() { return zhskin::test::tube_character_file(); }
 
 }  // namespace
 
@@ -65,7 +36,7 @@ TEST(BakeCli, KilledBakeResumesBitIdentical) {
   int killed_with_progress = 0;
   for (int trial = 0; trial < 3; ++trial) {
     const std::string out = dir + "/killed" + std::to_string(trial) + ".zhbake";
-    const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--augment", "none", "--threads", "2", "-o", out});
+    const pid_t pid = zhskin::test::spawn_quiet({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--augment", "none", "--threads", "2", "-o", out});
     // Wait until a few frames are in the checkpoint, then kill at once (no cleanup runs).
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
     const std::uintmax_t want = 200000 + 150000 * trial;
@@ -90,7 +61,7 @@ TEST(BakeCli, KilledBakeResumesBitIdentical) {
 
   // Resuming with other settings is refused with a clear message.
   const std::string out = dir + "/mismatch.zhbake";
-  const pid_t pid = spawn({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--augment", "none", "-o", out});
+  const pid_t pid = zhskin::test::spawn_quiet({cli, "bake", tube_file(), "--frames", "40", "--rays", "2048", "--augment", "none", "-o", out});
   while (!fs::exists(out + ".partial")) std::this_thread::sleep_for(std::chrono::milliseconds(2));
   ::kill(pid, SIGKILL);
   ::waitpid(pid, nullptr, 0);

@@ -21,6 +21,7 @@
 #include <thread>
 
 #include "test_support.hpp"
+#include "tubes.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/character.hpp"
 
@@ -35,11 +36,6 @@ constexpr const char* kMpiexec = ZHSKIN_MPIEXEC;
 constexpr const char* kMpiexec = "";
 #endif
 
-std::string file_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), {});
-}
-
 void write_text(const std::string& path, const std::string& text) {
   std::ofstream(path) << text;
 }
@@ -49,19 +45,10 @@ const std::string& fbx() {
   return p;
 }
 
+using zhskin::test::file_bytes;
+
 // The procedural character (src/runtime/procedural.cpp) as a character file.
-const std::string& tube() {
-  static const std::string path = [] {
-    TubeParams p;
-    p.segments = 20;
-    p.rings = 15;
-    p.clip_keys = 8;
-    const std::string f = zhskin::test::temp_dir() + "/tube.zhchar";
-    save_character(f, make_bending_tube(p).character);
-    return f;
-  }();
-  return path;
-}
+const std::string& tube() { return zhskin::test::tube_character_file(); }
 
 // mpirun may run as root here (containers); -q keeps its banners out of the output.
 void allow_root() {
@@ -110,21 +97,6 @@ pid_t find_rank(pid_t launcher, int rank) {
     }
   }
   return -1;
-}
-
-pid_t spawn(const std::vector<std::string>& args) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    std::vector<char*> argv;
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    const int devnull = ::open("/dev/null", O_WRONLY);
-    ::dup2(devnull, 1);
-    ::dup2(devnull, 2);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  return pid;
 }
 
 }  // namespace
@@ -178,7 +150,7 @@ TEST(BakeMpi, KilledRankThenResumeGivesTheSameBytes) {
     std::vector<std::string> args = {kMpiexec, "-q", "--oversubscribe", "-np", "2", cli, "bake", tube()};
     args.insert(args.end(), settings.begin(), settings.end());
     args.insert(args.end(), {"--mpi", "-o", out});
-    const pid_t launcher = spawn(args);
+    const pid_t launcher = zhskin::test::spawn_quiet(args);
     // Once rank 1's part file holds two frames, SIGKILL rank 1 (mpirun then ends the job).
     const std::string part = out + ".partial.r1";
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);

@@ -29,29 +29,14 @@ namespace {
 std::string shq(const std::string& s) { return "'" + s + "'"; }
 
 PoseModel tube_model() {
-  const Tube tube = make_bending_tube({.segments = 10, .rings = 7});
-  PoseModel m;
-  m.character = tube.character;
-  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
-  m.lobes = 2;
-  m.encoding = ZhAxisEncoding::kHemisphereXY;
-  m.params_per_vertex = 11;
-  const std::size_t nv = m.vertex_count(), F = m.feature_count();
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<double> U(-1, 1);
-  for (std::size_t p = 0; p < nv; ++p) {
-    m.feature_offsets.push_back(static_cast<std::uint32_t>(p * F));
-    for (std::size_t j = 0; j < F; ++j) {
-      m.feature_index.push_back(static_cast<std::uint16_t>(j));
-      const bool constant = j + 1 == F;
-      for (int q = 0; q < 11; ++q) {
-        const bool g0 = q == 2;
-        m.coefficients.push_back(float(constant ? (g0 ? 1.6 : 0.5 * U(rng)) : 0.1 * U(rng)));
-      }
-    }
-  }
-  m.feature_offsets.push_back(static_cast<std::uint32_t>(nv * F));
-  return m;
+  return test::random_tube_lobe_model(
+      10, 7, 2, ZhAxisEncoding::kHemisphereXY, 5,
+      [](bool constant, std::mt19937& rng, std::uniform_real_distribution<double>& U, std::vector<float>& out) {
+        for (int q = 0; q < 11; ++q) {
+          const bool g0 = q == 2;
+          out.push_back(float(constant ? (g0 ? 1.6 : 0.5 * U(rng)) : 0.1 * U(rng)));
+        }
+      });
 }
 
 struct Fixture {

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "test_support.hpp"
+#include "tubes.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/fit.hpp"
@@ -20,15 +21,9 @@ using namespace zhskin;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using zhskin::test::small_tube;
 
-Tube small_tube() {
-  TubeParams p;
-  p.segments = 12;
-  p.rings = 9;
-  p.clip_keys = 5;
-  return make_bending_tube(p);
-}
+constexpr double kPi = 3.14159265358979323846;
 
 BakeSettings settings(int frames, int rays, const std::string& augment) {
   BakeSettings s;
@@ -36,6 +31,17 @@ BakeSettings settings(int frames, int rays, const std::string& augment) {
   s.rays = rays;
   s.augment = parse_bake_augment(augment);
   return s;
+}
+
+// The small tube's bake with settings s planned (frames and poses), nothing traced.
+Bake planned_bake(const BakeSettings& s) {
+  const Tube tube = small_tube();
+  Bake b;
+  b.character = tube.character;
+  b.settings = resolve_bake_settings(b.character, s);
+  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
+  plan_bake_poses(b);
+  return b;
 }
 
 // Signed bend angle of the tube's joint 1 about +x relative to its bind rotation, and how
@@ -91,13 +97,8 @@ TEST(Augment, SpecsParseAndRejectNonsense) {
 }
 
 TEST(Augment, PosesStayWithinTheDocumentedRanges) {
-  const Tube tube = small_tube();
-  Bake b;
-  b.character = tube.character;
-  b.settings = resolve_bake_settings(b.character, settings(12, 64, "blend:40,mix:60:0.25,perturb:60:0.3"));
-  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
+  const Bake b = planned_bake(settings(12, 64, "blend:40,mix:60:0.25,perturb:60:0.3"));
   ASSERT_EQ(b.feature_spec.joints, std::vector<int>{1});
-  plan_bake_poses(b);
   ASSERT_EQ(b.frames.size(), 12u + 40 + 60 + 60);
   ASSERT_EQ(b.poses.size(), b.frames.size());
   int counts[4] = {};
@@ -142,12 +143,7 @@ TEST(Augment, PosesStayWithinTheDocumentedRanges) {
 }
 
 TEST(Augment, HoldoutsDropAugmentedPosesOfHeldOutFrames) {
-  const Tube tube = small_tube();
-  Bake b;
-  b.character = tube.character;
-  b.settings = resolve_bake_settings(b.character, settings(40, 64, "mix:100"));
-  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
-  plan_bake_poses(b);
+  const Bake b = planned_bake(settings(40, 64, "mix:100"));
   for (const char* spec : {"blocks:10", "half", "every:4", "none"}) {
     const Holdout h = make_holdout(b, spec);
     std::vector<bool> held(b.frames.size(), false), train(b.frames.size(), false);
@@ -280,15 +276,9 @@ namespace {
 // The tube bends linearly in time, so blocks:10 of 40 frames trains on bend angles up to
 // frame 29's and holds out frames 30-39, whose angles no training frame reaches.
 Bake synthetic_plan(const std::string& holdout, const std::string& augment) {
-  const Tube tube = small_tube();
-  Bake b;
-  b.character = tube.character;
   BakeSettings s = settings(40, 64, augment);
   s.holdout = holdout;
-  b.settings = resolve_bake_settings(b.character, s);
-  b.feature_spec.joints = moving_joints(b.character, b.settings.animations);
-  plan_bake_poses(b);
-  return b;
+  return planned_bake(s);
 }
 
 }  // namespace

@@ -29,6 +29,20 @@ Tube small_tube(bool plane) {
   return make_bending_tube(p);
 }
 
+// c skinned at time t of its first clip, its ray scene, and the bake's ray offset (1e-4 of the
+// rest pose's bounding-box diagonal).
+struct PosedScene {
+  PosedScene(const Character& c, double t) {
+    Skinner skinner(c);
+    skinner.skin_pose(sample_clip(c, c.clips[0], t), mesh);
+    scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
+    offset = float(1e-4 * bounding_box(c.rest_positions).diagonal());
+  }
+  SkinnedMesh mesh;
+  RayScene scene;
+  float offset = 0;
+};
+
 BakeSettings settings(int frames, int rays) {
   BakeSettings s;
   s.frames = frames;
@@ -114,13 +128,10 @@ TEST(Bake, BendingChangesOnlyVerticesNearTheJoint) {
 TEST(Bake, AgreesWithIndependentMonteCarlo) {
   const Tube tube = small_tube(true);
   const Character& c = tube.character;
-  const Pose pose = sample_clip(c, c.clips[0], c.clips[0].duration * 0.8);
-  Skinner skinner(c);
-  SkinnedMesh mesh;
-  skinner.skin_pose(pose, mesh);
-  RayScene scene;
-  scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
-  const float offset = float(1e-4 * bounding_box(c.rest_positions).diagonal());
+  const PosedScene posed(c, c.clips[0].duration * 0.8);
+  const SkinnedMesh& mesh = posed.mesh;
+  const RayScene& scene = posed.scene;
+  const float offset = posed.offset;
   std::vector<float> vis(mesh.count * kShCoeffs), vcos(mesh.count * kShCoeffs);
   bake_pose(mesh, scene, 4096, offset, 7, vis.data(), vcos.data());
   const int samples = 1 << 17;
@@ -136,13 +147,10 @@ TEST(Bake, AgreesWithIndependentMonteCarlo) {
 TEST(Bake, ErrorFallsAtLeastAsFastAsInverseSqrtN) {
   const Tube tube = small_tube(true);
   const Character& c = tube.character;
-  const Pose pose = sample_clip(c, c.clips[0], c.clips[0].duration);
-  Skinner skinner(c);
-  SkinnedMesh mesh;
-  skinner.skin_pose(pose, mesh);
-  RayScene scene;
-  scene.build(mesh.px.data(), mesh.py.data(), mesh.pz.data(), mesh.count, c.triangles);
-  const float offset = float(1e-4 * bounding_box(c.rest_positions).diagonal());
+  const PosedScene posed(c, c.clips[0].duration);
+  const SkinnedMesh& mesh = posed.mesh;
+  const RayScene& scene = posed.scene;
+  const float offset = posed.offset;
   auto bake_n = [&](int n) {
     std::vector<float> v(mesh.count * kShCoeffs);
     bake_pose(mesh, scene, n, offset, 1, v.data(), nullptr);

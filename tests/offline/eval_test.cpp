@@ -7,6 +7,7 @@
 #include <random>
 
 #include "test_support.hpp"
+#include "tubes.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/eval.hpp"
 
@@ -14,15 +15,9 @@ using namespace zhskin;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using zhskin::test::small_tube;
 
-Tube small_tube(int segments = 12) {
-  TubeParams p;
-  p.segments = segments;
-  p.rings = 9;
-  p.clip_keys = 5;
-  return make_bending_tube(p);
-}
+constexpr double kPi = 3.14159265358979323846;
 
 SkinnedMesh bent_mesh(const Tube& t) {
   SkinnedMesh m;

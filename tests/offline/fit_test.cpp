@@ -10,19 +10,14 @@
 #include <random>
 
 #include "test_support.hpp"
+#include "tubes.hpp"
 #include "zhskin/error.hpp"
 
 using namespace zhskin;
 
 namespace {
 
-Tube small_tube() {
-  TubeParams p;
-  p.segments = 12;
-  p.rings = 9;
-  p.clip_keys = 5;
-  return make_bending_tube(p);
-}
+using zhskin::test::small_tube;
 
 // Per vertex a planted coefficient matrix (nf features × the 6 band1 parameters of one
 // lobe): a lobe tilted toward +z as the intercept, random slopes of the given scale.

@@ -9,25 +9,17 @@
 #include <random>
 
 #include "quadrature.hpp"
+#include "random_directions.hpp"
 #include "zhskin/error.hpp"
 
 using namespace zhskin;
 using zhskin::test::integrate_sphere;
+using zhskin::test::random_direction;
+using zhskin::test::random_rotation;
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-Mat3 random_rotation(std::mt19937& rng) {
-  std::normal_distribution<double> n;
-  Eigen::Quaterniond q(n(rng), n(rng), n(rng), n(rng));
-  return q.normalized().toRotationMatrix();
-}
-
-Vec3 random_direction(std::mt19937& rng) {
-  std::normal_distribution<double> n;
-  return Vec3(n(rng), n(rng), n(rng)).normalized();
-}
 
 ShVector random_sh(std::mt19937& rng) {
   std::normal_distribution<double> n;

@@ -8,6 +8,7 @@
 #include <tbb/global_control.h>
 
 #include "quadrature.hpp"
+#include "random_directions.hpp"
 #include "shading_cases.hpp"
 
 #include <Eigen/Geometry>
@@ -24,53 +25,32 @@ using namespace zhskin;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using zhskin::test::random_direction;
+using zhskin::test::random_rotation;
 
-Vec3 random_unit(std::mt19937& rng) {
-  std::normal_distribution<double> G(0, 1);
-  return Vec3(G(rng), G(rng), G(rng)).normalized();
-}
+constexpr double kPi = 3.14159265358979323846;
 
 // Two lobes per vertex (kHemisphereXY, d = 11); every vertex uses every feature: the constant
 // row holds plausible lobes, the joint-feature rows small random slopes, so step 1 is a real
 // mat-vec whose result depends on the pose.
 PoseModel make_tube_model(std::uint32_t seed = 7) {
-  const Tube tube = make_bending_tube({.segments = 12, .rings = 9});
-  PoseModel m;
-  m.character = tube.character;
-  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
-  m.lobes = 2;
-  m.encoding = ZhAxisEncoding::kHemisphereXY;
-  m.params_per_vertex = 11;
-  const std::size_t nv = m.vertex_count(), F = m.feature_count();
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> U(-1, 1);
-  for (std::size_t p = 0; p < nv; ++p) {
-    m.feature_offsets.push_back(static_cast<std::uint32_t>(p * F));
-    for (std::size_t j = 0; j < F; ++j) {
-      m.feature_index.push_back(static_cast<std::uint16_t>(j));
-      const bool constant = j + 1 == F;
-      for (int x = 0; x < 2; ++x) {
-        Vec3 a = random_unit(rng);
-        if (a.z() < 0.05) a = Vec3(a.x(), a.y(), 0.05 + std::abs(a.z())).normalized();
-        m.coefficients.push_back(constant ? float(0.7 * a.x()) : float(0.1 * U(rng)));
-        m.coefficients.push_back(constant ? float(0.7 * a.y()) : float(0.1 * U(rng)));
-        for (int l = (x == 0 ? 0 : 1); l < 4; ++l)
-          m.coefficients.push_back(float(constant ? (l == 0 ? 1.5 + 0.5 * U(rng) : U(rng)) : 0.2 * U(rng)));
-      }
-    }
-  }
-  m.feature_offsets.push_back(static_cast<std::uint32_t>(nv * F));
+  PoseModel m = test::random_tube_lobe_model(
+      12, 9, 2, ZhAxisEncoding::kHemisphereXY, seed,
+      [](bool constant, std::mt19937& rng, std::uniform_real_distribution<double>& U, std::vector<float>& out) {
+        for (int x = 0; x < 2; ++x) {
+          Vec3 a = random_direction(rng);
+          if (a.z() < 0.05) a = Vec3(a.x(), a.y(), 0.05 + std::abs(a.z())).normalized();
+          out.push_back(constant ? float(0.7 * a.x()) : float(0.1 * U(rng)));
+          out.push_back(constant ? float(0.7 * a.y()) : float(0.1 * U(rng)));
+          for (int l = (x == 0 ? 0 : 1); l < 4; ++l)
+            out.push_back(float(constant ? (l == 0 ? 1.5 + 0.5 * U(rng) : U(rng)) : 0.2 * U(rng)));
+        }
+      });
   m.validate("test model");
   return m;
 }
 
 using test::random_lighting;
-
-Mat3 random_rotation(std::mt19937& rng) {
-  std::normal_distribution<double> G(0, 1);
-  return Eigen::Quaterniond(G(rng), G(rng), G(rng), G(rng)).normalized().toRotationMatrix();
-}
 
 using test::max_abs;
 using test::relative_error;

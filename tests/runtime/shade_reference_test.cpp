@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "quadrature.hpp"
+#include "random_directions.hpp"
 
 #include <Eigen/Geometry>
 #include <cmath>
@@ -26,6 +27,8 @@
 using namespace zhskin;
 
 namespace {
+
+using zhskin::test::random_direction;
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -155,12 +158,6 @@ struct Scene {
   ShLighting L;
 };
 
-Vec3 random_unit(std::mt19937& rng) {
-  std::normal_distribution<double> N;
-  Vec3 v(N(rng), N(rng), N(rng));
-  return v.normalized();
-}
-
 Scene random_scene(std::mt19937& rng) {
   std::normal_distribution<double> N;
   std::uniform_real_distribution<double> U(-1, 1);
@@ -168,12 +165,12 @@ Scene random_scene(std::mt19937& rng) {
   s.F = Eigen::Quaterniond(N(rng), N(rng), N(rng), N(rng)).normalized().toRotationMatrix();
   s.p = Vec3(U(rng), U(rng), U(rng));
   // An eye mostly in front of the surface (n·ω_o > 0), at distance 2..5.
-  Vec3 d = random_unit(rng);
+  Vec3 d = random_direction(rng);
   if (d.dot(s.F.col(2)) < 0.2) d = (d + 1.5 * s.F.col(2)).normalized();
   s.eye = s.p + (2 + 3 * (U(rng) + 1) / 2) * d;
   for (int x = 0; x < 2; ++x) {
     ZhLobe lobe;
-    lobe.axis = random_unit(rng);
+    lobe.axis = random_direction(rng);
     lobe.g = Eigen::Vector4d(x == 0 ? 1.0 + U(rng) * 0.5 : 0.0, U(rng), U(rng), U(rng));
     s.lobes.push_back(lobe);
   }
@@ -236,7 +233,7 @@ TEST(ShadeReference, FullVisibilityUnderConstantLightShadesToOne) {
                                          BrdfAxis::kReflection, "exp16")};
   for (int trial = 0; trial < 5; ++trial) {
     const Scene s = random_scene(rng);
-    const ZhLobe full{random_unit(rng), Eigen::Vector4d(std::sqrt(4 * kPi), 0, 0, 0)};
+    const ZhLobe full{random_direction(rng), Eigen::Vector4d(std::sqrt(4 * kPi), 0, 0, 0)};
     const std::vector<ZhLobe> lobes = {full};
     for (const Brdf& b : brdfs) {
       const Eigen::Vector3d c = shade_vertex(s.F, s.p, s.eye, lobes, L, b);
@@ -444,7 +441,7 @@ TubeModel make_tube_model() {
     m.feature_index.push_back(constant);
     std::vector<ZhLobe> lobes;
     for (int x = 0; x < 2; ++x) {
-      Vec3 a = random_unit(rng);
+      Vec3 a = random_direction(rng);
       if (a.z() < 0.05) a = Vec3(a.x(), a.y(), 0.05 + std::abs(a.z())).normalized();
       const float ax = float(a.x()), ay = float(a.y());
       m.coefficients.push_back(ax);

@@ -14,12 +14,16 @@
 #include <vector>
 
 #include "quadrature.hpp"
+#include "random_directions.hpp"
 #include "zhskin/error.hpp"
 #include "zhskin/sh.hpp"
 #include "zhskin/zh.hpp"
 
 namespace zhskin {
 namespace {
+
+using zhskin::test::random_direction;
+using zhskin::test::random_rotation;
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -134,15 +138,10 @@ ShVector random_vector(std::mt19937& rng) {
   return v;
 }
 
-Vec3 random_axis(std::mt19937& rng) {
-  std::normal_distribution<double> N;
-  return Vec3(N(rng), N(rng), N(rng)).normalized();
-}
-
 ZhLobe random_lobe(std::mt19937& rng) {
   std::normal_distribution<double> N;
   ZhLobe lobe;
-  lobe.axis = random_axis(rng);
+  lobe.axis = random_direction(rng);
   lobe.g = Eigen::Vector4d(N(rng), N(rng), N(rng), N(rng));
   return lobe;
 }
@@ -166,12 +165,6 @@ double ridge_term(const ZhFit& fit, double mu) {
   double s = 0;
   for (const ZhLobe& lobe : fit.lobes.span()) s += mu * zh_band_energy(lobe);
   return s;
-}
-
-Mat3 random_rotation(std::mt19937& rng) {
-  std::normal_distribution<double> N;
-  Eigen::Quaterniond q(N(rng), N(rng), N(rng), N(rng));
-  return q.normalized().toRotationMatrix();
 }
 
 // Unit-g lobe columns projected by quadrature: Φ[:, l] = SH of the lobe (axis, e_l).
@@ -222,7 +215,7 @@ TEST(ZhEval, EqualsReconstructionFromTheShVector) {
   const std::vector<ZhLobe> lobes = {random_lobe(rng), random_lobe(rng)};
   const ShVector h = zh_to_sh(lobes);
   for (int t = 0; t < 50; ++t) {
-    const Vec3 s = random_axis(rng);
+    const Vec3 s = random_direction(rng);
     const double recon = h.dot(ref_basis(s));  // band-limited: reconstruction is exact
     EXPECT_NEAR(zh_eval(lobes, s), recon, 1e-12);
     EXPECT_NEAR(zh_eval(lobes[0], 2.5 * s), ref_lobe(lobes[0].axis, lobes[0].g, s), 1e-12);
@@ -277,7 +270,7 @@ TEST(ZhProjectAxis, OneLobeClosedFormIsTheLeastSquaresOptimum) {
   std::mt19937 rng(6);
   for (int t = 0; t < 10; ++t) {
     const ShVector v = random_vector(rng);
-    const Vec3 a = random_axis(rng);
+    const Vec3 a = random_direction(rng);
     // Closed form with the independent basis.
     Eigen::Vector4d closed = Eigen::Vector4d::Zero();
     const ShVector y = ref_basis(a);
@@ -300,7 +293,7 @@ TEST(ZhFitAxes, TwoAxesMatchDenseRidgeLeastSquares) {
   std::mt19937 rng(7);
   for (double mu : {0.0, 1e-4, 1e-2}) {
     const ShVector v = random_vector(rng);
-    const Vec3 a1 = random_axis(rng), a2 = random_axis(rng);
+    const Vec3 a1 = random_direction(rng), a2 = random_direction(rng);
     Eigen::Matrix<double, 16, 7> Phi;
     Phi.leftCols<4>() = lobe_columns(a1);
     Phi.rightCols<3>() = lobe_columns(a2).rightCols<3>();
@@ -598,7 +591,7 @@ TEST(ZhFitWarm, KeepsLobeOrderAndStaysInTheWarmBasin) {
     const ShVector v = zh_to_sh(truth);
     // Warm start near the truth in reversed order, axes perturbed by ~0.05 rad.
     std::vector<ZhLobe> warm = {truth[1], truth[0]};
-    for (ZhLobe& w : warm) w.axis = axis_angle(random_axis(rng), 0.05) * w.axis;
+    for (ZhLobe& w : warm) w.axis = axis_angle(random_direction(rng), 0.05) * w.axis;
     const ZhFit fit = zh_fit_warm(v, warm, opt);
     EXPECT_LT((zh_to_sh(fit.lobes.span()) - v).norm(), 1e-8 * v.norm());
     EXPECT_GT(std::abs(fit.lobes.lobe[0].axis.dot(truth[1].axis)), 1 - 1e-9);
@@ -615,7 +608,7 @@ TEST(ZhCanonical, FlipIsTheSameLobeAndCanonicalizeKeepsTheShVector) {
     const ZhLobe lobe = random_lobe(rng);
     const ZhLobe f = zh_flipped(lobe);
     for (int k = 0; k < 5; ++k) {
-      const Vec3 s = random_axis(rng);
+      const Vec3 s = random_direction(rng);
       EXPECT_NEAR(ref_lobe(f.axis, f.g, s), ref_lobe(lobe.axis, lobe.g, s), 1e-13);
     }
     std::vector<ZhLobe> lobes = {random_lobe(rng), random_lobe(rng), random_lobe(rng)};

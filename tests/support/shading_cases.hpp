@@ -88,4 +88,31 @@ inline ShadeInput shade_input(const PoseModel& model, const Pose& pose, const Sh
   return in;
 }
 
+// A model of the bending tube (segments x rings) with lobe targets: every vertex on every
+// axis-angle feature of the moving joints (the last feature the constant one), and per (vertex,
+// feature), in that order, coefficients(constant, rng, U, m.coefficients) appending its
+// params_per_vertex values, rng seeded with seed and U uniform on [-1, 1]. Not validated.
+template <class Coefficients>
+PoseModel random_tube_lobe_model(int segments, int rings, int lobes, ZhAxisEncoding encoding, std::uint32_t seed,
+                                 Coefficients&& coefficients) {
+  PoseModel m;
+  m.character = make_bending_tube({.segments = segments, .rings = rings}).character;
+  m.feature_spec = {moving_joints(m.character), FeatureEncoding::axis_angle};
+  m.lobes = lobes;
+  m.encoding = encoding;
+  m.params_per_vertex = zh_param_count(lobes, encoding);
+  const std::size_t nv = m.vertex_count(), F = m.feature_count();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (std::size_t p = 0; p < nv; ++p) {
+    m.feature_offsets.push_back(static_cast<std::uint32_t>(p * F));
+    for (std::size_t j = 0; j < F; ++j) {
+      m.feature_index.push_back(static_cast<std::uint16_t>(j));
+      coefficients(j + 1 == F, rng, U, m.coefficients);
+    }
+  }
+  m.feature_offsets.push_back(static_cast<std::uint32_t>(nv * F));
+  return m;
+}
+
 }  // namespace zhskin::test
