@@ -15,6 +15,18 @@ namespace zhskin {
 namespace detail {
 
 namespace {
+// P_n(x) by the three-term recurrence, and P_n'(x) = n (x P_n(x) - P_{n-1}(x)) / (x² - 1).
+void legendre_and_derivative(int n, double x, double& p, double& dp) {
+  double p0 = 1, p1 = x;
+  for (int k = 2; k <= n; ++k) {
+    const double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
+    p0 = p1;
+    p1 = p2;
+  }
+  p = p1;
+  dp = n * (x * p1 - p0) / (x * x - 1);
+}
+
 GaussLegendre compute_gauss_legendre(int n) {
   // Newton iteration on P_n from Tricomi's initial guesses; weights 2/((1-x²) P_n'(x)²).
   GaussLegendre g;
@@ -22,27 +34,15 @@ GaussLegendre compute_gauss_legendre(int n) {
   g.w.resize(n);
   for (int i = 0; i < (n + 1) / 2; ++i) {
     double x = std::cos(std::numbers::pi * (i + 0.75) / (n + 0.5));
-    double dp = 0;
+    double p = 0, dp = 0;
     for (int it = 0; it < 20; ++it) {
-      double p0 = 1, p1 = x;
-      for (int k = 2; k <= n; ++k) {
-        const double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
-        p0 = p1;
-        p1 = p2;
-      }
-      dp = n * (x * p1 - p0) / (x * x - 1);
-      const double dx = p1 / dp;
+      legendre_and_derivative(n, x, p, dp);
+      const double dx = p / dp;
       x -= dx;
       if (std::abs(dx) < 1e-15) break;  // quadratic convergence: the next step is below rounding
     }
     // one more evaluation at the converged x for the weight
-    double p0 = 1, p1 = x;
-    for (int k = 2; k <= n; ++k) {
-      const double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
-      p0 = p1;
-      p1 = p2;
-    }
-    dp = n * (x * p1 - p0) / (x * x - 1);
+    legendre_and_derivative(n, x, p, dp);
     const double w = 2 / ((1 - x * x) * dp * dp);
     g.x[i] = -x;
     g.x[n - 1 - i] = x;
