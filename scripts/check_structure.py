@@ -17,6 +17,7 @@ body. A function's length runs from the line of its name to the line of its clos
 
 Usage:
     scripts/check_structure.py [--root DIR]   check the tree (default: this script's repository)
+    scripts/check_structure.py --no-allow-list   the same, listing the allow-listed offenders too
     scripts/check_structure.py --self-test    prove the check fails on made-up oversize code
 """
 
@@ -35,16 +36,15 @@ SOURCE_EXTENSIONS = (".cpp", ".hpp", ".h", ".inl")
 # Tables: files or functions that are mostly numeric data or GLSL / string literals. Each entry
 # says why it may be long. Paths are relative to the repository root; a function entry is
 # (path, name) with the name as this script prints it.
-TABLE_FILES = {
-    # (none today)
-}
+TABLE_FILES = set()  # (none today)
 TABLE_FUNCTIONS = {
     # The GPU shading compute shader: one GLSL raw string with a few #defines in front.
     ("src/gl/gpu_shade_shaders.cpp", "shading_shader_source"),
 }
 
-# Owned by other branches, to split after merge: temporary entries for files that other
-# engineers are changing now. Remove each entry once its file has been split.
+# owned by other branches, to split after merge
+# Temporary entries for files that other engineers are changing now (issue 19): remove each
+# entry once its file or function has been split.
 OWNED_BY_OTHER_BRANCHES_FILES = {
     "src/runtime/kernels/shade_kernels.cpp",
 }
@@ -267,10 +267,11 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--root", default=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     parser.add_argument("--self-test", action="store_true")
+    parser.add_argument("--no-allow-list", action="store_true")
     args = parser.parse_args()
     if args.self_test:
         return self_test()
-    problems = check(args.root)
+    problems = check(args.root, set(), set()) if args.no_allow_list else check(args.root)
     for p in problems:
         print(p)
     if problems:
