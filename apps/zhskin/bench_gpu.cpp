@@ -8,9 +8,10 @@
 #include <vector>
 
 #include "bench_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/animation.hpp"
 
 namespace zhskin::cli::bench {
 namespace {

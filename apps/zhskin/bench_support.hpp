@@ -9,8 +9,9 @@
 #include <random>
 #include <vector>
 
-#include "zhskin/isa.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/animation.hpp"
 
 namespace zhskin::cli::bench {
 

@@ -1,5 +1,5 @@
 // Import of skinned, animated meshes through assimp into the runtime Character
-// (zhskin/character_import.hpp; docs/characters.md, "Import").
+// (zhskin/offline/import.hpp; docs/characters.md, "Import").
 //
 // This file: the assimp scene traversal (nodes, joints, the bind pose, the clips) and the
 // entry points. The split vertices, their normals and the weld are in import_weld.cpp (the
@@ -30,9 +30,10 @@
 
 #include "import_isolated.hpp"
 #include "import_scene.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
 
 namespace zhskin {
 namespace import_detail {

@@ -16,8 +16,8 @@
 #include <utility>
 #include <vector>
 
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin::import_detail {
 

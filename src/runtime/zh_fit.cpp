@@ -21,8 +21,8 @@
 #include <Eigen/LU>
 
 #include "zh_fit_axes.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin {
 namespace {

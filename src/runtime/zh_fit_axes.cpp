@@ -6,7 +6,7 @@
 #include <array>
 #include <cmath>
 
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin::zh_fit_detail {
 namespace {

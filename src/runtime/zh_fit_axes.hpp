@@ -5,7 +5,7 @@
 
 #include <Eigen/Core>
 
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin::zh_fit_detail {
 

@@ -13,8 +13,8 @@
 
 #include "test_support.hpp"
 #include "tubes.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/character.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/character.hpp"
 
 using namespace zhskin;
 namespace fs = std::filesystem;

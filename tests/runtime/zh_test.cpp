@@ -15,9 +15,9 @@
 
 #include "quadrature.hpp"
 #include "random_directions.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin {
 namespace {

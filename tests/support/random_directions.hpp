@@ -5,7 +5,7 @@
 #include <Eigen/Geometry>
 #include <random>
 
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin::test {
 

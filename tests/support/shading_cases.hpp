@@ -10,8 +10,11 @@
 #include <random>
 #include <vector>
 
-#include "zhskin/runtime.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::test {
 

@@ -1,4 +1,4 @@
-// The procedural bending tube (zhskin/character.hpp) in the sizes several tests share, and the
+// The procedural bending tube (zhskin/runtime/character.hpp) in the sizes several tests share, and the
 // pieces of a CLI test that runs zhskin as a child process.
 #pragma once
 
@@ -12,7 +12,8 @@
 #include <vector>
 
 #include "test_support.hpp"
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::test {
 
