@@ -74,8 +74,14 @@ if(TARGET zhskin_python)
   add_subdirectory(python)
 endif()
 
-# The library layering (scripts/check_layering.py, docs/architecture.md): headers by library,
-# no include from a higher library; and the checker's own self-test (a made-up violation).
-find_program(ZHSKIN_PYTHON3 NAMES python3 REQUIRED)
+# The source tree's structure (scripts/, issue 19), each checker with a self-test that it fails on
+# made-up bad code: the library layering (check_layering.py: headers by library, no include from
+# a higher library) and the sizes (check_structure.py: no source file in src/, include/ or apps/
+# over 600 lines, no function over 120).
+find_program(ZHSKIN_PYTHON3 NAMES python3 HINTS /usr/bin REQUIRED)
 add_test(NAME layering COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_layering.py ${PROJECT_SOURCE_DIR})
 add_test(NAME layering_self_test COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_layering.py --self-test)
+add_test(NAME check_structure COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_structure.py
+  --root ${PROJECT_SOURCE_DIR})
+add_test(NAME check_structure_self_test COMMAND ${ZHSKIN_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_structure.py
+  --self-test)
