@@ -282,7 +282,7 @@ void describe_model(const PoseModel& model, const std::string& model_path, nlohm
   j["vertices"] = model.vertex_count();
   j["target"] = model_target_name(model.target);
   j["kind"] = model.kind_name();
-  j["storage"] = model.storage == CoefficientStorage::f16 ? "f16" : "f32";
+  j["storage"] = coefficient_storage_name(model.storage);
   j["lobes"] = model.lobes;
   j["features"] = model.feature_count();
   j["inputs"] = model.input_count();  // step-1 inputs u: the features, or [g(x); 1]
@@ -446,7 +446,7 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
     j["baseline"] = {{"file", baseline_path}, {"model_mb", double(model_file_bytes(baseline_path)) / 1e6},
                      {"kind", baseline->kind_name()}, {"target", model_target_name(baseline->target)},
                      {"inputs", baseline->input_count()}, {"params_per_vertex", baseline->params_per_vertex},
-                     {"storage", baseline->storage == CoefficientStorage::f16 ? "f16" : "f32"}};
+                     {"storage", coefficient_storage_name(baseline->storage)}};
   }
   const std::vector<std::size_t> cpu_crowds = want_cpu ? std::vector<std::size_t>{1, 16, 256} : std::vector<std::size_t>{};
   run_cpu_cases({model, baseline.get(), sc, base_sc, rt, machine, all, a.seconds}, isas, cpu_crowds, j);
