@@ -32,6 +32,11 @@ add_test(NAME shade_kernels_symbols COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} "-
   -P ${CMAKE_CURRENT_SOURCE_DIR}/runtime/kernel_symbols.cmake)
 if(ZHSKIN_BUILD_GL)
   zhskin_add_tests(gl "zhskin_gl;zhskin_runtime;PkgConfig::EPOXY")
+  # The shadow maps against the Embree shadow rays (light_shadows.hpp) when the offline library is built.
+  if(ZHSKIN_BUILD_OFFLINE)
+    target_link_libraries(shadow_map_test PRIVATE zhskin_offline)
+    target_compile_definitions(shadow_map_test PRIVATE ZHSKIN_TEST_HAVE_RAYS=1)
+  endif()
 endif()
 if(ZHSKIN_BUILD_OFFLINE)
   zhskin_add_tests(offline "zhskin_offline;zhskin_runtime;nlohmann_json::nlohmann_json;assimp::assimp")
