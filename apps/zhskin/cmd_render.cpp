@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "light_visibility.hpp"
 #include "stages.hpp"
 #include "zhskin/bake.hpp"
 #include "zhskin/error.hpp"
@@ -276,13 +277,16 @@ void run_render(const RenderArgs& a) {
   const EnvironmentMap env_map = load_environment(a.env);
   const ShLighting lighting = project_environment(env_map);
   // --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
-  // prefiltered residual for hybrid, each light's visibility by one shadow ray per vertex
-  // (LightShadows). With --compare the truth is lit by the full map (not its SH projection) and
+  // prefiltered residual for hybrid, each light's visibility by --light-visibility: one shadow
+  // ray per vertex (LightShadows, the default), a shadow map per light (OpenGL) or the SH's. With --compare the truth is lit by the full map (not its SH projection) and
   // the first panel is the same model in the sh mode (or the --baseline model, SH-lit).
   const LightingMode mode = parse_lighting_mode(a.mode);
   const bool lit_mode = mode != LightingMode::sh;
   if (mode != LightingMode::sh && a.path == "gpu") fail("--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
   if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
+  if (!a.light_visibility.empty() && !lit_mode) fail("--light-visibility goes with --mode lights or hybrid");
+  const LightVisibilityKind light_kind =
+      parse_light_visibility(a.light_visibility.empty() ? std::string("rays") : a.light_visibility);
   LitEnvironment lit_env;
   FastLitFrame lit{.mode = mode};
   if (mode != LightingMode::sh) {
@@ -353,22 +357,21 @@ void run_render(const RenderArgs& a) {
     engine.shade(pose, {}, frame, rgb);
   };
 #endif
+  // The lights' visibility, in the drawer's context for the shadow maps (none with --no-shadows).
+  std::unique_ptr<LightVisibility> light_vis;
+  if (lit_mode && !a.no_shadows) light_vis = std::make_unique<LightVisibility>(light_kind, drawer.has_gl());
   const bool sequence = !ends_with(a.output, ".png");
   if (sequence) create_output_directory(a.output);
   std::printf("render %s (%zu vertices, %s, %s): shading on the %s, drawn with %s, %zu frame%s\n", a.model.c_str(),
               c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), a.path == "gpu" ? "GPU" : "CPU", drawer.backend().c_str(),
               times.size(), times.size() > 1 ? "s" : "");
+  if (light_vis) std::printf("light visibility: %s\n", light_vis->description().c_str());
   float exposure = a.exposure;
   const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
-  LightShadows shadows;
-  std::vector<float> light_visibility;
   for (std::size_t f = 0; f < poses.size(); ++f) {
-    if (lit_mode && !a.no_shadows) {  // the lights' visibility at this pose: one ray per vertex and light
-      shadows.trace(meshes[f], c.triangles, lit_env.lights, light_visibility);
-      lit.light_visibility = light_visibility;
-    }
+    if (light_vis) lit.light_visibility = light_vis->compute(meshes[f], c.triangles, lit_env.lights);
     const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows,
                                .lit = lit_mode ? &lit : nullptr};
     shade(poses[f], frame, shadowed);
@@ -502,13 +505,18 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--seed", a->seed, "Ground-truth ray seed (--compare)")->capture_default_str();
   cmd->add_flag("--no-shadows", a->no_shadows, "The unoccluded hemisphere instead of the model's visibility");
   cmd->add_option("--mode", a->mode,
-                  "Shading mode (docs/lighting.md): sh, lights (the map's brightest lights shaded exactly, one shadow "
-                  "ray per vertex each, the residual in SH) or hybrid (lights + the prefiltered residual x the SH "
+                  "Shading mode (docs/lighting.md): sh, lights (the map's brightest lights shaded exactly, shadowed "
+                  "by --light-visibility, the residual in SH) or hybrid (lights + the prefiltered residual x the SH "
                   "ratio); CPU path. With --compare: the sh mode | this mode | truth lit by the full map")
       ->capture_default_str()
       ->check(CLI::IsMember({"sh", "lights", "hybrid"}));
   cmd->add_option("--mode-lights", a->mode_lights, "Lights taken out of the map for --mode lights / hybrid")
       ->capture_default_str();
+  cmd->add_option("--light-visibility", a->light_visibility,
+                  "Each light's visibility in --mode lights / hybrid: rays (one Embree shadow ray per vertex and "
+                  "light, the default), shadow-map (a shadow map per light, OpenGL) or sh (the SH visibility at the "
+                  "light's direction)")
+      ->check(CLI::IsMember({"rays", "shadow-map", "sh"}));
   cmd->add_option("--exposure", a->exposure, "Tone-map exposure (0: automatic, from the unshadowed mean)")
       ->capture_default_str();
   cmd->add_option("--fps", a->fps, "Frame rate of the .mp4")->capture_default_str()->check(CLI::Range(1.0, 240.0));

@@ -86,6 +86,7 @@ struct RenderArgs {
   std::string path = "cpu";  // where steps 0-5 run: cpu | gpu
   std::string mode = "sh";   // shading mode (lit_shading.hpp): sh | lights | hybrid (CPU path)
   int mode_lights = 1;       // lights taken out of the map for lights / hybrid
+  std::string light_visibility;  // lit modes: rays | shadow-map | sh (empty: rays)
   int rays = 1024;
   float exposure = 0;  // 0: automatic
   double fps = 24;

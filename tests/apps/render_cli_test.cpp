@@ -267,6 +267,54 @@ TEST(RenderCli, LitModesDrawAnotherPicture) {
   EXPECT_GT(diff / double(imgs[0].rgb.size()), 0.5) << "hybrid draws the same picture as sh";
 }
 
+// --light-visibility rays | shadow-map | sh in the lit modes (docs/lighting.md "Light
+// visibility"): the shadow map's picture is the rays' to within a little (the same shadows), and
+// nearer to it than the SH visibility's; shadow-map needs OpenGL and goes with a lit mode.
+TEST(RenderCli, LightVisibilityShadowMapDrawsTheRaysPicture) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string dir = zhskin::test::temp_dir();
+  // The sun of the crook test above, seen from the crook's side (its shadow in view).
+  const std::string env = directional_map(Eigen::Vector3d(0, -1, 0.25).normalized());
+  std::vector<ImageRGB8> imgs;
+  for (const char* vis : {"rays", "shadow-map", "sh"}) {
+    const std::string out = dir + "/vis_" + vis + ".png";
+    const auto r = render(std::string("--mode lights --light-visibility ") + vis + " --env " + shq(env) +
+                          " --time 1 --animation bend --width 120 --height 120 --brdf diffuse --exposure 1.5 "
+                          "--camera 1.28,-1.8,0.74,0,-0.2,0.5,40 --up z -o " + shq(out));
+    ASSERT_EQ(r.status, 0) << r.output;
+    if (std::string(vis) == "shadow-map") {
+      if (r.output.find("software rasteriser") != std::string::npos) GTEST_SKIP() << "no OpenGL 4.5: " << r.output;
+      EXPECT_NE(r.output.find("light visibility: a shadow map per light"), std::string::npos) << r.output;
+    }
+    imgs.push_back(read_png(out));
+    ASSERT_EQ(imgs.back().width, 120);
+  }
+  auto diff = [](const ImageRGB8& a, const ImageRGB8& b) {
+    double sum = 0;
+    for (std::size_t i = 0; i < a.rgb.size(); ++i) sum += std::abs(int(a.rgb[i]) - int(b.rgb[i]));
+    return sum / double(a.rgb.size());
+  };
+  const double map_vs_rays = diff(imgs[1], imgs[0]), sh_vs_rays = diff(imgs[2], imgs[0]);
+  std::printf("mean |pixel diff| vs the rays' picture: shadow map %.3f, SH visibility %.3f\n", map_vs_rays, sh_vs_rays);
+  EXPECT_LT(map_vs_rays, 1.0);
+  EXPECT_LT(map_vs_rays, 0.25 * sh_vs_rays);
+}
+
+TEST(RenderCli, LightVisibilityBadInputIsAClearError) {
+  ASSERT_FALSE(cli_path().empty());
+  const std::string out = shq(zhskin::test::temp_dir() + "/x.png");
+  auto r = render("--light-visibility shadow-map -o " + out);  // the sh mode has no lights
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--light-visibility goes with --mode lights or hybrid"), std::string::npos) << r.output;
+  r = render("--mode lights --light-visibility maps -o " + out);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--light-visibility"), std::string::npos) << r.output;
+  r = render("--mode lights --software --light-visibility shadow-map -o " + out);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("shadow-map needs OpenGL 4.5"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
+}
+
 // --compare --mode hybrid: the sh mode | hybrid | truth lit by the full map (not its SH), with
 // the lights' shadow rays; for a glossy kernel under forest.exr the hybrid mode is closer to
 // that truth than the SH lighting (docs/results.md: 2.7x on the default character).
