@@ -23,6 +23,14 @@ ZHSKIN_COMMAND([](CLI::App& app) {
   cmd->add_option("--path", a->path, "Start on the cpu or the gpu (OpenGL compute) shading path")
       ->capture_default_str()
       ->check(CLI::IsMember({"cpu", "gpu"}));
+  cmd->add_option("--mode", a->mode,
+                  "Start in this shading mode (docs/lighting.md): sh, lights or hybrid (the lights shadowed by a "
+                  "shadow map each; CPU path)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"sh", "lights", "hybrid"}));
+  cmd->add_option("--mode-lights", a->mode_lights, "Lights taken out of the map for lights / hybrid")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 8));
   cmd->add_flag("--no-shadows", a->no_shadows, "Start with shadows off");
   cmd->add_flag("--split", a->split, "Start in split view (zhskin | unshadowed)");
   cmd->add_flag("--paused", a->paused, "Start with the animation paused");

@@ -3,6 +3,7 @@
 // (METHOD.md §5 steps 0-5: ShadeEngine on the CPU, or the GPU compute path when this build has
 // it), Dear ImGui controls on the left. docs/viewer.md lists the controls.
 #include "view_app.hpp"
+#include "view_modes.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -114,6 +115,7 @@ struct Viewer {
   std::map<int, std::unique_ptr<gl::GpuShadeEngine>> gpu_engines;
 #endif
   std::unique_ptr<gl::CharacterDraw> draw;
+  std::unique_ptr<ViewModes> modes;  // sh / lights / hybrid (view_modes.hpp)
   Box3 box;
   Eigen::Vector3d up = Eigen::Vector3d::UnitY();
 
@@ -179,18 +181,20 @@ struct Viewer {
     }
     return *e.lighting;
   }
-  ShLighting lighting() {
+  Mat3 map_rotation() const {
     const Eigen::Vector3d right = up.unitOrthogonal();
-    const Mat3 R = (Eigen::AngleAxisd(env_yaw * kPi / 180, up) * Eigen::AngleAxisd(env_pitch * kPi / 180, right))
-                       .toRotationMatrix();
-    return rotate_lighting(base_lighting(), R);
+    return (Eigen::AngleAxisd(env_yaw * kPi / 180, up) * Eigen::AngleAxisd(env_pitch * kPi / 180, right))
+        .toRotationMatrix();
   }
+  ShLighting lighting() { return rotate_lighting(base_lighting(), map_rotation()); }
 
   void shade(const Pose& pose, const FastShadeFrame& frame, bool need_open) {
     FastShadeFrame open = frame;
     open.shadows = false;
+    FastLitFrame open_lit;  // the lit modes unshadowed: no light visibility either
+    if (frame.lit) open_lit = *frame.lit, open_lit.light_visibility = {}, open.lit = &open_lit;
 #ifdef ZHSKIN_VIEW_GPU
-    if (path == 1) {
+    if (path == 1 && !frame.lit) {  // the lit modes shade on the CPU path
       try {
         auto& g = gpu_engines[lobes];
         if (!g) g = std::make_unique<gl::GpuShadeEngine>(model_for(lobes));
@@ -233,6 +237,7 @@ void controls(Viewer& v, const Character& c) {
   ImGui::Text("frame %.2f ms (%.0f fps)", v.frame_ms, v.frame_ms > 0 ? 1000.0 / v.frame_ms : 0.0);
   ImGui::Text("runtime (steps 0-5, %s) %.3f ms", v.path == 1 ? "GPU" : "CPU", v.shade_ms);
 
+  if (ImGui::CollapsingHeader("Mode", ImGuiTreeNodeFlags_DefaultOpen)) mode_controls(*v.modes);
   if (ImGui::CollapsingHeader("Animation", ImGuiTreeNodeFlags_DefaultOpen) && !c.clips.empty()) {
     if (ImGui::BeginCombo("clip", c.clips[v.clip].name.c_str())) {
       for (int k = 0; k < int(c.clips.size()); ++k)
@@ -388,6 +393,9 @@ void run_view(const ViewOptions& o) {
   v.split = o.split;
   v.lobes = v.model->lobes;
   v.path = o.path == "gpu" ? 1 : 0;
+  if (o.mode_lights < 1 || o.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
+  v.modes = std::make_unique<ViewModes>(o.mode_lights, !o.screenshot.empty());
+  v.modes->mode = int(parse_lighting_mode(o.mode));
 #ifndef ZHSKIN_VIEW_GPU
   if (v.path == 1) fail("--path gpu: this zhskin was built without the GPU compute path");
 #endif
@@ -502,7 +510,13 @@ void run_view(const ViewOptions& o) {
       const int x0 = std::min(fw - 1, int(kPanelWidth)), w3 = std::max(1, fw - x0), h3 = std::max(1, fh);
       const Camera cam = v.orbit.camera();
       const Brdf brdf = v.current_brdf();
-      const FastShadeFrame sf{.lighting = v.lighting(), .eye = cam.eye, .brdf = &brdf, .shadows = v.shadows};
+      FastShadeFrame sf{.lighting = v.lighting(), .eye = cam.eye, .brdf = &brdf, .shadows = v.shadows};
+      try {  // the lit modes' lights and shadow maps (timed apart from steps 0-5)
+        sf.lit = v.modes->prepare(v.envs[v.env].path, v.map_rotation(), brdf, c, pose, v.shadows);
+      } catch (const Error& e) {
+        v.message = e.what();
+        v.modes->mode = 0;
+      }
       const auto t0 = std::chrono::steady_clock::now();
       try {
         v.shade(pose, sf, v.split);
@@ -539,8 +553,10 @@ void run_view(const ViewOptions& o) {
       ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
       if (!o.screenshot.empty() && frame + 1 >= o.frames) {
         write_png(o.screenshot, read_back_buffer(fw, fh));
-        std::printf("wrote %s (%dx%d) after %d frames, shading on the %s\n", o.screenshot.c_str(), fw, fh, frame + 1,
-                    v.path == 1 ? "GPU" : "CPU");
+        std::printf("wrote %s (%dx%d) after %d frames, shading on the %s, mode %s\n", o.screenshot.c_str(), fw, fh,
+                    frame + 1, v.path == 1 && !sf.lit ? "GPU" : "CPU",
+                    sf.lit ? lighting_mode_name(sf.lit->mode) : "sh");
+        if (!v.modes->status.empty()) std::printf("%s\n", v.modes->status.c_str());
         if (!v.message.empty()) std::printf("%s\n", v.message.c_str());
         break;
       }
@@ -549,6 +565,7 @@ void run_view(const ViewOptions& o) {
 #ifdef ZHSKIN_VIEW_GPU
     v.gpu_engines.clear();
 #endif
+    v.modes.reset();  // its shadow maps before the context
     v.draw.reset();
   }
 }

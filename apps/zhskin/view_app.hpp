@@ -8,6 +8,8 @@ namespace zhskin::cli {
 
 struct ViewOptions {
   std::string model, env, animation, brdf = "phong:16", up, path = "cpu";
+  std::string mode = "sh";  // sh | lights | hybrid (view_modes.hpp)
+  int mode_lights = 1;      // lights taken out of the map for lights / hybrid
   double time = 0;
   bool no_shadows = false, split = false, paused = false;
   int width = 1280, height = 760;

@@ -6,8 +6,10 @@
 #define STB_IMAGE_STATIC
 #define STB_IMAGE_IMPLEMENTATION
 #include <stb/stb_image.h>
+#include <tinyexr.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 
@@ -16,6 +18,7 @@
 #include "zhskin/bake.hpp"
 #include "zhskin/fit.hpp"
 #include "zhskin/image.hpp"
+#include "zhskin/lighting.hpp"
 #include "zhskin/model.hpp"
 
 using namespace zhskin;
@@ -113,6 +116,49 @@ TEST(ViewCli, SplitViewScreenshot) {
   if (!have_xvfb()) GTEST_SKIP() << "xvfb-run is not installed";
   const ImageRGB8 split = screenshot("--split", "split.png");
   EXPECT_EQ(split.width, 800);
+}
+
+// A small map (so that hybrid's prefilter chain builds in seconds): one bright disc of 10°
+// radius around l from the -y side, a little above, over a faint floor.
+std::string sun_map() {
+  const int W = 64, H = 32;
+  const Eigen::Vector3d l = Eigen::Vector3d(0, -1, 0.25).normalized();
+  std::vector<float> rgb(std::size_t(W) * H * 3, 0.01f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (equirect_direction((x + 0.5) / W, (y + 0.5) / H).dot(l) > std::cos(10 * 3.14159265358979 / 180))
+        for (int k = 0; k < 3; ++k) rgb[(std::size_t(y) * W + x) * 3 + k] = 20.0f;
+  const std::string path = zhskin::test::temp_dir() + "/view_sun.exr";
+  const char* err = nullptr;
+  EXPECT_EQ(SaveEXR(rgb.data(), W, H, 3, 0, path.c_str(), &err), 0) << (err ? err : "");
+  return path;
+}
+
+double fraction_differing(const ImageRGB8& x, const ImageRGB8& y) {
+  const std::vector<std::uint32_t> a = view_pixels(x), b = view_pixels(y);
+  EXPECT_EQ(a.size(), b.size());
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.size() && i < b.size(); ++i) n += a[i] != b[i];
+  return double(n) / double(std::max<std::size_t>(1, a.size()));
+}
+
+// --mode lights / hybrid (view_modes.hpp): other pictures than sh's, the lights shadowed by the
+// shadow maps (shadows on and off differ), hybrid's chain built before the screenshot.
+TEST(ViewCli, LitModesWithShadowMaps) {
+  ASSERT_FALSE(cli_path().empty());
+  if (!have_xvfb()) GTEST_SKIP() << "xvfb-run is not installed";
+  const std::string env = "--env " + shq(sun_map()) + " ";
+  std::string out_lights, out_hybrid;
+  const ImageRGB8 sh = screenshot(env + "--mode sh", "sh.png");
+  const ImageRGB8 lights = screenshot(env + "--mode lights", "lights.png", &out_lights);
+  const ImageRGB8 open = screenshot(env + "--mode lights --no-shadows", "lights_open.png");
+  const ImageRGB8 hybrid = screenshot(env + "--mode hybrid", "hybrid.png", &out_hybrid);
+  EXPECT_NE(out_lights.find("mode lights"), std::string::npos) << out_lights;
+  EXPECT_NE(out_lights.find("shadow maps"), std::string::npos) << out_lights;
+  EXPECT_NE(out_hybrid.find("mode hybrid"), std::string::npos) << out_hybrid;
+  EXPECT_GT(fraction_differing(sh, lights), 0.01);
+  EXPECT_GT(fraction_differing(lights, hybrid), 0.01);
+  EXPECT_GT(fraction_differing(lights, open), 0.005) << "the shadow maps darken the crook";
 }
 
 TEST(ViewCli, NoDisplayPointsToRender) {
