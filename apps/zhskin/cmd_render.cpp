@@ -29,7 +29,6 @@
 #include "zhskin/eval.hpp"
 #include "zhskin/image.hpp"
 #include "zhskin/io.hpp"
-#include "zhskin/light_shadows.hpp"
 #include "zhskin/raycast.hpp"
 #include "zhskin/render.hpp"
 #include "zhskin/runtime_fast.hpp"
@@ -278,8 +277,9 @@ void run_render(const RenderArgs& a) {
   const ShLighting lighting = project_environment(env_map);
   // --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
   // prefiltered residual for hybrid, each light's visibility by --light-visibility: one shadow
-  // ray per vertex (LightShadows, the default), a shadow map per light (OpenGL) or the SH's. With --compare the truth is lit by the full map (not its SH projection) and
-  // the first panel is the same model in the sh mode (or the --baseline model, SH-lit).
+  // ray per vertex (LightShadows, the default), a shadow map per light (OpenGL) or the SH's.
+  // With --compare the truth is lit by the full map (not its SH projection) and the first panel
+  // is the same model in the sh mode (or the --baseline model, SH-lit).
   const LightingMode mode = parse_lighting_mode(a.mode);
   const bool lit_mode = mode != LightingMode::sh;
   if (mode != LightingMode::sh && a.path == "gpu") fail("--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
