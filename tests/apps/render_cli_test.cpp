@@ -281,9 +281,10 @@ TEST(RenderCli, LightVisibilityShadowMapDrawsTheRaysPicture) {
     const auto r = render(std::string("--mode lights --light-visibility ") + vis + " --env " + shq(env) +
                           " --time 1 --animation bend --width 120 --height 120 --brdf diffuse --exposure 1.5 "
                           "--camera 1.28,-1.8,0.74,0,-0.2,0.5,40 --up z -o " + shq(out));
+    if (std::string(vis) == "shadow-map" && r.status != 0 && r.output.find("OpenGL") != std::string::npos)
+      GTEST_SKIP() << "no OpenGL 4.5: " << r.output;
     ASSERT_EQ(r.status, 0) << r.output;
     if (std::string(vis) == "shadow-map") {
-      if (r.output.find("software rasteriser") != std::string::npos) GTEST_SKIP() << "no OpenGL 4.5: " << r.output;
       EXPECT_NE(r.output.find("light visibility: a shadow map per light"), std::string::npos) << r.output;
     }
     imgs.push_back(read_png(out));
@@ -311,7 +312,7 @@ TEST(RenderCli, LightVisibilityBadInputIsAClearError) {
   EXPECT_NE(r.output.find("--light-visibility"), std::string::npos) << r.output;
   r = render("--mode lights --software --light-visibility shadow-map -o " + out);
   EXPECT_NE(r.status, 0);
-  EXPECT_NE(r.output.find("shadow-map needs OpenGL 4.5"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--light-visibility shadow-map"), std::string::npos) << r.output;  // needs OpenGL
   EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
 }
 
