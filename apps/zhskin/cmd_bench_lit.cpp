@@ -15,9 +15,11 @@
 
 #include <tbb/global_control.h>
 
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/lit_shading.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::cli {
 namespace {

@@ -3,9 +3,10 @@
 
 #include <chrono>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 #ifdef ZHSKIN_HAVE_GL
-#include "zhskin/shadow_map.hpp"
+#include "zhskin/gl/shadow_map.hpp"
+#include "zhskin/runtime/skinning.hpp"
 #endif
 
 namespace zhskin::cli {

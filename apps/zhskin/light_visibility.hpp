@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/lights.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/lights.hpp"
 
 namespace zhskin::gl {
 class ShadowMaps;

@@ -10,8 +10,10 @@
 #include <cstdio>
 #include <thread>
 
-#include "zhskin/error.hpp"
-#include "zhskin/prefilter.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/prefilter.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::cli {
 namespace {

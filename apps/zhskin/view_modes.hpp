@@ -13,8 +13,10 @@
 #include <string>
 
 #include "light_visibility.hpp"
-#include "zhskin/lit_shading.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::cli {
 

@@ -1,16 +1,16 @@
-// Internals of the GPU shading path (zhskin/gpu_shade.hpp): the per-frame constant block shared
+// Internals of the GPU shading path (zhskin/gl/gpu_shade.hpp): the per-frame constant block shared
 // by the C++ side and the shaders, and the GLSL sources.
 #pragma once
 
 #include <string>
 #include <vector>
 
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 namespace zhskin::gl::detail {
 
 // Offsets (in floats) into the per-frame constant buffer (binding kBindConsts), from the CPU
-// path's fast::FrameConsts (runtime_fast.hpp): the |m| blocks of M (row-major), band-0 lighting, the zonal
+// path's fast::FrameConsts (shade_fast.hpp): the |m| blocks of M (row-major), band-0 lighting, the zonal
 // weights w^c_lk ([channel][axis]), the fixed axes u_k ([axis][xyz]), the translucency back
 // coefficients ([channel][16]: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)), the eye,
 // the unoccluded-hemisphere lobe g (shadows off), and Y_2(U)⁻¹, Y_3(U)⁻¹ (row-major: SH band ->

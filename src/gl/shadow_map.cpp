@@ -1,7 +1,7 @@
-// Shadow maps for the dominant lights (zhskin/shadow_map.hpp, docs/lighting.md "Light
+// Shadow maps for the dominant lights (zhskin/gl/shadow_map.hpp, docs/lighting.md "Light
 // visibility"): one orthographic depth pass per light into a layer of a depth texture array,
 // then one compute dispatch that looks every vertex up (slope-scaled bias, PCF).
-#include "zhskin/shadow_map.hpp"
+#include "zhskin/gl/shadow_map.hpp"
 
 #include <epoxy/gl.h>
 
@@ -13,8 +13,9 @@
 #include <string>
 
 #include "gl_program.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::gl {
 namespace {

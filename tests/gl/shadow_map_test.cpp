@@ -1,4 +1,4 @@
-// Shadow maps for the dominant lights (zhskin/shadow_map.hpp) on the headless context
+// Shadow maps for the dominant lights (zhskin/gl/shadow_map.hpp) on the headless context
 // (llvmpipe here), on a case with a known answer built in code: a box floating over a plate.
 // The plate's shadowed vertices match the box's analytic shadow (a slab test along the
 // light), the box's own faces are lit or back-facing, the per-vertex V agrees with the Embree
@@ -12,11 +12,12 @@
 #include <vector>
 
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/shadow_map.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/shadow_map.hpp"
 #ifdef ZHSKIN_TEST_HAVE_RAYS
-#include "zhskin/light_shadows.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/skinning.hpp"
 #endif
 
 namespace zhskin::gl {

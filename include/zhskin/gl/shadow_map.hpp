@@ -12,7 +12,7 @@
 // texel = s / resolution, world units.
 //
 // Output layout: visibility[i * K + j] for vertex i and light j, as LightShadows::trace and
-// FastLitFrame::light_visibility (runtime_fast.hpp) take it.
+// FastLitFrame::light_visibility (shade_fast.hpp) take it.
 //
 // Every call needs the OpenGL 4.5 context it was created in to be current. compute() leaves
 // the framebuffer binding and viewport as it found them and the depth state at GL's defaults
@@ -23,8 +23,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/lights.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/lights.hpp"
 
 namespace zhskin::gl {
 

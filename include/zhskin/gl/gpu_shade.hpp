@@ -1,5 +1,5 @@
 // The GPU shading path (METHOD.md §5 steps 0-5 and §6) in OpenGL 4.5 compute shaders: the same
-// shade as runtime_fast.hpp's ShadeEngine (the CPU fast path), to float rounding, with the
+// shade as shade_fast.hpp's ShadeEngine (the CPU fast path), to float rounding, with the
 // results left in GL buffer objects so that a renderer can draw them without a read-back.
 // docs/gpu.md states the passes, the buffer layouts and the measured figures.
 //
@@ -36,9 +36,11 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 namespace zhskin::gl {
 
