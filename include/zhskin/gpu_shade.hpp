@@ -14,6 +14,15 @@
 //           zh_to_sh(R a_x, g^x), t = M v* (the 44-entry block operator), shade_c = t · D(Q) L_c
 //           through the zonal factorisation of the lighting (15 rotated fixed axes), plus the
 //           translucency back term; nothing is clamped.
+//   lit     FastShadeFrame::lit (runtime_fast.hpp, docs/lighting.md §8): sh shades as above with
+//           the map's SH; lights and hybrid run steps 2-5 with the residual's SH, then in the same
+//           pass the CPU path's lit terms: hybrid P(Rᵀa) ⊙ clamp(S(v)/S(1), 0, 1) (P bilinear in
+//           the prefiltered residual, S(1) on step 5's axes), and per light piece V_j E ρ(ω·a)
+//           with ρ exact, V_j the caller's (clamped) or the SH visibility at ω_j. Uploaded: the
+//           lights and pieces with the per-frame constants; the caller's light visibility per
+//           frame; the prefiltered tables (the whole Phong chain, or the one table) once, and again
+//           only when their storage (data pointer or size) changes (reload_lit_tables() after
+//           rewriting one in place).
 //
 // Buffers for a renderer (std430 arrays of vec4, one entry per (character k, vertex v) at index
 // k × vertex_count() + v, welded vertex order, world space):
@@ -26,7 +35,7 @@
 // bits), so draws or reads issued after it see the results. The buffer names are fixed for the
 // engine's life (a larger crowd reallocates their storage under the same names, so a VAO built on
 // them stays valid). GL state a shade call changes: the GL_SHADER_STORAGE_BUFFER indexed bindings
-// 0-14 (left bound to the engine's buffers) and the current program (left 0).
+// 0-16 (left bound to the engine's buffers) and the current program (left 0).
 #pragma once
 
 #include <Eigen/Core>
@@ -80,7 +89,10 @@ class GpuShadeEngine {
   // Steps 0-5 for one pose (empty = rest pose); features empty = pose_features(pose). Results
   // stay on the GPU (the buffers below, K = 1). Same errors as ShadeEngine::shade: a pose
   // with the wrong joint count or non-finite values, features of the wrong length or
-  // non-finite, non-finite lighting or eye, a null brdf.
+  // non-finite, non-finite lighting or eye, a null brdf; for frame.lit the CPU path's
+  // (no environment, no or two prefiltered tables for hybrid, a light visibility of the wrong
+  // length, a kernel BRDF, over kMaxFastLights lights or kMaxFastLightPieces pieces, non-finite
+  // lights), and a prefiltered chain larger than the device's shader storage block size.
   void shade(const Pose& pose, std::span<const double> features, const FastShadeFrame& frame);
   // The same, then reads the shades back (rgb resized to vertex_count()).
   void shade(const Pose& pose, std::span<const double> features, const FastShadeFrame& frame,
@@ -99,6 +111,10 @@ class GpuShadeEngine {
 
   // Blocks until the GPU has finished the last shade call (for timing).
   void finish() const;
+
+  // The next lit hybrid frame uploads its prefiltered tables again (after the caller rewrote a
+  // chain's or table's texels in place, under the same storage).
+  void reload_lit_tables();
 
   // GL buffer object names (GLuint), layouts in the header comment.
   unsigned positions_buffer() const;

@@ -58,6 +58,14 @@ struct GpuShadeEngine::State {
   // Per (character, vertex) outputs and inputs.
   GLuint positions = 0, normals = 0, tangents = 0, bitangents = 0, shades = 0;
   GLuint params = 0, features = 0, matrices = 0, consts = 0;
+  // The lit modes: the prefiltered residual's tables (uploaded once per chain or table: `uploaded`
+  // is what the buffer holds, `uploaded_at` each table's first float) and the caller's light
+  // visibility (per frame).
+  GLuint lit_tables = 0, light_visibility = 0;
+  LitTables lit;
+  std::vector<std::span<const float>> uploaded;
+  std::vector<std::size_t> uploaded_at;
+  std::size_t visibility_capacity = 0;  // floats
   // Per model, uploaded once.
   GLuint rest = 0, bones = 0, weights = 0, coefficients = 0, feature_offsets = 0, feature_index = 0, indices = 0;
   std::uint32_t influences = 1;
@@ -66,9 +74,9 @@ struct GpuShadeEngine::State {
   InputScratch inputs;
   std::unique_ptr<ShadeEngine> cpu_crowd;  // Synthesis::cpu with K > 1: its threaded mat-mat step 1
 
-  GLuint* all_buffers[17] = {&positions, &normals, &tangents, &bitangents, &shades, &params, &features, &matrices,
+  GLuint* all_buffers[19] = {&positions, &normals, &tangents, &bitangents, &shades, &params, &features, &matrices,
                              &consts, &rest, &bones, &weights, &coefficients, &feature_offsets, &feature_index,
-                             &indices, nullptr};
+                             &indices, &lit_tables, &light_visibility, nullptr};
 
   void ensure_characters(std::size_t K_needed) {
     if (K_needed <= capacity_K) return;
@@ -97,6 +105,46 @@ struct GpuShadeEngine::State {
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindBones, bones);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindWeights, weights);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindMatrices, matrices);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLitTables, lit_tables);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLightVisibility, light_visibility);
+  }
+
+  // A lit frame's buffers: the prefiltered tables when their source changed (by storage: data
+  // pointer and size), the levels' offsets into the constants, the caller's visibility.
+  void upload_lit(int flags) {
+    if ((flags & kFlagHybrid) != 0) {
+      const auto same = [](std::span<const float> a, std::span<const float> b) {
+        return a.data() == b.data() && a.size() == b.size();
+      };
+      if (!std::equal(lit.source.begin(), lit.source.end(), uploaded.begin(), uploaded.end(), same)) {
+        std::size_t total = 0;
+        uploaded_at.clear();
+        for (std::span<const float> t : lit.source) uploaded_at.push_back(total), total += t.size();
+        GLint64 limit = 0;
+        glGetInteger64v(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &limit);
+        if (double(total) * 4 > double(limit))
+          fail("gpu shade: the prefiltered residual's tables (" + std::to_string(total * 4 >> 20) +
+               " MiB) exceed this device's shader storage block size (" + std::to_string(limit >> 20) + " MiB)");
+        buffer_data(lit_tables, total * sizeof(float), nullptr, GL_STATIC_DRAW);
+        for (std::size_t i = 0; i < lit.source.size(); ++i)
+          glNamedBufferSubData(lit_tables, GLintptr(uploaded_at[i] * 4), GLsizeiptr(lit.source[i].size() * 4),
+                               lit.source[i].data());
+        uploaded.assign(lit.source.begin(), lit.source.end());
+      }
+      for (int l = 0; l < lit.levels; ++l) {
+        std::size_t i = 0;
+        while (i < uploaded.size() && uploaded[i].data() != lit.level_rgb[l]) ++i;
+        if (i == uploaded.size()) fail("gpu shade: a prefiltered level is not among the uploaded tables");
+        set_level_offset(consts_f, l, uploaded_at[i]);
+      }
+    }
+    if ((flags & kFlagGivenVisibility) != 0) {
+      if (lit.visibility.size() > visibility_capacity) {
+        buffer_data(light_visibility, lit.visibility.size() * sizeof(float), nullptr, GL_STREAM_DRAW);
+        visibility_capacity = lit.visibility.size();
+      }
+      glNamedBufferSubData(light_visibility, 0, GLsizeiptr(lit.visibility.size() * 4), lit.visibility.data());
+    }
   }
 
   // One invocation per (character, vertex); grids wider than 65535 groups wrap into y.
@@ -181,7 +229,9 @@ GpuShadeEngine::GpuShadeEngine(const Character& character, const PoseModel& mode
   } else {
     for (GLuint b : {s.coefficients, s.feature_offsets, s.feature_index}) buffer_data(b, 16, nullptr, GL_STATIC_DRAW);
   }
-  buffer_data(s.consts, kConstCount * sizeof(float), nullptr, GL_STREAM_DRAW);
+  buffer_data(s.consts, kConstTotal * sizeof(float), nullptr, GL_STREAM_DRAW);
+  buffer_data(s.lit_tables, 16, nullptr, GL_STATIC_DRAW);
+  buffer_data(s.light_visibility, 16, nullptr, GL_STREAM_DRAW);
   s.ensure_characters(1);
   if (glGetError() != GL_NO_ERROR) fail("gpu shade: OpenGL error while allocating the buffers");
 }
@@ -225,7 +275,7 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
   if (!features.empty() && features.size() != K)
     fail("shade: crowd of " + std::to_string(K) + " poses with " + std::to_string(features.size()) +
                  " feature vectors");
-  const int flags = frame_constants(*s.model, frame, s.consts_f) |
+  const int flags = frame_constants(*s.model, frame, K, s.consts_f, s.lit) |
                     (s.options.synthesis == Synthesis::gpu ? kFlagGpuSynthesis : 0);
   const Character& c = *s.character;
   const PoseModel& m = *s.model;
@@ -256,7 +306,9 @@ void GpuShadeEngine::shade_crowd(std::span<const Pose> poses, std::span<const st
   }  // an earlier caller's error is not this frame's
   s.ensure_characters(K);
   s.K = K;
-  glNamedBufferSubData(s.consts, 0, kConstCount * sizeof(float), s.consts_f.data());
+  if ((flags & kFlagLit) != 0) s.upload_lit(flags);
+  glNamedBufferSubData(s.consts, 0, ((flags & kFlagLit) != 0 ? kConstTotal : kConstCount) * sizeof(float),
+                       s.consts_f.data());
   glNamedBufferSubData(s.matrices, 0, GLsizeiptr(s.mats_f.size() * 4), s.mats_f.data());
   if (s.options.synthesis == Synthesis::cpu)
     glNamedBufferSubData(s.params, 0, GLsizeiptr(s.params_f.size() * 4), s.params_f.data());
@@ -317,6 +369,11 @@ void GpuShadeEngine::read_skinned(SkinnedMesh& mesh, std::size_t k) const {
 }
 
 void GpuShadeEngine::finish() const { glFinish(); }
+
+void GpuShadeEngine::reload_lit_tables() {
+  s_->uploaded.clear();
+  s_->uploaded_at.clear();
+}
 
 double GpuShadeEngine::synthesis_flops() const { return zhskin::synthesis_flops(*s_->model); }
 

@@ -1,7 +1,7 @@
 // Per-frame constants of the GPU shading pass (gpu_shade_detail.hpp): the CPU fast path's own
 // (fast::make_consts, runtime_fast.hpp: the M_α / M_ρ blocks of METHOD.md §5 step 4, the zonal
 // weights of the lighting for step 5, the §6 back term) packed into the shader's float buffer,
-// with the fixed zonal axes and Y_l(U)⁻¹ of sh_axes.hpp.
+// with the fixed zonal axes and Y_l(U)⁻¹ of sh_axes.hpp; a lit frame's part from gpu_shade_lit.cpp.
 //
 // Step 5 without D(Q): per band l the lighting is written as 2l+1 zonal pieces about fixed axes
 // u_k, L_l,c = Σ_k w^c_lk y_l(u_k) with w = Y_l(U)⁻¹ L_l (exact), and D_l(Q) y_l(u_k) = y_l(Q u_k),
@@ -38,12 +38,23 @@ void put_matrix(std::vector<float>& c, int at, const M& m) {  // row-major
 
 }  // namespace
 
-int frame_constants(const PoseModel& model, const FastShadeFrame& f, std::vector<float>& c) {
-  if (f.lit != nullptr)
-    fail("GPU shade: the lit modes (lights, hybrid) are not implemented on the GPU path (docs/lighting.md §8); "
-             "use the CPU ShadeEngine");
+int frame_constants(const PoseModel& model, const FastShadeFrame& frame, std::size_t characters,
+                    std::vector<float>& c, LitTables& tables) {
+  c.assign(kConstTotal, 0.0f);
+  // The lit modes (FastLitFrame): steps 2-5 with the residual's SH, the lit terms after step 5
+  // (gpu_shade_lit.cpp); sh: the plain path with the map's SH. As ShadeTables::run_blocks.
+  FastShadeFrame f = frame;
+  int lit_flags = 0;
+  if (frame.lit != nullptr) {
+    if (frame.lit->env == nullptr) fail("fast lit shading: no lit environment");
+    if (frame.lit->mode == LightingMode::sh) {
+      f.lighting = frame.lit->env->sh;
+    } else {
+      lit_flags = lit_constants(frame, model.vertex_count(), characters, c, tables);
+      f.lighting = frame.lit->env->residual_sh;
+    }
+  }
   const fast::FrameConsts k = fast::make_consts(model, f);  // validates the frame
-  c.assign(kConstCount, 0.0f);
   put(c, kConstM0, k.m0);
   put(c, kConstM1, k.m1);
   put(c, kConstM2, k.m2);
@@ -62,7 +73,8 @@ int frame_constants(const PoseModel& model, const FastShadeFrame& f, std::vector
   put_matrix(c, kConstInv3, B.inv3);
   const ZhLobe h = unoccluded_hemisphere_lobe();  // shadows off: one lobe about +z
   for (int l = 0; l < 4; ++l) c[kConstHemi + l] = float(h.g(l));
-  return (k.view ? kFlagView : 0) | (k.translucent ? kFlagTranslucent : 0) | (k.hemisphere ? kFlagHemisphere : 0);
+  const bool back = k.translucent && (lit_flags & kFlagHybrid) == 0;  // hybrid's back is τ P(-n)
+  return (k.view ? kFlagView : 0) | (back ? kFlagTranslucent : 0) | (k.hemisphere ? kFlagHemisphere : 0) | lit_flags;
 }
 
 }  // namespace zhskin::gl::detail

@@ -40,6 +40,7 @@ std::string prelude() {
   s += define("ENC_HEMISPHERE_XY", int(ZhAxisEncoding::kHemisphereXY)) +
        define("ENC_UNIT_XYZ", int(ZhAxisEncoding::kUnitXYZ)) +
        define("ENC_BAND1_VECTOR", int(ZhAxisEncoding::kBand1Vector));
+  s += lit_shader_defines();
   // sqrt(4π/(2l+1)) (zh.hpp, paper eq. 1)
   s += define("ZF0", kZhBandFactor[0]) + define("ZF1", kZhBandFactor[1]) + define("ZF2", kZhBandFactor[2]) +
        define("ZF3", kZhBandFactor[3]);
@@ -219,7 +220,7 @@ void rotate_sh_visibility(vec3 R0, vec3 R1, vec3 R2) {
   add_rotated_band(5, 4, C_U2, C_INV2, R0, R1, R2);
   add_rotated_band(7, 9, C_U3, C_INV3, R0, R1, R2);
 }
-
+)GLSL" + lit_shader_functions() + R"GLSL(
 void main() {
   uint slot = invocation();
   uint ch = slot / n_padded, v = slot - ch * n_padded;
@@ -340,28 +341,38 @@ void main() {
   vec3 Q0 = R0.x * tt + R0.y * bb + R0.z * nn;
   vec3 Q1 = R1.x * tt + R1.y * bb + R1.z * nn;
   vec3 Q2 = R2.x * tt + R2.y * bb + R2.z * nn;
-  vec3 s = T[0] * vec3(C[C_L0], C[C_L0 + 1], C[C_L0 + 2]);
+  // hybrid: S(1) on the same axes, t = open_t zonal (non-zero at l(l+1) only: one product per axis).
+  bool hybrid = (flags & F_HYBRID) != 0;
+  vec4 ot = hybrid ? vec4(C[CL_OPEN], C[CL_OPEN + 1], C[CL_OPEN + 2], C[CL_OPEN + 3]) : vec4(0.0);
+  vec3 L0 = vec3(C[C_L0], C[C_L0 + 1], C[C_L0 + 2]);
+  vec3 s = T[0] * L0, s1 = ot.x * L0;
   float y[16];
   for (int k = 0; k < 3; ++k) {
     vec3 u = axis_u(C_U1, k);
     sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
     float dt = 0.0;
     for (int i = 1; i < 4; ++i) dt += T[i] * y[i];
-    s += dt * vec3(C[C_W1 + k], C[C_W1 + 3 + k], C[C_W1 + 6 + k]);
+    vec3 w = vec3(C[C_W1 + k], C[C_W1 + 3 + k], C[C_W1 + 6 + k]);
+    s += dt * w;
+    if (hybrid) s1 += (ot.y * y[2]) * w;
   }
   for (int k = 0; k < 5; ++k) {
     vec3 u = axis_u(C_U2, k);
     sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
     float dt = 0.0;
     for (int i = 4; i < 9; ++i) dt += T[i] * y[i];
-    s += dt * vec3(C[C_W2 + k], C[C_W2 + 5 + k], C[C_W2 + 10 + k]);
+    vec3 w = vec3(C[C_W2 + k], C[C_W2 + 5 + k], C[C_W2 + 10 + k]);
+    s += dt * w;
+    if (hybrid) s1 += (ot.z * y[6]) * w;
   }
   for (int k = 0; k < 7; ++k) {
     vec3 u = axis_u(C_U3, k);
     sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
     float dt = 0.0;
     for (int i = 9; i < 16; ++i) dt += T[i] * y[i];
-    s += dt * vec3(C[C_W3 + k], C[C_W3 + 7 + k], C[C_W3 + 14 + k]);
+    vec3 w = vec3(C[C_W3 + k], C[C_W3 + 7 + k], C[C_W3 + 14 + k]);
+    s += dt * w;
+    if (hybrid) s1 += (ot.w * y[12]) * w;
   }
 
   // §6: the unshadowed zonal back lobe about -n, y(-n) folded into the constants' parity.
@@ -369,6 +380,8 @@ void main() {
     sh_eval(nn, y);
     for (int q = 0; q < 16; ++q) s += y[q] * vec3(C[C_BACK + q], C[C_BACK + 16 + q], C[C_BACK + 32 + q]);
   }
+  // The lit modes (lights, hybrid): docs/lighting.md §8, gpu_shade_lit.cpp.
+  if ((flags & F_LIT) != 0) s = add_lit_terms(id, nn, Q0, Q1, Q2, s1, s);
   shades[id] = vec4(s, 1.0);
 }
 )GLSL";

@@ -1,10 +1,11 @@
 // The GPU shading path (zhskin/gpu_shade.hpp) on whatever OpenGL 4.5 device EGL offers (Mesa
 // llvmpipe in CI) against the CPU fast path ShadeEngine (runtime_fast.hpp, itself tested against
 // quadrature and the double reference) and, for a subset, against the scalar double reference
-// shade_reference: every BRDF mode (Phong at several α, diffuse, translucency, a 1D kernel about r
-// and about n, a kernel table loaded from a file, shadows off), several poses and views, 1-3 lobes
-// in every lobe encoding, both synthesis placements (CPU upload, GPU). Plus the skinned buffers
-// against the CPU Skinner, crowds against single characters, and bad input.
+// shade_reference (the lit modes: gpu_shade_lit_test.cpp): every BRDF mode (Phong at several α,
+// diffuse, translucency, a 1D kernel about r and about n, a kernel table loaded from a file,
+// shadows off), several poses and views, 1-3 lobes in every lobe encoding, both synthesis
+// placements (CPU upload, GPU). Plus the skinned buffers against the CPU Skinner, crowds against
+// single characters, and bad input.
 // No OpenGL 4.5 is a test FAILURE here, never a silent skip: CI has llvmpipe.
 #include <epoxy/egl.h>
 #include <epoxy/gl.h>
@@ -346,13 +347,7 @@ TEST_F(GpuShade, BadInputIsAClearError) {
   badlight.lighting(3, 1) = INFINITY;
   EXPECT_NE(test::expect_error([&] { gpu.shade(rest, {}, badlight, rgb); }).find("lighting"), std::string::npos);
   EXPECT_NE(test::expect_error([&] { gpu.shade_crowd({}, {}, frame); }).find("empty crowd"), std::string::npos);
-  // The lit modes are the CPU path's only (docs/lighting.md §8).
-  const LitEnvironment lit_env;
-  const FastLitFrame lit{.mode = LightingMode::lights, .env = &lit_env};
-  FastShadeFrame lit_frame = frame;
-  lit_frame.lit = &lit;
-  EXPECT_NE(test::expect_error([&] { gpu.shade(rest, {}, lit_frame, rgb); }).find("not implemented on the GPU"),
-            std::string::npos);
+  // The lit modes' errors: tests/gl/gpu_shade_lit_test.cpp.
   // The engine still works after the errors.
   gpu.shade(rest, {}, frame, rgb);
   EXPECT_EQ(rgb.size(), model.vertex_count());
