@@ -67,7 +67,7 @@ target_link_libraries(zhskin_runtime PUBLIC Eigen3::Eigen TBB::tbb
   PRIVATE OpenEXR::OpenEXR PkgConfig::STB)
 set_target_properties(zhskin_runtime PROPERTIES EXPORT_NAME runtime)
 # The fast CPU kernels (src/runtime/kernels/shade_kernels.cpp: skinning and METHOD.md §5 steps 1-5),
-# compiled once per ISA into the runtime library and chosen at run time (zhskin/isa.hpp; the
+# compiled once per ISA into the runtime library and chosen at run time (zhskin/runtime/isa.hpp; the
 # environment variable ZHSKIN_ISA forces one): scalar (no vector code), avx2 (x86-64-v3) and, where
 # the compiler takes x86-64-v4, avx512 (16 lanes per register). The rest of the library keeps
 # ZHSKIN_ARCH_FLAGS. The lane loops call sqrt: without errno it vectorises (nothing reads errno).

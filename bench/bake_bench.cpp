@@ -26,10 +26,12 @@
 #include <vector>
 
 #include "bake_kernel.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace {
 

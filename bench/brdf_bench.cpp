@@ -1,4 +1,4 @@
-// Micro-benchmarks of the BRDF operators (include/zhskin/brdf.hpp): building M_α
+// Micro-benchmarks of the BRDF operators (include/zhskin/runtime/brdf.hpp): building M_α
 // for a new α (a live UI slider), the sparse applies, and M_ρ from a function.
 #include <benchmark/benchmark.h>
 
@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "zhskin/brdf.hpp"
+#include "zhskin/runtime/brdf.hpp"
 
 namespace {
 

@@ -8,8 +8,9 @@
 #include <limits>
 #include <vector>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/ridge.hpp"
 
 namespace zhskin::experiment {
 

@@ -7,10 +7,12 @@
 
 #include <memory>
 
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

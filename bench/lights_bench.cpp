@@ -6,9 +6,11 @@
 
 #include <filesystem>
 
-#include "zhskin/character_import.hpp"
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/lit_shading.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace {
 

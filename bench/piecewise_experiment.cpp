@@ -23,9 +23,13 @@
 #include <vector>
 
 #include "experiment_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 using namespace zhskin;
 

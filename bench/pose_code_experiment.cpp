@@ -17,11 +17,15 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/brdf.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/pca.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/pca.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 using namespace zhskin;
 

@@ -1,18 +1,20 @@
 // Drawing one shaded frame of the default character (X/BCN_Epileptic.X, 2730 vertices) at
 // 512 × 512: the OpenGL renderer (gl_render.hpp: bone matrices and colours uploaded, skinned
 // in the vertex shader, 4× MSAA, resolved and read back) against the software rasteriser
-// (render.hpp: CPU skinning, then rasterisation), both in this one run on whatever headless
+// (software_render.hpp: CPU skinning, then rasterisation), both in this one run on whatever headless
 // OpenGL the machine has (llvmpipe here). Time per frame. Skipped without OpenGL 4.5.
 #include <benchmark/benchmark.h>
 
 #include <memory>
 
-#include "zhskin/character.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gl_render.hpp"
-#include "zhskin/raycast.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gl_render.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/software_render.hpp"
 
 namespace {
 

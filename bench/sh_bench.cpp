@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <random>
 
-#include "zhskin/lighting.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace {
 

@@ -1,4 +1,4 @@
-// The fast CPU shading (runtime_fast.hpp).
+// The fast CPU shading (shade_fast.hpp).
 //   BM_ShadeFrame, BM_CrowdSynthesis: a procedural tube (~2750 vertices) with a dense 2-lobe
 //     model: one frame (skin + synthesize + shade), serial and parallel, and the crowd's mat-mat.
 //   BM_ShapesSideBySide: the two model shapes the runtime must shade fast, on the default
@@ -15,9 +15,12 @@
 #include <chrono>
 #include <random>
 
-#include "zhskin/character_import.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

@@ -4,8 +4,10 @@
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 
-#include "zhskin/character.hpp"
-#include "zhskin/character_import.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/import.hpp"
 
 namespace {
 

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <vector>
 
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace {
 

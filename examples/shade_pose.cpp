@@ -1,7 +1,8 @@
 // Shade one pose of a fitted character with self-shadowing (README "Library use").
 #include <cstdio>
-#include <zhskin/error.hpp>
-#include <zhskin/runtime_fast.hpp>
+#include <zhskin/runtime/error.hpp>
+#include <zhskin/runtime/shade_fast.hpp>
+#include <zhskin/runtime/animation.hpp>
 
 int main(int argc, char** argv) try {
   if (argc != 3) return std::fprintf(stderr, "usage: shade_pose MODEL.zhmodel ENV.exr\n"), 2;

@@ -1,7 +1,7 @@
 // Bake file reader (docs/formats.md "Bake file") on whole files: magic, version, checksum,
 // then the body. Most mutations stop at the checksum; fuzz_bake_body gets past it.
 #include "fuzz_support.hpp"
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const std::string path = zhskin::fuzz::scratch_path(".zhbake");

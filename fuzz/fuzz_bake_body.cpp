@@ -2,7 +2,7 @@
 // checksum); the harness adds the header and a correct checksum so that every input
 // reaches the parser. Seeds: real bake files without their first 12 and last 8 bytes.
 #include "fuzz_support.hpp"
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const std::string path = zhskin::fuzz::scratch_path(".zhbake");

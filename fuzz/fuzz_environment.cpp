@@ -1,7 +1,7 @@
-// Environment map reader (zhskin/lighting.hpp): the first byte picks the file name's
+// Environment map reader (zhskin/runtime/lighting.hpp): the first byte picks the file name's
 // extension (.exr: OpenEXR, .hdr: stb_image, none: sniffed), the rest is the file.
 #include "fuzz_support.hpp"
-#include "zhskin/lighting.hpp"
+#include "zhskin/runtime/lighting.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size < 1) return 0;

@@ -2,7 +2,8 @@
 // content) into our character layer (src/offline/import.cpp), then the runtime character
 // file written and read back.
 #include "fuzz_support.hpp"
-#include "zhskin/character_import.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/character_file.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   zhskin::fuzz::expect_only_zhskin_errors([&] {

@@ -2,7 +2,7 @@
 #include <sstream>
 
 #include "fuzz_support.hpp"
-#include "zhskin/brdf.hpp"
+#include "zhskin/runtime/brdf.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   zhskin::fuzz::expect_only_zhskin_errors([&] {

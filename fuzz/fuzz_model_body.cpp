@@ -1,6 +1,6 @@
 // Model file body parser: header and checksum added by the harness (see fuzz_bake_body).
 #include "fuzz_support.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/model.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const std::string path = zhskin::fuzz::scratch_path(".zhmodel");

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin::fuzz {
 

@@ -20,7 +20,7 @@ endfunction()
 
 zhskin_add_tests(runtime zhskin_runtime)
 # The shading tests once more per ISA compiled in (ZHSKIN_ISA forces the kernels,
-# zhskin/isa.hpp; a binary skips its tests where the CPU lacks the ISA).
+# zhskin/runtime/isa.hpp; a binary skips its tests where the CPU lacks the ISA).
 foreach(isa IN LISTS ZHSKIN_KERNEL_ISAS)
   foreach(t IN ITEMS shade_fast_test shade_fast_lit_test shade_alloc_test shade_isa_test)
     add_test(NAME ${t}_${isa} COMMAND ${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -7,12 +7,12 @@
 
 #include "bake_distributed.hpp"
 #include "stages.hpp"
-#include "zhskin/bake_batch.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/offline/bake_up_to_date.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
 #ifdef ZHSKIN_HAVE_MPI
-#include "zhskin/bake_mpi.hpp"
+#include "zhskin/mpi/bake_mpi.hpp"
 #endif
 
 namespace zhskin::cli {

@@ -7,10 +7,10 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 namespace zhskin::mpi {
-class Session;  // zhskin/bake_mpi.hpp (built with MPI only)
+class Session;  // zhskin/mpi/bake_mpi.hpp (built with MPI only)
 }
 
 namespace zhskin::cli {

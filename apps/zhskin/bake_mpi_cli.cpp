@@ -9,10 +9,10 @@
 #include "bake_distributed.hpp"
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
 #ifdef ZHSKIN_HAVE_MPI
-#include "zhskin/bake_mpi.hpp"
+#include "zhskin/mpi/bake_mpi.hpp"
 #endif
 
 namespace zhskin::cli {

@@ -5,9 +5,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "zhskin/isa.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
 
 namespace zhskin::cli {
 

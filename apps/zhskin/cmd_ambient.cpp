@@ -6,9 +6,10 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::cli {
 

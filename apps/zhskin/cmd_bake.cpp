@@ -10,10 +10,10 @@
 #include "bake_distributed.hpp"
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sub_clip.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sub_clip.hpp"
 
 namespace zhskin::cli {
 

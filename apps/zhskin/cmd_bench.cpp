@@ -1,5 +1,5 @@
 // zhskin bench MODEL [--json FILE] [--paths cpu,gpu]: frames per second of the fast CPU shading
-// (runtime_fast.hpp) and, where an OpenGL 4.5 device is present, of the GPU compute path
+// (shade_fast.hpp) and, where an OpenGL 4.5 device is present, of the GPU compute path
 // (gpu_shade.hpp, docs/gpu.md) for one character and crowds, beside a STREAM-like triad and an
 // FMA-throughput loop measured in the same run, and against ray tracing each frame's visibility
 // with Embree (docs/runtime.md, docs/formats.md "Bench JSON").
@@ -26,14 +26,18 @@
 #include "bench_lit.hpp"
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/isa.hpp"
-#include "zhskin/raycast.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 #ifdef ZHSKIN_HAVE_GL
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/offline/fit_settings.hpp"
 #endif
 
 namespace zhskin::cli {

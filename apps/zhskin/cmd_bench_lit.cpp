@@ -19,13 +19,15 @@
 
 #include <tbb/global_control.h>
 
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/lit_shading.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 #ifdef ZHSKIN_HAVE_GL
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 #endif
 
 namespace zhskin::cli {

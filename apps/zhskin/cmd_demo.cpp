@@ -17,10 +17,14 @@
 #include "command.hpp"
 #include "demo_report.hpp"
 #include "stages.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/holdout.hpp"
 
 namespace {
 

@@ -8,9 +8,9 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin::cli {
 

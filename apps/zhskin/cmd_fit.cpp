@@ -8,8 +8,12 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::cli {
 

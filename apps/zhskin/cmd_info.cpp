@@ -3,7 +3,7 @@
 // (names, durations, key counts, the span of their key times and their keyed ranges, so that
 // several motions in one clip can be found), the bounding box (the bind pose's) and the
 // import warnings. FILE is anything assimp reads or a runtime character file (ZHSKCHAR);
-// --clip adds named sub-clips first (zhskin/sub_clip.hpp).
+// --clip adds named sub-clips first (zhskin/runtime/sub_clip.hpp).
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
@@ -12,9 +12,11 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/sub_clip.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/sub_clip.hpp"
 
 namespace zhskin::cli {
 

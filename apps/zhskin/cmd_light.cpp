@@ -7,9 +7,9 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/lights.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/lights.hpp"
 
 namespace zhskin::cli {
 

@@ -1,7 +1,7 @@
 // zhskin render MODEL -o OUT.png|DIR: pictures of the skinned character with its per-vertex
 // shades (METHOD.md §5 steps 0-5 on the fast CPU path), drawn by OpenGL through EGL
-// (zhskin/gl_render.hpp: skinning in the vertex shader) or, without OpenGL 4.5, by the
-// software rasteriser (zhskin/render.hpp). --frames N: an image sequence over the clip, and
+// (zhskin/gl/gl_render.hpp: skinning in the vertex shader) or, without OpenGL 4.5, by the
+// software rasteriser (zhskin/runtime/software_render.hpp). --frames N: an image sequence over the clip, and
 // an .mp4 when ffmpeg is installed. --compare: unshadowed | zhskin | ray-traced ground truth
 // (METHOD.md §5 integrated per vertex with fresh rays at that pose, eval.hpp) side by side,
 // drawn the same way, with the error numbers under them. docs/rendering.md has the details.
@@ -23,20 +23,22 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/raycast.hpp"
-#include "zhskin/render.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 #ifdef ZHSKIN_HAVE_GL
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gl_render.hpp"
-#if __has_include("zhskin/gpu_shade.hpp")
-#include "zhskin/gpu_shade.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gl_render.hpp"
+#if __has_include("zhskin/gl/gpu_shade.hpp")
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 #define ZHSKIN_RENDER_GPU 1
 #endif
 #endif

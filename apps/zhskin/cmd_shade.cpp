@@ -1,5 +1,5 @@
 // zhskin shade MODEL --time T: every vertex's RGB shade for one pose (METHOD.md §5 steps 0-5,
-// the fast CPU path of runtime_fast.hpp; lobe or SH-target models, linear or pose-code), as CSV
+// the fast CPU path of shade_fast.hpp; lobe or SH-target models, linear or pose-code), as CSV
 // or .npy, in the welded vertex order.
 #include <cmath>
 #include <cstdio>
@@ -11,9 +11,10 @@
 
 #include "command.hpp"
 #include "stages.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/animation.hpp"
 
 namespace zhskin::cli {
 namespace {

@@ -4,8 +4,8 @@
 
 #include "command.hpp"
 #include "view_app.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
 
 namespace zhskin::cli {
 namespace {

@@ -7,8 +7,8 @@
 #include <iostream>
 
 #include "command.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/progress.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/progress.hpp"
 
 namespace zhskin::cli {
 

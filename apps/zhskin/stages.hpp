@@ -5,12 +5,13 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/eval_lighting.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/lights.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/eval_lighting.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/lights.hpp"
+#include "zhskin/runtime/software_render.hpp"
 
 namespace zhskin::cli {
 
@@ -28,7 +29,7 @@ struct BakeSummary {
   std::size_t frames = 0, vertices = 0, resumed_frames = 0;
   double rays_per_second = 0;
 };
-// zhskin bake: loads the character, adds the --clip sub-clips (zhskin/sub_clip.hpp; with
+// zhskin bake: loads the character, adds the --clip sub-clips (zhskin/runtime/sub_clip.hpp; with
 // sub-clips and no animations named, the sub-clips alone are baked), bakes (threads = 0: all
 // cores), writes output atomically (checkpointing to output.partial, resuming from it when
 // asked).
@@ -50,7 +51,7 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
 // bake), ray-cast, side by side. front: view axis (0 auto, ±1..±3).
 void run_ambient(const std::string& bake_path, const std::string& png, std::vector<int> frames, int size, int front);
 
-// zhskin eval (cmd_eval.cpp): evaluates MODEL against BAKE (zhskin/eval.hpp): refits the
+// zhskin eval (cmd_eval.cpp): evaluates MODEL against BAKE (zhskin/offline/eval.hpp): refits the
 // comparison methods, ray-traces ground truth at up to shading_frames held-out frames with
 // `rays` rays per vertex and kernel; env "" = Blender's forest.exr; json / plots "" = none.
 // Prints the error table unless quiet; returns it (Markdown) with the model size and time.

@@ -17,14 +17,14 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/error.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/raycast.hpp"
-#include "zhskin/render.hpp"
-#include "zhskin/runtime.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 #ifdef ZHSKIN_HAVE_VIEWER
 #include <epoxy/gl.h>
@@ -34,9 +34,11 @@
 #include <backends/imgui_impl_opengl3.h>
 #include <imgui.h>
 
-#include "zhskin/gl_render.hpp"
-#if __has_include("zhskin/gpu_shade.hpp")
-#include "zhskin/gpu_shade.hpp"
+#include "zhskin/gl/gl_render.hpp"
+#if __has_include("zhskin/gl/gpu_shade.hpp")
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 #define ZHSKIN_VIEW_GPU 1
 #endif
 #endif

@@ -18,8 +18,8 @@
 
 #include <tbb/global_control.h>
 
-#include "zhskin/character.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/model.hpp"
 
 // A Pose (std::vector<Transform>) is a Python class of its own, passed by reference, never
 // converted to a list (so shading a pose costs no conversion).

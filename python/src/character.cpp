@@ -1,10 +1,14 @@
-// Characters, clips and poses (zhskin/character.hpp, character_import.hpp, sub_clip.hpp).
+// Characters, clips and poses (zhskin/runtime/character.hpp, import.hpp, sub_clip.hpp).
 #include <cmath>
 
 #include "bindings.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sub_clip.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sub_clip.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::python {
 namespace {
@@ -92,7 +96,7 @@ void bind_character(py::module_& m) {
 
   py::class_<Character>(m, "Character",
                         "A skinned, animated character: one welded mesh, its skeleton and its clips "
-                        "(zhskin/character.hpp). Arrays are read-only views.")
+                        "(zhskin/runtime/character.hpp). Arrays are read-only views.")
       .def_readonly("name", &Character::name)
       .def_property_readonly("vertex_count", &Character::vertex_count)
       .def_property_readonly("triangle_count", &Character::triangle_count)

@@ -1,7 +1,7 @@
 // import zhskin (docs/python.md): the extension module zhskin._zhskin, re-exported by the
 // package's __init__.py.
 #include "bindings.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 PYBIND11_MODULE(_zhskin, m) {
   namespace py = pybind11;

@@ -1,4 +1,4 @@
-// The offline pipeline from Python: bake (zhskin/bake.hpp), fit (fit.hpp), the model
+// The offline pipeline from Python: bake (zhskin/offline/bake.hpp), fit (fit.hpp), the model
 // (model.hpp), evaluate (eval.hpp). The long calls release the GIL; their progress bars are
 // drawn only with progress=True.
 #include <unistd.h>
@@ -7,13 +7,17 @@
 #include <filesystem>
 
 #include "bindings.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/eval_lighting.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/lighting.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/offline/eval_lighting.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::python {
 
@@ -257,7 +261,7 @@ py::object pose_kinds(const Bake& b) {
 
 void bind_pipeline(py::module_& m) {
   py::class_<Bake>(m, "Bake",
-                   "Baked SH visibility over a character's frames (zhskin/bake.hpp). Arrays are read-only views "
+                   "Baked SH visibility over a character's frames (zhskin/offline/bake.hpp). Arrays are read-only views "
                    "of the bake's own memory.")
       .def_static("load", [](const FilePath& path) {
         py::gil_scoped_release nogil;
@@ -338,7 +342,7 @@ void bind_pipeline(py::module_& m) {
   m.def("shipped_bake_settings", [] { return bake_settings_dict(shipped_bake_settings()); },
         "zhskin bake's defaults, as bake()'s keyword arguments");
 
-  py::class_<Model>(m, "Model", "A fitted pose model (zhskin/model.hpp): linear or pose code, lobes or SH targets.")
+  py::class_<Model>(m, "Model", "A fitted pose model (zhskin/runtime/model.hpp): linear or pose code, lobes or SH targets.")
       .def_static("load", [](const FilePath& path) {
         py::gil_scoped_release nogil;
         Model out;

@@ -1,16 +1,18 @@
-// The runtime from Python: lighting, BRDFs, SH, and the fast CPU shading (zhskin/runtime_fast.hpp).
+// The runtime from Python: lighting, BRDFs, SH, and the fast CPU shading (zhskin/runtime/shade_fast.hpp).
 #include <chrono>
 #include <cstring>
 #include <memory>
 #include <mutex>
 
 #include "bindings.hpp"
-#include "zhskin/brdf.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/render.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::python {
 namespace {
@@ -118,7 +120,7 @@ const char* mode_name(BrdfMode m) {
 
 void bind_shading(py::module_& m) {
   py::class_<Brdf>(m, "Brdf",
-                   "A shading mode with its 16x16 operator built once (zhskin/runtime.hpp). Brdf('phong:32') "
+                   "A shading mode with its 16x16 operator built once (zhskin/runtime/shade_reference.hpp). Brdf('phong:32') "
                    "parses the CLI's --brdf text; ShadeEngine.shade takes either.")
       .def(py::init(&parse_brdf), py::arg("spec"))
       .def_readonly("spec", &Brdf::spec)
@@ -164,7 +166,7 @@ void bind_shading(py::module_& m) {
         "An eye framing the rest pose from that direction (zhskin shade's default camera)");
 
   py::class_<Engine>(m, "ShadeEngine",
-                     "The fast CPU shading of a model (SIMD + threads; zhskin/runtime_fast.hpp): build once, "
+                     "The fast CPU shading of a model (SIMD + threads; zhskin/runtime/shade_fast.hpp): build once, "
                      "shade every frame. Keeps the model alive.")
       .def(py::init<const Model&>(), py::arg("model"), py::keep_alive<1, 2>())
       .def_property_readonly("vertex_count", [](const Engine& e) { return e.engine.vertex_count(); })

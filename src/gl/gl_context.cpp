@@ -1,14 +1,14 @@
 // Headless EGL context creation: device platform first (NVIDIA, Mesa with a render node),
 // then Mesa's surfaceless platform, then the default display. OpenGL 4.5 core, no surface
 // (EGL_KHR_surfaceless_context).
-#include "zhskin/gl_context.hpp"
+#include "zhskin/gl/gl_context.hpp"
 
 #include <epoxy/egl.h>
 #include <epoxy/gl.h>
 
 #include <vector>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin::gl {
 

@@ -5,7 +5,7 @@
 #include <cstring>
 #include <vector>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin::gl::detail {
 

@@ -1,7 +1,7 @@
-// OpenGL drawing of a skinned character with per-vertex shades (zhskin/gl_render.hpp):
+// OpenGL drawing of a skinned character with per-vertex shades (zhskin/gl/gl_render.hpp):
 // skinning in the vertex shader from shader storage buffers, tone mapping in the fragment
 // shader, reversed-Z depth, MSAA offscreen targets.
-#include "zhskin/gl_render.hpp"
+#include "zhskin/gl/gl_render.hpp"
 
 #include <epoxy/gl.h>
 
@@ -11,7 +11,8 @@
 #include <string>
 
 #include "gl_program.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/animation.hpp"
 
 namespace zhskin::gl {
 namespace {

@@ -1,6 +1,6 @@
-// GpuShadeEngine (zhskin/gpu_shade.hpp): the buffers, the two compute programs and the per-frame
+// GpuShadeEngine (zhskin/gl/gpu_shade.hpp): the buffers, the two compute programs and the per-frame
 // uploads and dispatches of the GPU shading path. docs/gpu.md describes it.
-#include "zhskin/gpu_shade.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
 
 #include <epoxy/gl.h>
 
@@ -9,7 +9,10 @@
 
 #include "gl_program.hpp"
 #include "gpu_shade_detail.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::gl {
 

@@ -1,4 +1,4 @@
-// Internals of the GPU shading path (zhskin/gpu_shade.hpp): the per-frame constant block shared
+// Internals of the GPU shading path (zhskin/gl/gpu_shade.hpp): the per-frame constant block shared
 // by the C++ side and the shaders, and the GLSL sources.
 #pragma once
 
@@ -7,12 +7,12 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 namespace zhskin::gl::detail {
 
 // Offsets (in floats) into the per-frame constant buffer (binding kBindConsts), from the CPU
-// path's fast::FrameConsts (runtime_fast.hpp): the |m| blocks of M (row-major), band-0 lighting, the zonal
+// path's fast::FrameConsts (shade_fast.hpp): the |m| blocks of M (row-major), band-0 lighting, the zonal
 // weights w^c_lk ([channel][axis]), the fixed axes u_k ([axis][xyz]), the translucency back
 // coefficients ([channel][16]: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)), the eye,
 // the unoccluded-hemisphere lobe g (shadows off), and Y_2(U)⁻¹, Y_3(U)⁻¹ (row-major: SH band ->
@@ -21,7 +21,7 @@ inline constexpr int kConstM0 = 0, kConstM1 = 16, kConstM2 = 25, kConstM3 = 29, 
                      kConstW2 = 42, kConstW3 = 57, kConstU1 = 78, kConstU2 = 87, kConstU3 = 102, kConstBack = 123,
                      kConstEye = 171, kConstHemi = 174, kConstInv2 = 178, kConstInv3 = 203, kConstCount = 252;
 
-// The lit modes' part of the same buffer (FastLitFrame, runtime_fast.hpp; the CPU path's
+// The lit modes' part of the same buffer (FastLitFrame, shade_fast.hpp; the CPU path's
 // fast::LitConsts, src/runtime/shade_kernels.hpp), after kConstCount: ρ's α and (α+1)/(2π)
 // (diffuse and translucency α = 1), τ (0 unless translucency), the light count and the prefilter
 // level count (int bits), S(1)'s open_t[4] (t = √(4π) M e_0 at l(l+1)), rotationᵀ (world -> map,

@@ -1,5 +1,5 @@
 // Per-frame constants of the GPU shading pass (gpu_shade_detail.hpp): the CPU fast path's own
-// (fast::make_consts, runtime_fast.hpp: the M_α / M_ρ blocks of METHOD.md §5 step 4, the zonal
+// (fast::make_consts, shade_fast.hpp: the M_α / M_ρ blocks of METHOD.md §5 step 4, the zonal
 // weights of the lighting for step 5, the §6 back term) packed into the shader's float buffer,
 // with the fixed zonal axes and Y_l(U)⁻¹ of sh_axes.hpp; a lit frame's part from gpu_shade_lit.cpp.
 //
@@ -10,9 +10,9 @@
 #include <algorithm>
 
 #include "gpu_shade_detail.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime.hpp"
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
 
 namespace zhskin::gl::detail {
 namespace {

@@ -1,4 +1,4 @@
-// The lit modes on the GPU (FastLitFrame, runtime_fast.hpp; docs/lighting.md §8, docs/gpu.md):
+// The lit modes on the GPU (FastLitFrame, shade_fast.hpp; docs/lighting.md §8, docs/gpu.md):
 // the per-frame constants (the CPU path's own fast::make_lit_consts, so the validation, the
 // chain's level weights and the kernel are the CPU's) packed after the SH constants, and the
 // GLSL that evaluates shade_lit_lanes.inl's formulas per invocation after step 5
@@ -13,7 +13,7 @@
 
 #include "../runtime/shade_kernels.hpp"
 #include "gpu_shade_detail.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin::gl::detail {
 namespace {

@@ -7,8 +7,8 @@
 #include <string>
 
 #include "gpu_shade_detail.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin::gl::detail {
 namespace {

@@ -1,6 +1,6 @@
-// The distributed bake (zhskin/bake_mpi.hpp): frames dealt round-robin to the ranks, part
+// The distributed bake (zhskin/mpi/bake_mpi.hpp): frames dealt round-robin to the ranks, part
 // files per rank, rank 0 gathers and writes the bake file.
-#include "zhskin/bake_mpi.hpp"
+#include "zhskin/mpi/bake_mpi.hpp"
 
 #include <mpi.h>
 #include <unistd.h>
@@ -14,7 +14,8 @@
 #include <thread>
 
 #include "bake_checkpoint.hpp"  // src/offline: bake_fingerprint, BakeCheckpoint
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::mpi {
 namespace {

@@ -1,11 +1,11 @@
-// MPI start-up and the collective error handling of distributed bakes (zhskin/bake_mpi.hpp).
+// MPI start-up and the collective error handling of distributed bakes (zhskin/mpi/bake_mpi.hpp).
 #include <mpi.h>
 
 #include <algorithm>
 #include <string>
 
-#include "zhskin/bake_mpi.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/mpi/bake_mpi.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin::mpi {
 

@@ -1,5 +1,5 @@
 // The visibility bake: ray-cast SH visibility per vertex and frame (METHOD.md §2).
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
@@ -14,10 +14,13 @@
 
 #include "bake_checkpoint.hpp"
 #include "bake_kernel.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/progress.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/progress.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

@@ -5,10 +5,12 @@
 #include <cstdlib>
 
 #include "bake_kernel.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/progress.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/progress.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

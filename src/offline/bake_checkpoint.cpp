@@ -8,8 +8,10 @@
 #include <cstring>
 #include <filesystem>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

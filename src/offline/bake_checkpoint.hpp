@@ -7,8 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 

@@ -4,10 +4,13 @@
 #include <cstring>
 
 #include "bake_checkpoint.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 

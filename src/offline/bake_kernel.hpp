@@ -13,8 +13,9 @@
 #include <memory>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 class RayScene;

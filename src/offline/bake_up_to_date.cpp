@@ -1,9 +1,9 @@
-// bake_up_to_date (zhskin/bake_batch.hpp): an existing bake file against the job it should hold.
+// bake_up_to_date (zhskin/offline/bake_up_to_date.hpp): an existing bake file against the job it should hold.
 #include <filesystem>
 
 #include "bake_checkpoint.hpp"
-#include "zhskin/bake_batch.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/offline/bake_up_to_date.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

@@ -1,5 +1,5 @@
 // The evaluation: comparison methods, visibility and shading errors (METHOD.md §5-§7).
-#include "zhskin/eval.hpp"
+#include "zhskin/offline/eval.hpp"
 
 #include <algorithm>
 #include <array>
@@ -8,8 +8,16 @@
 #include <cstdio>
 #include <functional>
 
-#include "zhskin/error.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/ridge.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/fit.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,5 +1,5 @@
 // The shading modes against the full-map truth (eval_lighting.hpp, docs/lighting.md §6).
-#include "zhskin/eval_lighting.hpp"
+#include "zhskin/offline/eval_lighting.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -9,11 +9,13 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "zhskin/error.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/lit_shading.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/measures.hpp"
 
 namespace zhskin {
 namespace {

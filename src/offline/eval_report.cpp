@@ -6,9 +6,10 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/offline/measures.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,11 +1,12 @@
 // Shading of an SH visibility vector (METHOD.md §5 steps 2-5, §6) for the evaluation's methods
 // whose prediction is 16 coefficients rather than lobes (sh_linear, mean, unshadowed, ...): the
-// runtime's one implementation (shade_sh_mesh_reference, runtime.hpp) with the method's operator.
+// runtime's one implementation (shade_sh_mesh_reference, shade_reference.hpp) with the method's operator.
 #include <array>
 #include <cmath>
 
-#include "zhskin/eval.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 namespace {

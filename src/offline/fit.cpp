@@ -1,6 +1,11 @@
 // Fit: per-frame ZH lobes over a bake, then the ridge-regularised linear pose model
 // (METHOD.md §3, §4).
-#include "zhskin/fit.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/ridge.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -14,8 +19,9 @@
 #include <numeric>
 #include <set>
 
-#include "zhskin/error.hpp"
-#include "zhskin/progress.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/progress.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

@@ -11,9 +11,12 @@
 #include <chrono>
 #include <limits>
 
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/pca.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/pca.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

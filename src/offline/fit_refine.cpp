@@ -6,7 +6,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/fit.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
 
 namespace zhskin {
 

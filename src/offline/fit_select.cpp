@@ -12,8 +12,8 @@
 #include <cmath>
 #include <limits>
 
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/ridge.hpp"
 
 namespace zhskin {
 

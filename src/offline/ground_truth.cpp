@@ -7,9 +7,10 @@
 #include <limits>
 #include <optional>
 
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,13 +1,13 @@
 // The hold-out split (holdout.hpp): one parser for bake, fit and eval.
-#include "zhskin/holdout.hpp"
+#include "zhskin/offline/holdout.hpp"
 
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <map>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,5 +1,5 @@
 // Import of skinned, animated meshes through assimp into the runtime Character
-// (zhskin/character_import.hpp; docs/characters.md, "Import").
+// (zhskin/offline/import.hpp; docs/characters.md, "Import").
 //
 // The isolation of the import from hostile files (a forked child, a large stack) is in
 // import_isolated.cpp.
@@ -27,9 +27,10 @@
 #include <unordered_map>
 
 #include "import_isolated.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
 
 namespace zhskin {
 

@@ -15,8 +15,9 @@
 #include <exception>
 #include <fcntl.h>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
 
 namespace zhskin::import_detail {
 

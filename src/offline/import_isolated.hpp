@@ -7,7 +7,7 @@
 #include <functional>
 #include <string>
 
-#include "zhskin/character_import.hpp"
+#include "zhskin/offline/import.hpp"
 
 namespace zhskin::import_detail {
 

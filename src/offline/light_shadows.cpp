@@ -1,5 +1,5 @@
 // Shadow rays for the dominant lights (light_shadows.hpp, docs/lighting.md §5).
-#include "zhskin/light_shadows.hpp"
+#include "zhskin/offline/light_shadows.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -9,7 +9,8 @@
 #include <cmath>
 #include <limits>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 namespace {

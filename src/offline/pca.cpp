@@ -1,5 +1,5 @@
 // Principal components of a large target matrix by the randomised range finder (pca.hpp).
-#include "zhskin/pca.hpp"
+#include "zhskin/offline/pca.hpp"
 
 #include <tbb/parallel_for.h>
 
@@ -8,7 +8,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,5 +1,5 @@
 // Pose code training helpers shared by the MLP and the kernel trainers (pose_code_fit.hpp).
-#include "zhskin/pose_code_fit.hpp"
+#include "zhskin/offline/pose_code_fit.hpp"
 
 #include <tbb/parallel_for.h>
 
@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "pose_code_support.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

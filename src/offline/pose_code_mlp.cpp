@@ -7,9 +7,9 @@
 #include <numeric>
 
 #include "pose_code_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/pose_code_fit.hpp"
-#include "zhskin/progress.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/pose_code_fit.hpp"
+#include "zhskin/offline/progress.hpp"
 
 namespace zhskin {
 

@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "zhskin/pose_code.hpp"
+#include "zhskin/runtime/pose_code.hpp"
 
 namespace zhskin {
 

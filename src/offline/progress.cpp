@@ -1,4 +1,4 @@
-#include "zhskin/progress.hpp"
+#include "zhskin/offline/progress.hpp"
 
 #include <unistd.h>
 

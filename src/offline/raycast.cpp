@@ -1,5 +1,5 @@
 // Embree 3 scene of one posed triangle mesh.
-#include "zhskin/raycast.hpp"
+#include "zhskin/offline/raycast.hpp"
 
 #include <embree3/rtcore.h>
 
@@ -9,7 +9,7 @@
 #include <mutex>
 #include <string>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

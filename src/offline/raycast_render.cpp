@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "zhskin/raycast.hpp"
+#include "zhskin/offline/raycast.hpp"
 
 namespace zhskin {
 

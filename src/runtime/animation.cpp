@@ -1,9 +1,10 @@
-// Animation sampling and joint matrices (zhskin/character.hpp, docs/characters.md).
+// Animation sampling and joint matrices (zhskin/runtime/character.hpp, docs/characters.md).
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

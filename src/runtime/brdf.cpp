@@ -1,7 +1,7 @@
 // BrdfOperator: storage, element access and the sparse applies (METHOD.md §5 step 4).
 // Every 1D-kernel operator is one symmetric block per |m| over bands l = |m|..3,
-// shared by +m and -m; see include/zhskin/brdf.hpp and docs/brdf.md.
-#include "zhskin/brdf.hpp"
+// shared by +m and -m; see include/zhskin/runtime/brdf.hpp and docs/brdf.md.
+#include "zhskin/runtime/brdf.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -9,7 +9,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

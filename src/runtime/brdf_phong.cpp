@@ -13,8 +13,8 @@
 #include <mutex>
 #include <numbers>
 
-#include "zhskin/brdf.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace detail {

@@ -8,9 +8,9 @@
 #include <sstream>
 #include <vector>
 
-#include "zhskin/brdf.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,12 +1,12 @@
-// Runtime character: transforms, validation, look-ups (zhskin/character.hpp).
-#include "zhskin/character.hpp"
+// Runtime character: transforms, validation, look-ups (zhskin/runtime/character.hpp).
+#include "zhskin/runtime/character.hpp"
 
 #include <algorithm>
 #include <Eigen/SVD>
 #include <cmath>
 
-#include "zhskin/error.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 

@@ -4,9 +4,11 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 

@@ -5,8 +5,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

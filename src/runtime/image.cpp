@@ -1,11 +1,11 @@
-#include "zhskin/image.hpp"
+#include "zhskin/runtime/image.hpp"
 
 #include <stb/stb_image_write.h>
 
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin {
 

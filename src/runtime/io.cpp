@@ -1,4 +1,4 @@
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/io.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>

@@ -1,10 +1,10 @@
-// Run-time ISA selection (zhskin/isa.hpp).
-#include "zhskin/isa.hpp"
+// Run-time ISA selection (zhskin/runtime/isa.hpp).
+#include "zhskin/runtime/isa.hpp"
 
 #include <cstdlib>
 #include <string>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

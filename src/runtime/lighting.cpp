@@ -1,5 +1,5 @@
 // Environment maps and their SH projection (METHOD.md §1, DEVELOPERS.md lighting).
-#include "zhskin/lighting.hpp"
+#include "zhskin/runtime/lighting.hpp"
 
 #include <stb/stb_image.h>
 #include <ImfRgbaFile.h>
@@ -15,8 +15,8 @@
 #include <filesystem>
 #include <map>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin {
 namespace {

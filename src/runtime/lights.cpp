@@ -1,11 +1,11 @@
 // Dominant lights of an environment map and its residual (lights.hpp, docs/lighting.md).
-#include "zhskin/lights.hpp"
+#include "zhskin/runtime/lights.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <queue>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

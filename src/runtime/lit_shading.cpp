@@ -1,5 +1,5 @@
 // Shading modes sh, lights and hybrid: the double reference (lit_shading.hpp, docs/lighting.md).
-#include "zhskin/lit_shading.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -7,7 +7,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,5 +1,5 @@
 // The pose model: synthesis (METHOD.md §5 step 1) and the model file.
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/model.hpp"
 
 #include <immintrin.h>
 
@@ -8,8 +8,10 @@
 #include <cstring>
 #include <filesystem>
 
-#include "zhskin/error.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 

@@ -1,5 +1,5 @@
 // The pose code g (pose_code.hpp, METHOD.md §4): evaluation and its file form.
-#include "zhskin/pose_code.hpp"
+#include "zhskin/runtime/pose_code.hpp"
 
 #include <algorithm>
 #include <bit>
@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <cstring>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,5 +1,5 @@
 // Environment maps prefiltered by a 1D kernel (prefilter.hpp, docs/lighting.md §3).
-#include "zhskin/prefilter.hpp"
+#include "zhskin/runtime/prefilter.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -7,7 +7,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,11 +1,12 @@
-// Procedural characters for tests and examples (zhskin/character.hpp): the two-bone
+// Procedural characters for tests and examples (zhskin/runtime/character.hpp): the two-bone
 // bending tube above a plane, and the closed box with a closed cavity.
 #include <algorithm>
 #include <cmath>
 #include <utility>
 
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

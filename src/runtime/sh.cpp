@@ -1,6 +1,6 @@
 // Spherical harmonics, 16 coefficients (bands 0..3): evaluation, rotation, quadrature.
 // METHOD.md §1 and §9.
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <string>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

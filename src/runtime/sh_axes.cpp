@@ -1,5 +1,5 @@
 // The fixed axes of the zonal factorisation of SH lighting (sh_axes.hpp).
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
 
 #include <Eigen/LU>
 #include <Eigen/SVD>

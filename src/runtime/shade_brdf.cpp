@@ -1,10 +1,10 @@
-// Shading modes (runtime.hpp): the Brdf factories and the text syntax shared by the CLI.
+// Shading modes (shade_reference.hpp): the Brdf factories and the text syntax shared by the CLI.
 #include <charconv>
 #include <cmath>
 #include <string_view>
 
-#include "zhskin/error.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,4 +1,4 @@
-// The fast float shading (runtime_fast.hpp, docs/runtime.md): the tables built once per model,
+// The fast float shading (shade_fast.hpp, docs/runtime.md): the tables built once per model,
 // storage and ISA, the frame entry points and the fixed split over threads. The per-ISA kernels of
 // steps 0-5 are kernels/shade_kernels.cpp.
 #include <immintrin.h>
@@ -15,9 +15,12 @@
 #include <tbb/task_arena.h>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 

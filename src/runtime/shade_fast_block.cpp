@@ -1,12 +1,12 @@
-// The per-frame constants of the fast CPU shading (runtime_fast.hpp, shared with the GPU engine),
+// The per-frame constants of the fast CPU shading (shade_fast.hpp, shared with the GPU engine),
 // the zonal tables and the conversion of SH rows to zonal weights; the per-ISA kernels that use them
 // are kernels/shade_kernels.cpp.
 #include <algorithm>
 #include <cmath>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh_axes.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
 
 namespace zhskin::fast {
 

@@ -11,8 +11,9 @@
 #include <tbb/parallel_for.h>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 namespace {

@@ -1,11 +1,11 @@
-// The lit modes' per-frame constants of the fast CPU shading (FastLitFrame, runtime_fast.hpp;
+// The lit modes' per-frame constants of the fast CPU shading (FastLitFrame, shade_fast.hpp;
 // docs/lighting.md §8): validated once per frame, nothing allocated (errors aside). The lanes that
 // use them are kernels/shade_lit_lanes.inl.
 #include <algorithm>
 #include <cmath>
 
 #include "shade_kernels.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin::fast {
 namespace {

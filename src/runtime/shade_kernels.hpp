@@ -11,9 +11,10 @@
 #include <new>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/isa.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 namespace zhskin::fast {
 
@@ -87,7 +88,7 @@ inline std::size_t row_layout_index(std::size_t block_base, std::size_t rows, in
   return block_base + (std::size_t(q0) * rows + row * nq + std::size_t(q - q0)) * W + std::size_t(lane);
 }
 
-// The lit modes' per-frame constants (FastLitFrame, runtime_fast.hpp; shade_fast_lit.cpp builds
+// The lit modes' per-frame constants (FastLitFrame, shade_fast.hpp; shade_fast_lit.cpp builds
 // them): the light terms' kernel, the lights and their pieces, the prefiltered residual's levels.
 struct LitLevel {
   const float* rgb = nullptr;  // PrefilteredEnvironment::map: width × height × 3

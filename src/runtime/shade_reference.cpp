@@ -1,5 +1,5 @@
 // The scalar double-precision reference shading, METHOD.md §5 steps 0-5 and §6
-// (runtime.hpp, docs/shading.md). Correct first: no clamping anywhere, every step validated.
+// (shade_reference.hpp, docs/shading.md). Correct first: no clamping anywhere, every step validated.
 #include <Eigen/Geometry>
 #include <cmath>
 #include <mutex>
@@ -8,8 +8,11 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "zhskin/error.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

@@ -4,7 +4,7 @@
 #include <algorithm>
 
 #include "shade_kernels.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin::fast {
 

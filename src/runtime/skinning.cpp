@@ -1,5 +1,5 @@
 // Linear blend skinning of positions, normals and rest tangents into the per-vertex
-// frames F = [t b n] (METHOD.md §2, §5 step 0; zhskin/character.hpp).
+// frames F = [t b n] (METHOD.md §2, §5 step 0; zhskin/runtime/character.hpp).
 //
 // Skinner: single precision, vertices in blocks of 8 lanes (structure of arrays: one
 // AVX2 register per attribute, with a portable scalar fallback), a fixed k influences
@@ -16,9 +16,11 @@
 #include <array>
 #include <cmath>
 
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 

@@ -1,11 +1,11 @@
-// Tiny software rasteriser (zhskin/render.hpp): edge functions at pixel centres, a
+// Tiny software rasteriser (zhskin/runtime/software_render.hpp): edge functions at pixel centres, a
 // z-buffer of view distances, perspective-correct Gouraud colours.
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
-#include "zhskin/error.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/software_render.hpp"
 
 namespace zhskin {
 
@@ -120,7 +120,7 @@ void write_png(const std::string& path, int width, int height, const std::vector
                    std::to_string(height) + " RGB image");
   ImageRGB8 img(width, height);
   img.rgb = rgb;
-  write_png(path, img);  // zhskin/image.hpp: stbi_write_png_to_func + write_file_atomic
+  write_png(path, img);  // zhskin/runtime/image.hpp: stbi_write_png_to_func + write_file_atomic
 }
 
 }  // namespace zhskin

@@ -1,5 +1,5 @@
-// Named sub-clips and the key ranges of a clip (zhskin/sub_clip.hpp, docs/characters.md).
-#include "zhskin/sub_clip.hpp"
+// Named sub-clips and the key ranges of a clip (zhskin/runtime/sub_clip.hpp, docs/characters.md).
+#include "zhskin/runtime/sub_clip.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -7,7 +7,8 @@
 #include <cstdlib>
 #include <cstdio>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/animation.hpp"
 
 namespace zhskin {
 

@@ -1,11 +1,12 @@
 // Synthetic pose models (synthetic_model.hpp).
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
 
 #include <cmath>
 #include <random>
 
-#include "zhskin/error.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 namespace {

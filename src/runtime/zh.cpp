@@ -1,13 +1,13 @@
 // ZH lobes: ZH -> SH, evaluation, canonicalisation, flat encodings (METHOD.md §3).
 // The fit is in zh_fit.cpp.
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 namespace {

@@ -19,8 +19,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
-#include "zhskin/error.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin {
 namespace {

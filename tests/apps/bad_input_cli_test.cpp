@@ -17,10 +17,12 @@
 #include <limits>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/model.hpp"
 
 using namespace zhskin;
 namespace fs = std::filesystem;

@@ -21,8 +21,9 @@
 #include <thread>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/character.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 namespace fs = std::filesystem;

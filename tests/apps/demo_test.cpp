@@ -15,9 +15,10 @@
 #include <stb/stb_image.h>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/character.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 namespace fs = std::filesystem;

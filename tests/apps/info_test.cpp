@@ -7,7 +7,9 @@
 #include <set>
 
 #include "test_support.hpp"
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using zhskin::test::cli_path;
 using zhskin::test::run_command;

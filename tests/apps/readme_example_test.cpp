@@ -8,11 +8,14 @@
 #include <sstream>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

@@ -16,12 +16,15 @@
 
 #include "fitted_tube.hpp"
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 using zhskin::test::cli_path;
@@ -121,7 +124,7 @@ std::string directional_map(const Eigen::Vector3d& l) {
   return path;
 }
 
-// Pixel of a world point for render.hpp's camera conventions (look-at, vertical fov, aspect),
+// Pixel of a world point for software_render.hpp's camera conventions (look-at, vertical fov, aspect),
 // computed here independently of the renderer.
 Eigen::Vector2d project(const Camera& c, const Eigen::Vector3d& p, int w, int h) {
   const Eigen::Vector3d f = (c.target - c.eye).normalized(), r = f.cross(c.up).normalized(), u = r.cross(f);

@@ -11,14 +11,19 @@
 
 #include "shading_cases.hpp"
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/raycast.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 using zhskin::test::cli_path;

@@ -13,8 +13,8 @@
 #include <string>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/model.hpp"
 
 using zhskin::test::cli_path;
 using zhskin::test::run_command;

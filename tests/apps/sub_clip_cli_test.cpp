@@ -11,9 +11,10 @@
 
 #include "test_support.hpp"
 #include "two_motions.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/model.hpp"
 
 using namespace zhskin;
 namespace fs = std::filesystem;

@@ -13,10 +13,10 @@
 
 #include "fitted_tube.hpp"
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/model.hpp"
 
 using namespace zhskin;
 using zhskin::test::cli_path;

@@ -1,4 +1,4 @@
-#include <zhskin/sh.hpp>
+#include <zhskin/runtime/sh.hpp>
 
 #include <cmath>
 #include <cstdio>

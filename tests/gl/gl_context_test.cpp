@@ -2,7 +2,7 @@
 #include <epoxy/gl.h>
 #include <gtest/gtest.h>
 
-#include "zhskin/gl_context.hpp"
+#include "zhskin/gl/gl_context.hpp"
 
 namespace zhskin::gl {
 namespace {

@@ -7,7 +7,7 @@
 #include <algorithm>
 
 #include "test_support.hpp"
-#include "zhskin/gl_context.hpp"
+#include "zhskin/gl/gl_context.hpp"
 
 namespace zhskin::gl {
 namespace {

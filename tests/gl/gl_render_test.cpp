@@ -1,4 +1,4 @@
-// The OpenGL renderer (zhskin/gl_render.hpp) on the headless context (llvmpipe here):
+// The OpenGL renderer (zhskin/gl/gl_render.hpp) on the headless context (llvmpipe here):
 // skinning in the vertex shader against the CPU skinner drawn by the software rasteriser,
 // the tone map against image.hpp's tonemap_rgb, and a procedural character under a
 // directional light whose per-vertex shades come from brute-force ray casting in this test
@@ -13,11 +13,14 @@
 #include <string>
 
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gl_render.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gl_render.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::gl {
 namespace {

@@ -1,4 +1,4 @@
-// The GPU path's lit modes (FastLitFrame, runtime_fast.hpp: lights and hybrid; docs/lighting.md
+// The GPU path's lit modes (FastLitFrame, shade_fast.hpp: lights and hybrid; docs/lighting.md
 // §8, docs/gpu.md) against the CPU fast path's (itself tested against shade_lit_reference, which
 // is tested against quadrature: tests/runtime/shade_fast_lit_test.cpp, lit_shading_test.cpp), on
 // whatever OpenGL 4.5 device EGL offers (Mesa llvmpipe in CI): Phong on and between the chain's
@@ -15,11 +15,13 @@
 #include "env_maps.hpp"
 #include "shading_cases.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 using zhskin::gl::GpuShadeEngine;

@@ -1,5 +1,5 @@
-// The GPU shading path (zhskin/gpu_shade.hpp) on whatever OpenGL 4.5 device EGL offers (Mesa
-// llvmpipe in CI) against the CPU fast path ShadeEngine (runtime_fast.hpp, itself tested against
+// The GPU shading path (zhskin/gl/gpu_shade.hpp) on whatever OpenGL 4.5 device EGL offers (Mesa
+// llvmpipe in CI) against the CPU fast path ShadeEngine (shade_fast.hpp, itself tested against
 // quadrature and the double reference) and, for a subset, against the scalar double reference
 // shade_reference (the lit modes: gpu_shade_lit_test.cpp): every BRDF mode (Phong at several α,
 // diffuse, translucency, a 1D kernel about r and about n, a kernel table loaded from a file,
@@ -17,11 +17,15 @@
 
 #include "shading_cases.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/gl_context.hpp"
-#include "zhskin/gpu_shade.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/gl/gl_context.hpp"
+#include "zhskin/gl/gpu_shade.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 using zhskin::gl::GpuShadeEngine;

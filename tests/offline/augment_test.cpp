@@ -10,11 +10,16 @@
 #include <random>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/io.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

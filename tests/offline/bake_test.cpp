@@ -1,6 +1,6 @@
 // The visibility bake against closed forms (hemisphere vectors, a closed cavity) and an
 // independent Monte Carlo integrator; determinism across threads and resume.
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -11,8 +11,11 @@
 #include <random>
 
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

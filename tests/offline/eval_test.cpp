@@ -1,4 +1,4 @@
-// The evaluation (zhskin/eval.hpp): the SH-visibility shader against the runtime reference
+// The evaluation (zhskin/offline/eval.hpp): the SH-visibility shader against the runtime reference
 // shading, the eval JSON's keys on a small procedural bake, and bad input.
 #include <gtest/gtest.h>
 
@@ -7,8 +7,13 @@
 #include <random>
 
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/fit.hpp"
 
 using namespace zhskin;
 

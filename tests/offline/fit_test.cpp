@@ -1,6 +1,11 @@
 // The fit: hold-out splits, ridge selection, recovery of a planted linear model, the model
 // file, and the multi-lobe ordering on a real bake of the procedural tube.
-#include "zhskin/fit.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/ridge.hpp"
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -10,7 +15,10 @@
 #include <random>
 
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

@@ -13,8 +13,8 @@
 #include <map>
 
 #include "test_support.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/io.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/io.hpp"
 
 // Each harness defines LLVMFuzzerTestOneInput; renamed here, one function per target.
 #define LLVMFuzzerTestOneInput fuzz_character_input

@@ -1,4 +1,4 @@
-// The ground-truth integrator (zhskin/eval.hpp) against closed forms on the procedural tube,
+// The ground-truth integrator (zhskin/offline/eval.hpp) against closed forms on the procedural tube,
 // against the bake's cosine-weighted visibility, and its noise as the ray count grows.
 #include <gtest/gtest.h>
 
@@ -6,11 +6,14 @@
 #include <cmath>
 #include <cstdio>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval.hpp"
-#include "zhskin/raycast.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/offline/raycast.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

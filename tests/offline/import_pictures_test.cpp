@@ -8,9 +8,11 @@
 #include <filesystem>
 
 #include "test_support.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/software_render.hpp"
 
 using namespace zhskin;
 

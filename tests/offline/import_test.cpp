@@ -1,4 +1,4 @@
-// Import of the assimp test models into the runtime character (character_import.hpp).
+// Import of the assimp test models into the runtime character (import.hpp).
 // References are computed here straight from assimp's scene (no weld, its own
 // interpolation helpers, the textbook skinning formula), never from our importer.
 #include <assimp/cimport.h>
@@ -15,10 +15,14 @@
 
 #include "bind_pose_check.hpp"
 #include "test_support.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/character_import.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/import.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/raycast.hpp"
 
 using namespace zhskin;
 

@@ -1,4 +1,4 @@
-// Shadow rays for the lights (zhskin/light_shadows.hpp) against the analytic shadow of a plate
+// Shadow rays for the lights (zhskin/offline/light_shadows.hpp) against the analytic shadow of a plate
 // over a ground grid, refit against rebuild after the plate moves, cone rays at a shadow edge;
 // the reference modes from a model (shade_lit_reference) against shade_lit_mesh and
 // shade_reference; the eval of the modes (eval_lighting.hpp) on a small bake; bad input.
@@ -11,10 +11,16 @@
 #include "env_maps.hpp"
 #include "fitted_tube.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/eval_lighting.hpp"
-#include "zhskin/light_shadows.hpp"
-#include "zhskin/lit_shading.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/eval_lighting.hpp"
+#include "zhskin/offline/light_shadows.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/fit.hpp"
 
 using namespace zhskin;
 

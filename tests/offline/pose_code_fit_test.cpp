@@ -10,10 +10,14 @@
 #include <random>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/pca.hpp"
-#include "zhskin/pose_code_fit.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/pca.hpp"
+#include "zhskin/offline/pose_code_fit.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

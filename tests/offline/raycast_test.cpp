@@ -1,12 +1,15 @@
 // RayScene's options and queries against each other (issue 25): the stream query against
 // single rays, every robust BVH quality against medium, a refitted BVH against a fresh build.
-#include "zhskin/raycast.hpp"
+#include "zhskin/offline/raycast.hpp"
 
 #include <gtest/gtest.h>
 
 #include <random>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

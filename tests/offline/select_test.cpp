@@ -5,9 +5,10 @@
 #include <Eigen/Cholesky>
 #include <random>
 
-#include "zhskin/error.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/offline/ridge.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

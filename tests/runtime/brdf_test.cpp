@@ -17,8 +17,8 @@
 #include <sstream>
 
 #include "test_support.hpp"
-#include "zhskin/brdf.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace {
 

@@ -10,8 +10,13 @@
 
 #include "bind_pose_check.hpp"
 #include "test_support.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/error.hpp"
 
 using namespace zhskin;
 

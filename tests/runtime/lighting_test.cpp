@@ -1,6 +1,6 @@
 // Environment lighting: projection with true texel solid angles, rotation, analytic lights,
 // and loading (good and bad files).
-#include "zhskin/lighting.hpp"
+#include "zhskin/runtime/lighting.hpp"
 
 #include <gtest/gtest.h>
 #include <stb/stb_image_write.h>
@@ -13,7 +13,7 @@
 
 #include "quadrature.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 using namespace zhskin;
 

@@ -1,4 +1,4 @@
-// Light extraction (zhskin/lights.hpp): a disc sun on a constant sky comes out exactly (its
+// Light extraction (zhskin/runtime/lights.hpp): a disc sun on a constant sky comes out exactly (its
 // power against the texel sum and the cap's closed form, the residual the sky), power is
 // conserved, the brightest light comes first, growth stops at the solid-angle cap, a light
 // over a pole is one light, the pieces, rotation, and bad input.
@@ -9,8 +9,8 @@
 
 #include "env_maps.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/lights.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/lights.hpp"
 
 using namespace zhskin;
 

@@ -1,4 +1,4 @@
-// The shading modes sh, lights and hybrid (zhskin/lit_shading.hpp) on a procedural case with a
+// The shading modes sh, lights and hybrid (zhskin/runtime/lit_shading.hpp) on a procedural case with a
 // known answer: one vertex under a map made of a band-1 sky (exact in order-4 SH) and a 0.6°
 // sun, with and without a cone occluder. The truth is the sum over every texel of the map of
 // L V ρ Ω with the exact visibility (independent of the SH, the prefilter and the lights).
@@ -9,8 +9,9 @@
 
 #include "env_maps.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/lit_shading.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 using namespace zhskin;
 

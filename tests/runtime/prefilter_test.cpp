@@ -1,4 +1,4 @@
-// The prefiltered environment (zhskin/prefilter.hpp) against direct quadrature over every texel
+// The prefiltered environment (zhskin/runtime/prefilter.hpp) against direct quadrature over every texel
 // of the full-resolution map, closed forms (a constant map, a disc about the lookup direction),
 // the area-exact rebinning, the Phong chain's interpolation in α, and bad input.
 #include <gtest/gtest.h>
@@ -8,8 +8,8 @@
 
 #include "env_maps.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/prefilter.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/prefilter.hpp"
 
 using namespace zhskin;
 

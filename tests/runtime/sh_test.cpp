@@ -1,6 +1,6 @@
 // SH core against independent answers: Gauss-Legendre quadrature, std::sph_legendre,
 // the band-1 block of METHOD.md §9 and re-projection of rotated functions.
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include <random>
 
 #include "quadrature.hpp"
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 using namespace zhskin;
 using zhskin::test::integrate_sphere;

@@ -1,4 +1,4 @@
-// ShadeEngine::shade allocates nothing once warmed up (runtime_fast.hpp): this test binary
+// ShadeEngine::shade allocates nothing once warmed up (shade_fast.hpp): this test binary
 // replaces the global operator new with a counting one and shades an SH pose-code model (and a
 // lobe model) frame after frame, serial and parallel, new poses, views, α and lightings.
 #include <gtest/gtest.h>
@@ -8,8 +8,11 @@
 #include <cstdlib>
 #include <new>
 
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};

@@ -1,4 +1,4 @@
-// The fast CPU path's lit modes (FastLitFrame, runtime_fast.hpp) against the double reference
+// The fast CPU path's lit modes (FastLitFrame, shade_fast.hpp) against the double reference
 // shade_lit_reference (lit_shading.hpp, itself tested against quadrature in lit_shading_test):
 // hybrid and lights, SH visibility at the light (hybrid_shvis) and the caller's visibility array,
 // on the tube's lobe model, SH model and SH pose-code model, every BRDF the fast path takes,
@@ -21,9 +21,13 @@
 #include <random>
 
 #include "env_maps.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

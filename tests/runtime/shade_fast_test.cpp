@@ -1,4 +1,4 @@
-// The fast float shading (runtime_fast.hpp) against (a) direct quadrature of METHOD.md §5's
+// The fast float shading (shade_fast.hpp) against (a) direct quadrature of METHOD.md §5's
 // integral  ∫ ρ(s·axis) h(Fᵀ s) L(s) ds  with the same synthesized lobes (independent of any
 // operator or rotation code), and (b) the scalar double reference shade_reference, itself tested
 // against quadrature, over several α, views, kernels, translucency and rotated lightings.
@@ -15,10 +15,14 @@
 #include <functional>
 #include <random>
 
-#include "zhskin/error.hpp"
-#include "zhskin/pose_code.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/pose_code.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

@@ -1,5 +1,5 @@
-// Run-time ISA dispatch (zhskin/isa.hpp) and the tables/scratch split of the fast shading
-// (runtime_fast.hpp): every ISA compiled in and supported here against the double reference
+// Run-time ISA dispatch (zhskin/runtime/isa.hpp) and the tables/scratch split of the fast shading
+// (shade_fast.hpp): every ISA compiled in and supported here against the double reference
 // shade_reference (itself tested against quadrature), float16 against float32 on every ISA, the
 // ISA an engine reports, ZHSKIN_ISA, and one ShadeTables shared by threads with their own scratch
 // (bit for bit the results of one engine shading alone). tests/CMakeLists.txt also runs
@@ -13,10 +13,13 @@
 
 #include "../../src/runtime/shade_kernels.hpp"
 #include "shading_cases.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/isa.hpp"
-#include "zhskin/runtime_fast.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

@@ -1,4 +1,4 @@
-// The reference shading (runtime.hpp, METHOD.md §5 steps 0-5 and §6) against independent
+// The reference shading (shade_reference.hpp, METHOD.md §5 steps 0-5 and §6) against independent
 // answers: closed forms, and direct quadrature over the sphere in WORLD space of
 //   ∫ ρ(s·axis) h(Fᵀ s) L(s) ds
 // with h the lobes' function (Legendre polynomials, written out here) and L the SH lighting
@@ -20,8 +20,12 @@
 
 #include "shading_cases.hpp"
 #include "test_support.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 using namespace zhskin;
 

@@ -9,7 +9,10 @@
 #include <functional>
 #include <random>
 
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 using namespace zhskin;
 

@@ -1,4 +1,4 @@
-// Named sub-clips (zhskin/sub_clip.hpp, issue 20): the spec syntax, a sub-clip samples as its
+// Named sub-clips (zhskin/runtime/sub_clip.hpp, issue 20): the spec syntax, a sub-clip samples as its
 // source clip does over its range (checked against sample_clip of the source, which is
 // itself checked by hand in character_test), its keys, the errors, and the keyed ranges that
 // `zhskin info` prints.
@@ -8,9 +8,12 @@
 
 #include "test_support.hpp"
 #include "two_motions.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sub_clip.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sub_clip.hpp"
 
 using namespace zhskin;
 using zhskin::test::expect_error;

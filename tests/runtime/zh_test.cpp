@@ -14,9 +14,9 @@
 #include <vector>
 
 #include "quadrature.hpp"
-#include "zhskin/error.hpp"
-#include "zhskin/sh.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin {
 namespace {

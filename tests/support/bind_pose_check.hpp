@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin::test {
 

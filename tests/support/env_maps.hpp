@@ -4,7 +4,7 @@
 
 #include <functional>
 
-#include "zhskin/lighting.hpp"
+#include "zhskin/runtime/lighting.hpp"
 
 namespace zhskin::test {
 

@@ -6,9 +6,11 @@
 #include <string>
 
 #include "test_support.hpp"
-#include "zhskin/bake.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/model.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/fit.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::test {
 

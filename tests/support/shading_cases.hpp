@@ -10,8 +10,10 @@
 #include <random>
 #include <vector>
 
-#include "zhskin/runtime.hpp"
-#include "zhskin/synthetic_model.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::test {
 

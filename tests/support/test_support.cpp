@@ -11,8 +11,8 @@
 
 #include <gtest/gtest.h>
 
-#include "zhskin/error.hpp"
-#include "zhskin/isa.hpp"
+#include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/isa.hpp"
 
 namespace zhskin::test {
 

@@ -6,7 +6,8 @@
 
 #include <string>
 
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin::test {
 

@@ -1,7 +1,7 @@
 // The fast CPU kernels of METHOD.md §5 steps 0-5 and §6 for structure-of-arrays blocks of W = 16
 // vertices (shade_kernels.hpp). One source compiled once per ISA (CMakeLists.txt: an object library
 // per ISA with its flags and ZHSKIN_KERNEL_ISA = 0 scalar, 1 avx2, 2 avx512), each into its own
-// namespace zhskin::fast::<isa>; shade_fast.cpp picks one at run time (zhskin/isa.hpp).
+// namespace zhskin::fast::<isa>; shade_fast.cpp picks one at run time (zhskin/runtime/isa.hpp).
 // Steps 2-5 are one function per step: each a lane loop over plain float arrays that the compiler
 // vectorises for the ISA (16 lanes: one AVX-512 register, two AVX2 ones; the scalar build has no
 // vector code). Steps 0 and 1 use VF, 16 lanes of float in this ISA's registers. Nothing here may
@@ -23,8 +23,9 @@
 #include <cstdint>
 
 #include "../shade_kernels.hpp"
-#include "zhskin/sh.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/zh.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 #if !defined(ZHSKIN_KERNEL_ISA)
 #error "compiled per ISA by CMakeLists.txt with ZHSKIN_KERNEL_ISA"
@@ -268,7 +269,7 @@ void identity_rotation(RotationLanes& R) {
 
 // ---- step 3, lobe targets: decode, rotate, ZH -> SH -------------------------------------------
 
-// Shadows off: the unoccluded hemisphere, one lobe about +z (runtime.hpp).
+// Shadows off: the unoccluded hemisphere, one lobe about +z (shade_reference.hpp).
 void hemisphere_lobe(const FrameConsts& c, LobeLanes& a) {
   for (int i = 0; i < W; ++i) {
     a.ax[i] = 0, a.ay[i] = 0, a.az[i] = 1;

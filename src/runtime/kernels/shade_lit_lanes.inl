@@ -1,4 +1,4 @@
-// The lit modes' lanes (FastLitFrame, runtime_fast.hpp; docs/lighting.md §8), included by
+// The lit modes' lanes (FastLitFrame, shade_fast.hpp; docs/lighting.md §8), included by
 // shade_kernels.cpp inside its per-ISA anonymous namespace (the lane types and ZH_* macros are
 // its own): after step 5, per vertex with lobe axis a = Qᵀ e_z (Q's third row: r or n),
 //   hybrid: s = P(Rᵀa) ⊙ clamp(s / s_1, 0, 1) (+ τ P(-n)),  s_1 = S(1): shade_lighting_open

@@ -1,5 +1,5 @@
 // Offline import of skinned, animated meshes through assimp (X, FBX, glTF2, Collada, ...)
-// into the runtime Character (zhskin/character.hpp). Part of zhskin_offline.
+// into the runtime Character (zhskin/runtime/character.hpp). Part of zhskin_offline.
 //
 // What the importer does (docs/characters.md has the details and the measured counts):
 //   * every triangle mesh of the scene is merged into one vertex array in character
@@ -29,7 +29,7 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/character.hpp"
 
 namespace zhskin {
 

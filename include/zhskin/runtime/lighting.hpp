@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 

@@ -14,7 +14,7 @@
 
 #include <Eigen/Core>
 
-#include "zhskin/pose_code.hpp"
+#include "zhskin/runtime/pose_code.hpp"
 
 namespace zhskin {
 

@@ -16,9 +16,10 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/pose_code.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/pose_code.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin {
 

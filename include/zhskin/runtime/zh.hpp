@@ -13,7 +13,7 @@
 #include <array>
 #include <span>
 
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 

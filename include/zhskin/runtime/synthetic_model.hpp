@@ -7,7 +7,7 @@
 
 #include <cstdint>
 
-#include "zhskin/model.hpp"
+#include "zhskin/runtime/model.hpp"
 
 namespace zhskin {
 

@@ -1,10 +1,10 @@
 // The fast single-precision CPU shading (METHOD.md §5 steps 0-5 and §6): the same shade as
-// runtime.hpp's scalar reference (shade_reference), to float rounding, in structure-of-arrays
+// shade_reference.hpp's scalar reference (shade_reference), to float rounding, in structure-of-arrays
 // blocks of kShadeLanes vertices, compiled once per ISA (scalar, AVX2, AVX-512) and dispatched at run
 // time (isa.hpp), threaded with oneTBB over a fixed split of the blocks. docs/runtime.md states the
 // method and the measured figures.
 //
-// Per vertex (F = [t b n], Q = R Fᵀ the world -> lobe-frame rotation of runtime.hpp):
+// Per vertex (F = [t b n], Q = R Fᵀ the world -> lobe-frame rotation of shade_reference.hpp):
 //   step 1  params = Σ_{j ∈ J_p} u_j X_p[j] over the step-1 inputs u (the clamped features x, or
 //           [g(x); 1] for a pose-code model; fused into the block loop: the model's rows re-laid)
 //   step 2  R = R_r (Phong, kernel about r: minimal rotation taking Fᵀr to +z; for (Fᵀr)_z < 0
@@ -34,12 +34,15 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/isa.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/lit_shading.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/isa.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/lit_shading.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
 
 namespace zhskin {
 
@@ -133,7 +136,7 @@ struct FrameConsts {
   float w2[3][5];
   float w3[3][7];
   float back[3][16];  // translucency: τ b_l sqrt(4π/(2l+1)) (-1)^l L_i,c, dotted with y(n)
-  float hemisphere_g[4];  // shadows off: the unoccluded hemisphere's zonal coefficients (runtime.hpp)
+  float hemisphere_g[4];  // shadows off: the unoccluded hemisphere's zonal coefficients (shade_reference.hpp)
   int lobes = 2, d = 11;
   ZhAxisEncoding encoding = ZhAxisEncoding::kHemisphereXY;
 };

@@ -11,7 +11,7 @@
 #include <Eigen/Core>
 #include <array>
 
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 

@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 namespace zhskin {
 

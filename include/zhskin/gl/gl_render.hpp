@@ -7,8 +7,8 @@
 // shader storage buffer (the GPU compute shading), so either source plugs in. The vertex
 // shader skins as the CPU Skinner does (character.hpp): M = Σ_k w_k S_k, p' = M p.
 // The fragment shader tone maps as image.hpp's tonemap_rgb (exposure, Reinhard, sRGB) or,
-// with exposure 0, writes the colour clamped to [0, 1] as render.hpp's software rasteriser.
-// Projection: render.hpp's Camera (look-at, vertical field of view, aspect = width/height),
+// with exposure 0, writes the colour clamped to [0, 1] as software_render.hpp's software rasteriser.
+// Projection: software_render.hpp's Camera (look-at, vertical field of view, aspect = width/height),
 // reversed-Z float depth with an infinite far plane; both faces drawn.
 //
 // Every call needs the OpenGL 4.5 context it was created in to be current (a
@@ -22,9 +22,9 @@
 #include <span>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/image.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/software_render.hpp"
 
 namespace zhskin::gl {
 

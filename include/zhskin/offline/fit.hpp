@@ -1,5 +1,5 @@
 // Fit (offline): multi-lobe ZH fits over a bake, then the pose -> lobes linear model
-// (METHOD.md §3, §4, §7). The model it returns is runtime data (zhskin/model.hpp).
+// (METHOD.md §3, §4, §7). The model it returns is runtime data (zhskin/runtime/model.hpp).
 #pragma once
 
 #include <cstdint>
@@ -9,16 +9,21 @@
 
 #include <Eigen/Core>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/holdout.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/pose_code_fit.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/offline/holdout.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/offline/pose_code_fit.hpp"
+#include "zhskin/runtime/zh.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/offline/lobe_fit.hpp"
+#include "zhskin/offline/ridge.hpp"
+#include "zhskin/offline/measures.hpp"
 
 namespace zhskin {
 
 
-// How each vertex's feature set J_p is chosen (zhskin/model.hpp).
+// How each vertex's feature set J_p is chosen (zhskin/runtime/model.hpp).
 enum class JointSubsets {
   global,  // every feature (the paper)
   chain,   // joints that move the vertex (its weighted bones and their ancestors below the

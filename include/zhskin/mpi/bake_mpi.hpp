@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/bake.hpp"
+#include "zhskin/offline/bake.hpp"
 
 namespace zhskin::mpi {
 

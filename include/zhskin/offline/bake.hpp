@@ -19,8 +19,11 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/sh.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/sh.hpp"
 
 namespace zhskin {
 
@@ -188,7 +191,7 @@ struct BakeRun {
   // a bake part-way (return false to stop; the checkpoint keeps what was done).
   std::function<bool(std::size_t, std::size_t)> on_frame;
   // Bake only the frames f for which frame_filter(f) holds (unset: every frame); the others
-  // stay zero. Distributed bakes (zhskin/bake_mpi.hpp) split the frame list this way, so
+  // stay zero. Distributed bakes (zhskin/mpi/bake_mpi.hpp) split the frame list this way, so
   // each process bakes its share of exactly the frames a single-process bake has.
   std::function<bool(std::size_t)> frame_filter;
   // Called with the bake in progress and the frame index after each baked frame (after

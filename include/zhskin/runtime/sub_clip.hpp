@@ -15,7 +15,7 @@
 #include <utility>
 #include <vector>
 
-#include "zhskin/character.hpp"
+#include "zhskin/runtime/character.hpp"
 
 namespace zhskin {
 

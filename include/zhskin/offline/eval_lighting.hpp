@@ -15,8 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/eval.hpp"
-#include "zhskin/lights.hpp"
+#include "zhskin/offline/eval.hpp"
+#include "zhskin/runtime/lights.hpp"
+#include "zhskin/offline/measures.hpp"
 
 namespace zhskin {
 

@@ -1,6 +1,6 @@
 // The runtime character (METHOD.md §2, §4, §9): one welded, skinned triangle mesh,
 // its skeleton, its animation clips, skinning and pose features. No assimp here:
-// characters come from zhskin/character_import.hpp (offline), from the runtime
+// characters come from zhskin/offline/import.hpp (offline), from the runtime
 // character file (docs/formats.md, "Runtime character file") or from the
 // procedural builders at the end of this header.
 //
@@ -36,7 +36,12 @@
 #include <string_view>
 #include <vector>
 
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/procedural.hpp"
 
 namespace zhskin {
 

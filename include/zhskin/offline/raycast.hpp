@@ -80,8 +80,8 @@ class RayScene {
 
 }  // namespace zhskin
 
-#include "zhskin/image.hpp"
-#include "zhskin/render.hpp"
+#include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/software_render.hpp"
 
 namespace zhskin {
 

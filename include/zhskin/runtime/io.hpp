@@ -10,7 +10,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "zhskin/error.hpp"
+#include "zhskin/runtime/error.hpp"
 
 namespace zhskin {
 

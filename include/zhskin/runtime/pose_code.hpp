@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/io.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin {
 

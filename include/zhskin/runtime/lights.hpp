@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/lighting.hpp"
+#include "zhskin/runtime/lighting.hpp"
 
 namespace zhskin {
 

@@ -7,9 +7,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/lights.hpp"
-#include "zhskin/raycast.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/lights.hpp"
+#include "zhskin/offline/raycast.hpp"
 
 namespace zhskin {
 

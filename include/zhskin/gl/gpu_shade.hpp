@@ -1,5 +1,5 @@
 // The GPU shading path (METHOD.md §5 steps 0-5 and §6) in OpenGL 4.5 compute shaders: the same
-// shade as runtime_fast.hpp's ShadeEngine (the CPU fast path), to float rounding, with the
+// shade as shade_fast.hpp's ShadeEngine (the CPU fast path), to float rounding, with the
 // results left in GL buffer objects so that a renderer can draw them without a read-back.
 // docs/gpu.md states the passes, the buffer layouts and the measured figures.
 //
@@ -14,7 +14,7 @@
 //           zh_to_sh(R a_x, g^x), t = M v* (the 44-entry block operator), shade_c = t · D(Q) L_c
 //           through the zonal factorisation of the lighting (15 rotated fixed axes), plus the
 //           translucency back term; nothing is clamped.
-//   lit     FastShadeFrame::lit (runtime_fast.hpp, docs/lighting.md §8): sh shades as above with
+//   lit     FastShadeFrame::lit (shade_fast.hpp, docs/lighting.md §8): sh shades as above with
 //           the map's SH; lights and hybrid run steps 2-5 with the residual's SH, then in the same
 //           pass the CPU path's lit terms: hybrid P(Rᵀa) ⊙ clamp(S(v)/S(1), 0, 1) (P bilinear in
 //           the prefiltered residual, S(1) on step 5's axes), and per light piece V_j E ρ(ω·a)
@@ -45,9 +45,11 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/runtime_fast.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/shade_fast.hpp"
 
 namespace zhskin::gl {
 

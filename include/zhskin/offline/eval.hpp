@@ -27,14 +27,14 @@
 
 #include <Eigen/Core>
 
-#include "zhskin/bake.hpp"
-#include "zhskin/brdf.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/fit.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/render.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/offline/measures.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
 
 namespace zhskin {
 
@@ -85,7 +85,7 @@ struct ShShadeOp {
 };
 // METHOD.md §5 steps 2-5 with an SH visibility v (frame F) instead of lobes: v* = D(R_r) v,
 // t = M v*, shade = t · D(R_r Fᵀ) L (+ §6 back term). Every vertex: vis is vertices × 16.
-// The runtime's shade_sh_mesh_reference (runtime.hpp) with op's operator: one implementation.
+// The runtime's shade_sh_mesh_reference (shade_reference.hpp) with op's operator: one implementation.
 std::vector<Eigen::Vector3f> shade_sh_mesh(const SkinnedMesh& mesh, const float* vis, const ShLighting& lighting,
                                            const Vec3& eye, const ShShadeOp& op);
 

@@ -22,13 +22,14 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/brdf.hpp"
-#include "zhskin/character.hpp"
-#include "zhskin/lighting.hpp"
-#include "zhskin/model.hpp"
-#include "zhskin/render.hpp"
-#include "zhskin/sh.hpp"
-#include "zhskin/zh.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/animation.hpp"
+#include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/lighting.hpp"
+#include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/software_render.hpp"
+#include "zhskin/runtime/sh.hpp"
+#include "zhskin/runtime/zh.hpp"
 
 namespace zhskin {
 

@@ -17,8 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/brdf.hpp"
-#include "zhskin/lighting.hpp"
+#include "zhskin/runtime/brdf.hpp"
+#include "zhskin/runtime/lighting.hpp"
 
 namespace zhskin {
 

@@ -1,6 +1,6 @@
 // A tiny software rasteriser for pictures (docs/img): triangle meshes with per-vertex
 // colours, a look-at perspective camera, a z-buffer and Gouraud (perspective-correct)
-// colour interpolation into an 8-bit RGB image (zhskin/image.hpp). Both faces of a
+// colour interpolation into an 8-bit RGB image (zhskin/runtime/image.hpp). Both faces of a
 // triangle are drawn; triangles with a vertex behind the near plane are skipped.
 #pragma once
 
@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "zhskin/character.hpp"
-#include "zhskin/image.hpp"
+#include "zhskin/runtime/character.hpp"
+#include "zhskin/runtime/image.hpp"
 
 namespace zhskin {
 

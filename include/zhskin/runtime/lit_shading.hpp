@@ -1,5 +1,5 @@
 // Shading modes under a real environment map (issue 26; docs/lighting.md): the double
-// REFERENCE of `sh`, `lights` and `hybrid`, on top of runtime.hpp's SH shading. Runtime: no
+// REFERENCE of `sh`, `lights` and `hybrid`, on top of shade_reference.hpp's SH shading. Runtime: no
 // Embree (light visibility from rays comes in as numbers, from light_shadows.hpp or anything
 // else; without it, the SH visibility at the light's direction).
 //
@@ -8,7 +8,7 @@
 //   sh:     S(v, L̃)                                   today's shade, L̃ the map's order-4 SH
 //   lights: S(v, L̃_res) + Σ_j V_j Σ_k E_jk ρ(ω_jk·a)
 //   hybrid: P_ρ(a) · clamp(S(v, L̃_res) / S(1, L̃_res), 0, 1) + Σ_j V_j Σ_k E_jk ρ(ω_jk·a)
-// S(v, L) the SH shade of runtime.hpp (shade_vertex_sh: ∫ρ ṽ L with the upper-hemisphere
+// S(v, L) the SH shade of shade_reference.hpp (shade_vertex_sh: ∫ρ ṽ L with the upper-hemisphere
 // operator), S(1, L) the same with visibility ≡ 1 (v = √(4π) e_0: ∫ρ L̃, the issue's
 // denominator), so that the ratio carries the horizon as well as the occluders: P has no
 // horizon (a ratio against the unoccluded hemisphere instead measured 0.77 at Phong 32 on
@@ -24,16 +24,17 @@
 // Light visibility V_j: given per vertex and light (a shadow ray, light_shadows.hpp), or else
 // the SH visibility at the light's direction, V = clamp(Σ_i v_i y_i(Fᵀω_j), 0, 1) and 0 for
 // ω_j·n <= 0 (sh_visibility_at).
-// Clamping: only the ratio and that visibility; the shade itself is not clamped (runtime.hpp).
+// Clamping: only the ratio and that visibility; the shade itself is not clamped (shade_reference.hpp).
 #pragma once
 
 #include <span>
 #include <string>
 #include <vector>
 
-#include "zhskin/lights.hpp"
-#include "zhskin/prefilter.hpp"
-#include "zhskin/runtime.hpp"
+#include "zhskin/runtime/lights.hpp"
+#include "zhskin/runtime/prefilter.hpp"
+#include "zhskin/runtime/shade_reference.hpp"
+#include "zhskin/runtime/skinning.hpp"
 
 namespace zhskin {
 
