@@ -451,7 +451,7 @@ void run_bench(const BenchArgs& a, const BenchOptions& o) {
   const std::vector<std::size_t> cpu_crowds = want_cpu ? std::vector<std::size_t>{1, 16, 256} : std::vector<std::size_t>{};
   run_cpu_cases({model, baseline.get(), sc, base_sc, rt, machine, all, a.seconds}, isas, cpu_crowds, j);
   // The lit modes (hybrid with one light) beside sh, same run (cmd_bench_lit.cpp).
-  if (want_cpu) j["lit"] = run_lit_bench(model, env, a.env, isas.front(), all, a.seconds);
+  if (want_cpu) j["lit"] = run_lit_bench(model, env, a.env, isas.front(), all, a.seconds, want_gpu);
   if (want_cpu) run_crowd_synthesis(model, sc, machine, all, j);
   if (want_gpu) {
 #ifdef ZHSKIN_HAVE_GL
