@@ -45,9 +45,7 @@ TABLE_FUNCTIONS = {
 # owned by other branches, to split after merge
 # Temporary entries for files that other engineers are changing now (issue 19): remove each
 # entry once its file or function has been split.
-OWNED_BY_OTHER_BRANCHES_FILES = {
-    "src/runtime/kernels/shade_kernels.cpp",
-}
+OWNED_BY_OTHER_BRANCHES_FILES = set()
 OWNED_BY_OTHER_BRANCHES_FUNCTIONS = {
     ("apps/zhskin/cmd_render.cpp", "run_render"),
     ("apps/zhskin/view_app.cpp", "run_view"),

@@ -27,7 +27,10 @@ FitSettings shipped_fit_settings() {
   s.model = ModelKind::pose_code;
   s.target = ModelTarget::sh;
   s.features = FeatureEncoding::geometric;
-  s.storage = CoefficientStorage::f16;
+  // int8 coefficients with a scale per block of 16 vertices and input (model.hpp): on the shipped
+  // model the held-out errors move by 1e-4 or less against float16, the file is 31 % smaller and
+  // one character shades 1.3x as fast (docs/runtime.md, "int8 coefficients").
+  s.storage = CoefficientStorage::i8;
   // Measured on the default character's shipped bake, blocks:20 (docs/generalisation.md):
   // 6000 steps of 512 rows leave 0.118 of the held-out variance and 0.048 diffuse error,
   // against 0.129 and 0.051 at the library's 3000 x 256, for about twice the fit time.

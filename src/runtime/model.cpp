@@ -48,7 +48,8 @@ void PoseModel::validate(const std::string& what) const {
   for (float c : coefficients)
     if (!std::isfinite(c)) fail(what, "non-finite coefficient");
   if (storage == CoefficientStorage::i8) {
-    if (coefficient_scales.size() != feature_offsets[nv]) fail(what, "i8 coefficient scales disagree with offsets");
+    if (coefficient_scales.size() != block_row_layout(*this, kI8Block).inputs.size())
+      fail(what, "i8 coefficient scales disagree with the vertex blocks' inputs");
     for (float c : coefficient_scales)
       if (!std::isfinite(c) || c < 0) fail(what, "i8 coefficient scale negative or not finite");
   } else if (!coefficient_scales.empty()) {
@@ -78,15 +79,6 @@ void from_fast_form(const PoseModel& m, const double* z, double* v) {
   else std::copy_n(z, m.params_per_vertex, v);
 }
 
-// q = round(z / s), s = max|z|/127 (0 for a zero row).
-float quantize_i8(const double* z, int d, std::int8_t* q) {
-  double m = 0;
-  for (int k = 0; k < d; ++k) m = std::max(m, std::abs(z[k]));
-  const float s = float(m / 127.0);
-  for (int k = 0; k < d; ++k) q[k] = s > 0 ? std::int8_t(std::clamp(std::lround(z[k] / s), -127l, 127l)) : 0;
-  return s;
-}
-
 // Row r's coefficients from its int8 values and scale: the SH (or parameters) of q·s.
 void dequantize_row(PoseModel& m, std::size_t r, const std::int8_t* q, float s) {
   const int d = m.params_per_vertex;
@@ -113,15 +105,51 @@ CoefficientStorage parse_coefficient_storage(const std::string& name) {
   fail("coefficient storage '" + name + "': expected f32, f16 or i8");
 }
 
-float PoseModel::quantized_row(std::size_t r, std::int8_t* q) const {
+BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block) {
+  const std::size_t n = model.vertex_count(), blocks = (n + block - 1) / block;
+  BlockRowLayout L;
+  L.rows.assign(1, 0);
+  L.row_of.resize(model.feature_index.size());
+  std::vector<int> slot(model.input_count(), -1);
+  std::vector<std::uint16_t> used;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const std::size_t p0 = b * block, p1 = std::min(n, p0 + block);
+    used.clear();
+    for (std::uint32_t r = model.feature_offsets[p0]; r < model.feature_offsets[p1]; ++r)
+      used.push_back(model.feature_index[r]);
+    std::sort(used.begin(), used.end());
+    used.erase(std::unique(used.begin(), used.end()), used.end());
+    const std::uint32_t row0 = L.rows.back();
+    for (std::size_t k = 0; k < used.size(); ++k) slot[used[k]] = int(k);
+    L.inputs.insert(L.inputs.end(), used.begin(), used.end());
+    for (std::uint32_t r = model.feature_offsets[p0]; r < model.feature_offsets[p1]; ++r)
+      L.row_of[r] = row0 + std::uint32_t(slot[model.feature_index[r]]);
+    L.rows.push_back(std::uint32_t(L.inputs.size()));
+  }
+  return L;
+}
+
+std::vector<float> PoseModel::i8_scales(const BlockRowLayout& L) const {
+  if (storage == CoefficientStorage::i8) return coefficient_scales;
+  const int d = params_per_vertex;
+  std::vector<double> m(L.inputs.size(), 0.0);
+  for (std::size_t r = 0; r < L.row_of.size(); ++r) {
+    double v[kMaxRowParams], z[kMaxRowParams];
+    for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
+    to_fast_form(*this, v, z);
+    for (int k = 0; k < d; ++k) m[L.row_of[r]] = std::max(m[L.row_of[r]], std::abs(z[k]));
+  }
+  std::vector<float> s(m.size());
+  for (std::size_t i = 0; i < m.size(); ++i) s[i] = float(m[i] / 127.0);
+  return s;
+}
+
+void PoseModel::i8_row(std::size_t r, float s, std::int8_t* q) const {
   const int d = params_per_vertex;
   double v[kMaxRowParams], z[kMaxRowParams];
   for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
   to_fast_form(*this, v, z);
-  if (storage != CoefficientStorage::i8) return quantize_i8(z, d, q);
-  const float s = coefficient_scales[r];  // the stored values: z = q·s up to float rounding
   for (int k = 0; k < d; ++k) q[k] = s > 0 ? std::int8_t(std::clamp(std::lround(z[k] / s), -127l, 127l)) : 0;
-  return s;
 }
 
 void PoseModel::round_coefficients_to_storage() {
@@ -131,16 +159,15 @@ void PoseModel::round_coefficients_to_storage() {
     coefficient_scales.clear();
     return;
   }
-  const std::size_t rows = feature_offsets.empty() ? 0 : feature_offsets.back();
-  const int d = params_per_vertex;
-  coefficient_scales.assign(rows, 0.0f);
-  for (std::size_t r = 0; r < rows; ++r) {
-    double v[kMaxRowParams], z[kMaxRowParams];
-    std::int8_t q[kMaxRowParams];
-    for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
-    to_fast_form(*this, v, z);
-    coefficient_scales[r] = quantize_i8(z, d, q);
-    dequantize_row(*this, r, q, coefficient_scales[r]);
+  const BlockRowLayout L = block_row_layout(*this, kI8Block);
+  storage = CoefficientStorage::f32;  // the scales i8 storage chooses for these values
+  coefficient_scales = i8_scales(L);
+  storage = CoefficientStorage::i8;
+  std::int8_t q[kMaxRowParams];
+  for (std::size_t r = 0; r < L.row_of.size(); ++r) {
+    const float s = coefficient_scales[L.row_of[r]];
+    i8_row(r, s, q);
+    dequantize_row(*this, r, q, s);
   }
 }
 
@@ -225,8 +252,9 @@ void save_model(const std::string& path, const PoseModel& m) {
     w.put_vector(halves);
   } else if (m.storage == CoefficientStorage::i8) {  // version 5: int8 values, a scale per row
     const std::size_t d = std::size_t(m.params_per_vertex);
+    const BlockRowLayout L = block_row_layout(m, kI8Block);
     std::vector<std::int8_t> q(m.coefficients.size());
-    for (std::size_t r = 0; r < m.coefficient_scales.size(); ++r) (void)m.quantized_row(r, &q[r * d]);
+    for (std::size_t r = 0; r < L.row_of.size(); ++r) m.i8_row(r, m.coefficient_scales[L.row_of[r]], &q[r * d]);
     w.put_vector(q);
     w.put_vector(m.coefficient_scales);
   } else {
@@ -276,8 +304,9 @@ PoseModel load_model(const std::string& path) {
     m.coefficients.resize(halves.size());
     for (std::size_t i = 0; i < halves.size(); ++i) m.coefficients[i] = from_half(halves[i]);
   } else if (m.storage == CoefficientStorage::i8) {
+    if (m.feature_offsets.size() != m.character.vertex_count() + 1) b.corrupt("feature offsets have the wrong size");
     quantized = b.get_vector<std::int8_t>();
-    m.coefficient_scales = b.get_vector<float>(m.feature_offsets.back());
+    m.coefficient_scales = b.get_vector<float>(std::uint64_t(m.feature_offsets.back()) + 1);
     for (const std::int8_t q : quantized)
       if (q < -127) b.corrupt("i8 coefficient out of range");
     for (const float c : m.coefficient_scales)
@@ -303,11 +332,19 @@ PoseModel load_model(const std::string& path) {
   }
   if (b.remaining() != 0) b.corrupt("trailing bytes");
   if (m.storage == CoefficientStorage::i8) {
-    const std::size_t d = std::size_t(m.params_per_vertex), rows = m.coefficient_scales.size();
+    const std::size_t d = std::size_t(m.params_per_vertex), rows = m.feature_index.size();
     if (d < 1 || d > std::size_t(kMaxRowParams) || quantized.size() != rows * d)
       b.corrupt("i8 coefficient count disagrees with offsets");
+    if (m.feature_offsets.back() != rows) b.corrupt("feature index count disagrees with offsets");
+    for (std::size_t p = 0; p + 1 < m.feature_offsets.size(); ++p)
+      if (m.feature_offsets[p + 1] < m.feature_offsets[p]) b.corrupt("feature offsets are not ascending");
+    for (const auto j : m.feature_index)
+      if (j >= m.input_count()) b.corrupt("input index out of range");
+    const BlockRowLayout L = block_row_layout(m, kI8Block);
+    if (m.coefficient_scales.size() != L.inputs.size()) b.corrupt("i8 coefficient scales disagree with the vertex blocks' inputs");
     m.coefficients.resize(quantized.size());
-    for (std::size_t r = 0; r < rows; ++r) dequantize_row(m, r, &quantized[r * d], m.coefficient_scales[r]);
+    for (std::size_t r = 0; r < rows; ++r)
+      dequantize_row(m, r, &quantized[r * d], m.coefficient_scales[L.row_of[r]]);
   }
   try {
     m.validate("model");

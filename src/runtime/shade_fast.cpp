@@ -94,29 +94,6 @@ const fast::Kernels& kernels_of(const void* k) { return *static_cast<const fast:
 
 }  // namespace
 
-BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block) {
-  const std::size_t n = model.vertex_count(), blocks = (n + block - 1) / block;
-  BlockRowLayout L;
-  L.rows.assign(1, 0);
-  L.row_of.resize(model.feature_index.size());
-  std::vector<int> slot(model.input_count(), -1);
-  std::vector<std::uint16_t> used;
-  for (std::size_t b = 0; b < blocks; ++b) {
-    const std::size_t p0 = b * block, p1 = std::min(n, p0 + block);
-    used.clear();
-    for (std::uint32_t r = model.feature_offsets[p0]; r < model.feature_offsets[p1]; ++r)
-      used.push_back(model.feature_index[r]);
-    std::sort(used.begin(), used.end());
-    used.erase(std::unique(used.begin(), used.end()), used.end());
-    const std::uint32_t row0 = L.rows.back();
-    for (std::size_t k = 0; k < used.size(); ++k) slot[used[k]] = int(k);
-    L.inputs.insert(L.inputs.end(), used.begin(), used.end());
-    for (std::uint32_t r = model.feature_offsets[p0]; r < model.feature_offsets[p1]; ++r)
-      L.row_of[r] = row0 + std::uint32_t(slot[model.feature_index[r]]);
-    L.rows.push_back(std::uint32_t(L.inputs.size()));
-  }
-  return L;
-}
 
 namespace {
 
@@ -142,10 +119,10 @@ const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const
   return s.inputs;
 }
 
-// The int8 step-1 tables (CoefficientStorage::i8): values in the row layout, scales [row][lane].
+// The int8 step-1 tables (CoefficientStorage::i8): values in the row layout, a scale per block row.
 struct I8Tables {
   fast::AlignedVector<std::int8_t> values;
-  fast::AlignedVector<float> scales;
+  std::vector<float> scales;
 };
 
 ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
@@ -181,16 +158,17 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
   rows_->inputs = block_inputs_.data();
   rows_->d = d;
   rows_->group = group;
-  if (storage_ == CoefficientStorage::i8) {  // int8 values and a scale per (row, lane)
+  if (storage_ == CoefficientStorage::i8) {  // int8 values and a scale per block row
+    static_assert(std::size_t(W) == kI8Block, "the i8 scales are per block of the engine's lanes");
     auto q8 = std::make_shared<I8Tables>();
     q8->values.assign(values, 0);
-    q8->scales.assign(block_inputs_.size() * W, 0.0f);
+    q8->scales = model.i8_scales(BlockRowLayout{block_rows_, block_inputs_, layout.row_of});  // layout's rows moved above
     std::int8_t q[kMaxParams];
     for (std::size_t p = 0; p < n_; ++p) {
       const std::size_t b = p / W;
       const std::size_t rows = block_rows_[b + 1] - block_rows_[b], base = std::size_t(block_rows_[b]) * d * W;
       for (std::uint32_t r = model.feature_offsets[p]; r < model.feature_offsets[p + 1]; ++r) {
-        q8->scales[std::size_t(layout.row_of[r]) * W + p % W] = model.quantized_row(r, q);
+        model.i8_row(r, q8->scales[layout.row_of[r]], q);
         for (int k = 0; k < d; ++k)
           q8->values[fast::row_layout_index(base, rows, d, group, layout.row_of[r] - block_rows_[b], k, int(p % W))] = q[k];
       }

@@ -110,10 +110,10 @@ double shading_flops_per_vertex(const PoseModel& model, const Brdf& brdf, bool s
 }
 
 double ShadeTables::model_bytes_per_frame() const {
-  // Per block row: d × lanes values (4, 2 or 1 bytes; i8 adds a float scale per lane) and its
-  // input index; per block its row range.
+  // Per block row: d × lanes values (4, 2 or 1 bytes; i8 adds its float scale) and its input
+  // index; per block its row range.
   const double value = storage_ == CoefficientStorage::f16 ? 2 : storage_ == CoefficientStorage::i8 ? 1 : 4;
-  const double scales = storage_ == CoefficientStorage::i8 ? kShadeLanes * 4.0 : 0.0;
+  const double scales = storage_ == CoefficientStorage::i8 ? 4.0 : 0.0;
   return double(block_inputs_.size()) * (model_->params_per_vertex * kShadeLanes * value + scales + 2) +
          double(block_rows_.size()) * 4;
 }

@@ -77,7 +77,7 @@ struct RowTables {
   const std::uint16_t* inputs = nullptr; // per block row: the input index j
   const float* f32 = nullptr;            // one of the three
   const std::uint16_t* f16 = nullptr;    // IEEE halves
-  const std::int8_t* i8 = nullptr;       // int8, times scales[row][lane] (the row's scale per vertex)
+  const std::int8_t* i8 = nullptr;       // int8, times scales[block row]
   const float* scales = nullptr;
   int d = 0, group = 4;
 };

@@ -378,6 +378,15 @@ TEST_F(BadModel, NanFilledBehindAValidChecksum) {
   Bytes b = bytes;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const std::uint16_t half_nan = 0x7E00;  // the model file may hold float16 coefficients
+  if (model.storage == CoefficientStorage::i8) {  // int8 values cannot be NaN: the scales after them
+    const std::size_t scales_at = coef_at + 8 + model.coefficients.size();
+    const std::uint64_t scales = *reinterpret_cast<const std::uint64_t*>(b.data() + scales_at);
+    ASSERT_EQ(scales, model.coefficient_scales.size());
+    for (std::size_t i = 0; i < scales; ++i) poke(b, scales_at + 8 + 4 * i, nan);
+    fix_checksum(b);
+    expect_refused(shade(b, "nan.zhmodel"), "nan.zhmodel", "i8 coefficient scale negative or not finite");
+    return;
+  }
   for (std::size_t i = 0; i < model.coefficients.size(); ++i) {
     if (model.storage == CoefficientStorage::f16) poke(b, coef_at + 8 + 2 * i, half_nan);
     else poke(b, coef_at + 8 + 4 * i, nan);

@@ -24,7 +24,7 @@ def test_shipped_settings_are_the_defaults():
     assert b["augment"] == "perturb:2000:0.3,shuffle:2000,box:2000" and b["augment_rays"] == 256
     assert b["holdout"] == "blocks:20" and b["frames"] == 120 and b["rays"] == 1024
     f = zhskin.shipped_fit_settings()
-    assert (f["model"], f["targets"], f["features"], f["storage"]) == ("pose-code", "sh", "geometric", "f16")
+    assert (f["model"], f["targets"], f["features"], f["storage"]) == ("pose-code", "sh", "geometric", "i8")
     p = zhskin.paper_fit_settings()
     assert (p["model"], p["targets"], p["features"], p["synthetic"], p["lobes"]) == ("linear", "lobes", "axis-angle", False, 2)
 
@@ -80,7 +80,7 @@ def test_bake_equals_the_cli_bake_byte_for_byte(tube_bake, work, cli):
 
 def test_fit_equals_the_cli_fit(tube_model, work, cli):
     m = tube_model
-    assert (m.kind, m.target, m.storage, m.feature_encoding) == ("pose-code", "sh", "f16", "geometric")
+    assert (m.kind, m.target, m.storage, m.feature_encoding) == ("pose-code", "sh", "i8", "geometric")
     status, out = run([cli, "fit", work / "tube.zhbake", "-o", work / "cli.zhmodel", "--steps", 60, "--basis", 8,
                        "--hidden", 16])
     assert status == 0, out
@@ -92,7 +92,6 @@ def test_fit_equals_the_cli_fit(tube_model, work, cli):
     assert theirs[at:at + 8] == struct.pack("<d", cli_model.fit_seconds)
     assert ours[:at] == theirs[:at] and ours[at + 8:-8] == theirs[at + 8:-8]
     assert np.array_equal(m.coefficients, cli_model.coefficients)
-    assert theirs.find(m.coefficients.astype(np.float16).tobytes()) > 0  # exact halves
     assert m.model_mb == cli_model.model_mb == len(theirs) / 1e6
     assert np.array_equal(m.heldout_frames, [3, 7, 11]) and m.holdout == "every:4"
     assert len(m.training_frames) == 12 - 3 + 40

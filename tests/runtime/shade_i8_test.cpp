@@ -16,6 +16,7 @@
 #include "zhskin/runtime/shade_reference.hpp"
 #include "zhskin/runtime/synthetic_model.hpp"
 #include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/error.hpp"
 
 using namespace zhskin;
 using test::random_lighting;
@@ -46,24 +47,27 @@ std::vector<double> fast_row(const PoseModel& m, std::size_t r) {
 
 }  // namespace
 
-// Every row: the scale is max|z|/127 of the original row, the stored row is within half a step
-// of it, and q·s reproduces the stored row (up to float rounding of the SH form).
+// Every block row (16 consecutive vertices, one input): the scale is max|z|/127 over the
+// original rows, each stored row is within half a step of its original and is q·s exactly
+// (up to float rounding of the SH form).
 TEST(ShadeI8, QuantizationFollowsItsDefinition) {
   for (const PoseModel& m : {sh_model(), lobe_model()}) {
     const PoseModel q = as_i8(m);
-    ASSERT_EQ(q.coefficient_scales.size(), m.feature_offsets.back());
+    const BlockRowLayout L = block_row_layout(m, kI8Block);
+    ASSERT_EQ(q.coefficient_scales.size(), L.inputs.size());
+    std::vector<double> mx(L.inputs.size(), 0.0);
+    for (std::size_t r = 0; r < L.row_of.size(); ++r)
+      for (double v : fast_row(m, r)) mx[L.row_of[r]] = std::max(mx[L.row_of[r]], std::abs(v));
     double worst_step = 0;
-    for (std::size_t r = 0; r < q.coefficient_scales.size(); ++r) {
+    for (std::size_t r = 0; r < L.row_of.size(); ++r) {
+      const double s = q.coefficient_scales[L.row_of[r]], big = mx[L.row_of[r]];
+      EXPECT_NEAR(s, big / 127, 1e-7 * big + 1e-30) << r;
       const std::vector<double> z0 = fast_row(m, r), z1 = fast_row(q, r);
-      double mx = 0;
-      for (double v : z0) mx = std::max(mx, std::abs(v));
-      const double s = q.coefficient_scales[r];
-      EXPECT_NEAR(s, mx / 127, 1e-7 * mx + 1e-30) << r;
       std::int8_t k[32];
-      EXPECT_EQ(q.quantized_row(r, k), q.coefficient_scales[r]);
+      q.i8_row(r, float(s), k);
       for (std::size_t i = 0; i < z0.size(); ++i) {
         EXPECT_LE(std::abs(z1[i] - z0[i]), 0.5 * s * (1 + 1e-5) + 1e-12) << r << " " << i;
-        EXPECT_NEAR(z1[i], double(k[i]) * s, 1e-6 * mx + 1e-12) << r << " " << i;
+        EXPECT_NEAR(z1[i], double(k[i]) * s, 1e-6 * big + 1e-12) << r << " " << i;
         if (s > 0) worst_step = std::max(worst_step, std::abs(z1[i] - z0[i]) / s);
       }
     }
@@ -135,12 +139,12 @@ TEST(ShadeI8, Int8TablesMatchTheReferenceOnEveryIsa) {
 
 TEST(ShadeI8, BadScalesAreRefused) {
   PoseModel q = as_i8(sh_model());
-  q.coefficient_scales[3] = -1.0f;
+  q.coefficient_scales[3] = -1.0f;  // a negative scale
   EXPECT_THROW(q.validate(), Error);
   q.coefficient_scales.pop_back();
   EXPECT_THROW(q.validate(), Error);
   PoseModel f = sh_model();
-  f.coefficient_scales.assign(f.feature_offsets.back(), 1.0f);  // scales without i8 storage
+  f.coefficient_scales.assign(3, 1.0f);  // scales without i8 storage
   EXPECT_THROW(f.validate(), Error);
   EXPECT_EQ(parse_coefficient_storage("i8"), CoefficientStorage::i8);
   EXPECT_THROW(parse_coefficient_storage("int4"), Error);

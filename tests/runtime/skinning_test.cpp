@@ -13,6 +13,7 @@
 #include "zhskin/runtime/character.hpp"
 #include "zhskin/runtime/procedural.hpp"
 #include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/error.hpp"
 
 using namespace zhskin;
 

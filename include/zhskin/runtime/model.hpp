@@ -34,16 +34,30 @@ const char* model_target_name(ModelTarget t);
 //   f32: float32;
 //   f16: IEEE float16 (half the bytes; every coefficient rounded to the nearest half, about
 //        5e-4 relative; the shading tests bound the effect at 1e-3);
-//   i8:  int8 with one float scale per vertex and input row, x = q·s, s = max|x|/127 over the
-//        row's d values, in the form the fast path reads (zonal weights for SH targets,
-//        sh_axes.hpp; the parameters for lobe targets): 1 + 4/d bytes a value, the error at
-//        most s/2 (docs/runtime.md measures its effect on shading and accuracy).
+//   i8:  int8 with one float scale per block of kI8Block = 16 consecutive vertices and input,
+//        x = q·s, s = max|x|/127 over those rows' d values each, in the form the fast path reads
+//        (zonal weights for SH targets, sh_axes.hpp; the parameters for lobe targets): about one
+//        byte a value, the error at most s/2 (docs/runtime.md measures its effect).
 // In memory they are floats either way and exactly what the file holds (for i8, the SH of
 // q·s), so an engine reading the stored form loses nothing more.
 enum class CoefficientStorage : std::int32_t { f32 = 0, f16 = 1, i8 = 2 };
 const char* coefficient_storage_name(CoefficientStorage s);  // "f32", "f16", "i8"
 // Throws Error("coefficient storage 'X': expected f32, f16 or i8").
 CoefficientStorage parse_coefficient_storage(const std::string& name);
+
+inline constexpr std::size_t kI8Block = 16;  // vertices sharing an i8 scale per input (= kShadeLanes)
+
+struct PoseModel;
+// Step 1's rows re-laid per block of `block` consecutive vertices (the CPU and GPU engines'
+// coefficient tables): block b uses the inputs inputs[rows[b] .. rows[b+1]) (the sorted union of
+// its vertices' J_p; all inputs for a global model), and model row r (CSR, model.hpp) is block
+// row row_of[r] (an index into inputs).
+struct BlockRowLayout {
+  std::vector<std::uint32_t> rows;    // blocks + 1
+  std::vector<std::uint16_t> inputs;  // per block row: the input index j
+  std::vector<std::uint32_t> row_of;  // per model row
+};
+BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block);
 
 struct PoseModel {
   Character character;
@@ -61,7 +75,8 @@ struct PoseModel {
   std::vector<std::uint32_t> feature_offsets;  // vertices + 1
   std::vector<std::uint16_t> feature_index;
   std::vector<float> coefficients;
-  // i8 storage: the scale s of each coefficient row (feature_offsets[n] values; empty otherwise).
+  // i8 storage: one scale per block row of block_row_layout(*this, kI8Block), i.e. per block of
+  // 16 consecutive vertices and input used in it (empty otherwise).
   std::vector<float> coefficient_scales;
 
   // The range of each feature over the training poses (feature_count() each, or both empty:
@@ -91,10 +106,12 @@ struct PoseModel {
   // Rounds every coefficient to the storage's precision (f16: the nearest half; i8: the row's
   // int8 grid, setting coefficient_scales).
   void round_coefficients_to_storage();
-  // Coefficient row r in the fast path's form (zonal weights for SH targets, sh_axes.hpp) as d
-  // int8 values q with the returned scale: i8 storage, the stored values exactly; otherwise
-  // quantized here (s = max|x|/127).
-  float quantized_row(std::size_t r, std::int8_t* q) const;
+  // int8 form (CoefficientStorage::i8) for a layout L = block_row_layout(*this, kI8Block): the
+  // scale of every block row (the stored ones with i8 storage, else those it would choose:
+  // max |value| / 127 over the block row's rows in the fast path's form), and row r in the fast
+  // path's form (zonal weights for SH targets, sh_axes.hpp) as d values q = round(value / s).
+  std::vector<float> i8_scales(const struct BlockRowLayout& L) const;
+  void i8_row(std::size_t r, float s, std::int8_t* q) const;
   // Clamps feature_count() values into [feature_lo, feature_hi] (no-op without a range).
   void clamp_features(float* features) const;
   // The step-1 inputs u (input_count() values) of clamped features x: x itself, or [g(x); 1].
@@ -113,7 +130,7 @@ inline constexpr char kModelMagic[9] = "ZHSKMODL";
 // Version 2 adds the feature range; version 1 files are read without one (no clamp).
 // Version 3 (same layout) admits the geometric feature encoding.
 // Version 4 adds the target (lobes or SH), the pose code and the coefficient storage.
-// Version 5 admits the i8 storage (int8 values and one float scale per row).
+// Version 5 admits the i8 storage (int8 values, a float scale per block of 16 vertices and input).
 inline constexpr std::uint32_t kModelVersion = 5;
 void save_model(const std::string& path, const PoseModel& model);  // atomic
 PoseModel load_model(const std::string& path);                     // fully validated

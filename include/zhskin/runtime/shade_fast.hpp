@@ -56,16 +56,6 @@ struct InputScratch {
 };
 const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s);
 
-// Step 1's rows re-laid per block of `block` consecutive vertices (the CPU and GPU engines'
-// coefficient tables): block b uses the inputs inputs[rows[b] .. rows[b+1]) (the sorted union of
-// its vertices' J_p; all inputs for a global model), and model row r (CSR, model.hpp) is block
-// row row_of[r] (an index into inputs).
-struct BlockRowLayout {
-  std::vector<std::uint32_t> rows;    // blocks + 1
-  std::vector<std::uint16_t> inputs;  // per block row: the input index j
-  std::vector<std::uint32_t> row_of;  // per model row
-};
-BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block);
 
 // Floating-point work of steps 2-5 per vertex (counted multiply-adds as 2; hand counts of
 // shade_fast_block.cpp, which the GPU shader mirrors) for a model's target and a BRDF.
