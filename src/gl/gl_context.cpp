@@ -6,6 +6,8 @@
 #include <epoxy/egl.h>
 #include <epoxy/gl.h>
 
+#include <cstdio>
+#include <string>
 #include <vector>
 
 #include "zhskin/runtime/error.hpp"
@@ -134,6 +136,15 @@ bool headless_gl_available(std::string* why_not) {
   } catch (const Error& e) {
     if (why_not) *why_not = e.what();
     return false;
+  }
+}
+
+void check_gl_error(const char* what, const char* who) {
+  const GLenum e = glGetError();
+  if (e != GL_NO_ERROR) {
+    char code[16];
+    std::snprintf(code, sizeof code, "0x%04x", unsigned(e));
+    fail(std::string(who) + "OpenGL error " + code + " in " + what);
   }
 }
 

@@ -1,6 +1,7 @@
 // OpenGL drawing of a skinned character with per-vertex shades (zhskin/gl/gl_render.hpp):
 // skinning in the vertex shader from shader storage buffers, tone mapping in the fragment
 // shader, reversed-Z depth, MSAA offscreen targets.
+#include "zhskin/gl/gl_context.hpp"
 #include "zhskin/gl/gl_render.hpp"
 
 #include <epoxy/gl.h>
@@ -65,14 +66,7 @@ void main() {
 }
 )";
 
-void check_gl(const char* what) {
-  const GLenum e = glGetError();
-  if (e != GL_NO_ERROR) {
-    char code[16];
-    std::snprintf(code, sizeof code, "0x%04x", unsigned(e));
-    fail(std::string("OpenGL error ") + code + " in " + what);
-  }
-}
+void check_gl(const char* what) { check_gl_error(what, ""); }
 
 GLuint link_program() {
   return detail::build_program({{GL_VERTEX_SHADER, kVertexShader}, {GL_FRAGMENT_SHADER, kFragmentShader}}, "renderer");

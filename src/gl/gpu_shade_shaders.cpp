@@ -211,6 +211,22 @@ void add_rotated_band(int n, int i0, int axes, int inv, vec3 R0, vec3 R1, vec3 R
 // Step 3 of SH targets with a rotation R (rows R0 R1 R2), v* = D(R) v from P = v by the fixed
 // zonal axes (METHOD.md §4 last bullet): band 0 is invariant; band 1 is the linear function
 // c a·s with a = (-v_3, -v_1, v_2), so a* = R a; bands 2 and 3 by add_rotated_band.
+// Step 5 for band l (n = 2l+1 axes, coefficients i0 .. i0+n-1): s += Σ_k (Σ_i T_i y_i(Q u_k)) w_k
+// per channel (weights at cw + n·channel + k), and hybrid's S(1) term, open_t at y[open_i].
+void add_band_lighting(int n, int i0, int cu, int cw, vec3 Q0, vec3 Q1, vec3 Q2, bool hybrid, float open_t,
+                       int open_i, inout vec3 s, inout vec3 s1) {
+  float y[16];
+  for (int k = 0; k < n; ++k) {
+    vec3 u = axis_u(cu, k);
+    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
+    float dt = 0.0;
+    for (int i = i0; i < i0 + n; ++i) dt += T[i] * y[i];
+    vec3 w = vec3(C[cw + k], C[cw + n + k], C[cw + 2 * n + k]);
+    s += dt * w;
+    if (hybrid) s1 += (open_t * y[open_i]) * w;
+  }
+}
+
 void rotate_sh_visibility(vec3 R0, vec3 R1, vec3 R2) {
   V[0] = P[0];
   vec3 a = vec3(-P[3], -P[1], P[2]);
@@ -346,34 +362,10 @@ void main() {
   vec4 ot = hybrid ? vec4(C[CL_OPEN], C[CL_OPEN + 1], C[CL_OPEN + 2], C[CL_OPEN + 3]) : vec4(0.0);
   vec3 L0 = vec3(C[C_L0], C[C_L0 + 1], C[C_L0 + 2]);
   vec3 s = T[0] * L0, s1 = ot.x * L0;
+  add_band_lighting(3, 1, C_U1, C_W1, Q0, Q1, Q2, hybrid, ot.y, 2, s, s1);
+  add_band_lighting(5, 4, C_U2, C_W2, Q0, Q1, Q2, hybrid, ot.z, 6, s, s1);
+  add_band_lighting(7, 9, C_U3, C_W3, Q0, Q1, Q2, hybrid, ot.w, 12, s, s1);
   float y[16];
-  for (int k = 0; k < 3; ++k) {
-    vec3 u = axis_u(C_U1, k);
-    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
-    float dt = 0.0;
-    for (int i = 1; i < 4; ++i) dt += T[i] * y[i];
-    vec3 w = vec3(C[C_W1 + k], C[C_W1 + 3 + k], C[C_W1 + 6 + k]);
-    s += dt * w;
-    if (hybrid) s1 += (ot.y * y[2]) * w;
-  }
-  for (int k = 0; k < 5; ++k) {
-    vec3 u = axis_u(C_U2, k);
-    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
-    float dt = 0.0;
-    for (int i = 4; i < 9; ++i) dt += T[i] * y[i];
-    vec3 w = vec3(C[C_W2 + k], C[C_W2 + 5 + k], C[C_W2 + 10 + k]);
-    s += dt * w;
-    if (hybrid) s1 += (ot.z * y[6]) * w;
-  }
-  for (int k = 0; k < 7; ++k) {
-    vec3 u = axis_u(C_U3, k);
-    sh_eval(vec3(dot(Q0, u), dot(Q1, u), dot(Q2, u)), y);
-    float dt = 0.0;
-    for (int i = 9; i < 16; ++i) dt += T[i] * y[i];
-    vec3 w = vec3(C[C_W3 + k], C[C_W3 + 7 + k], C[C_W3 + 14 + k]);
-    s += dt * w;
-    if (hybrid) s1 += (ot.w * y[12]) * w;
-  }
 
   // §6: the unshadowed zonal back lobe about -n, y(-n) folded into the constants' parity.
   if ((flags & F_TRANSLUCENT) != 0) {

@@ -1,6 +1,7 @@
 // Shadow maps for the dominant lights (zhskin/gl/shadow_map.hpp, docs/lighting.md "Light
 // visibility"): one orthographic depth pass per light into a layer of a depth texture array,
 // then one compute dispatch that looks every vertex up (slope-scaled bias, PCF).
+#include "zhskin/gl/gl_context.hpp"
 #include "zhskin/gl/shadow_map.hpp"
 
 #include <epoxy/gl.h>
@@ -94,14 +95,7 @@ void main() {
 }
 )";
 
-void check_gl(const char* what) {
-  const GLenum e = glGetError();
-  if (e != GL_NO_ERROR) {
-    char code[16];
-    std::snprintf(code, sizeof code, "0x%04x", unsigned(e));
-    fail(std::string("shadow maps: OpenGL error ") + code + " in " + what);
-  }
-}
+void check_gl(const char* what) { check_gl_error(what, "shadow maps: "); }
 
 // A buffer holding at least `bytes`, (re)allocated when it is smaller.
 void reserve(GLuint buffer, std::size_t bytes, std::size_t& capacity) {

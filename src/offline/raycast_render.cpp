@@ -32,21 +32,4 @@ ImageRGB8 raycast_image(const RayScene& scene, const std::vector<std::uint32_t>&
   return img;
 }
 
-Camera character_camera(const Box3& box, int front, double aspect) {
-  const Eigen::Vector3d ext = box.max - box.min;
-  int up = 0;
-  for (int i = 1; i < 3; ++i)
-    if (ext[i] > ext[up]) up = i;
-  const int h1 = (up + 1) % 3, h2 = (up + 2) % 3;
-  Eigen::Vector3d view = Eigen::Vector3d::Zero();
-  if (front == 0) {
-    view[ext[h1] < ext[h2] ? h1 : h2] = 1;
-  } else {
-    view[std::abs(front) - 1] = front > 0 ? 1 : -1;
-  }
-  Eigen::Vector3d upv = Eigen::Vector3d::Zero();
-  upv[up] = 1;
-  return camera_framing(box, view, upv, 30, aspect);
-}
-
 }  // namespace zhskin

@@ -13,30 +13,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 }
 
-Camera camera_framing(const Box3& box, const Eigen::Vector3d& view_dir, const Eigen::Vector3d& up, double fov_y_degrees,
-                      double aspect) {
-  Camera cam;
-  cam.target = 0.5 * (box.min + box.max);
-  cam.up = up;
-  cam.fov_y_degrees = fov_y_degrees;
-  const Eigen::Vector3d v = view_dir.normalized();  // target -> eye
-  const Eigen::Vector3d r = (-v).cross(up).normalized(), u = r.cross(-v);
-  const double tan_y = std::tan(0.5 * fov_y_degrees * kPi / 180), tan_x = tan_y * aspect;
-  // Smallest eye distance with every box corner inside the frustum: a corner at offset c
-  // from the target is at depth dist - c·v and needs |c·r| <= tan_x·depth, |c·u| <= tan_y·depth.
-  double dist = 1e-9;
-  for (int k = 0; k < 8; ++k) {
-    const Eigen::Vector3d corner((k & 1) ? box.max.x() : box.min.x(), (k & 2) ? box.max.y() : box.min.y(),
-                                 (k & 4) ? box.max.z() : box.min.z());
-    const Eigen::Vector3d c = corner - cam.target;
-    dist = std::max(dist, std::max(std::abs(c.dot(r)) / tan_x, std::abs(c.dot(u)) / tan_y) + c.dot(v));
-  }
-  dist *= 1.05;  // a small margin
-  cam.eye = cam.target + dist * v;
-  cam.near_plane = std::max(1e-6, 1e-4 * dist);
-  return cam;
-}
-
 void draw_mesh(const std::vector<Vec3f>& positions, const std::vector<Vec3f>& colours,
                const std::vector<std::uint32_t>& triangles, const Camera& camera, ImageRGB8& image,
                std::vector<float>& depth) {

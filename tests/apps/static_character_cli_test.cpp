@@ -6,6 +6,7 @@
 // one pose's visibility (the constant model reproduces the bake).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include "test_support.hpp"
 #include "zhskin/offline/bake.hpp"
 #include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/sh_axes.hpp"
 
 using zhskin::test::cli_path;
 using zhskin::test::run_command;
@@ -120,7 +122,19 @@ TEST_F(StaticScene, EveryCommandWorksAndTheModelIsTheBakedPose) {
   double worst = 0;
   for (std::size_t i = 0; i < b.vertex_count(); ++i)
     for (int k = 0; k < 16; ++k) worst = std::max(worst, double(std::abs(sh[i * 16 + k] - b.vis(0, i)[k])));
-  EXPECT_LT(worst, 2e-3) << "the constant model is the baked pose (float16 storage)";
+  // The constant model is the baked pose up to its storage's rounding: float16 2^-11 relative;
+  // int8 (the shipped storage) half a step s/2 of each block row's zonal values, which the band
+  // matrices Y_l(U) take back to SH: at most s/2 times their largest row sum of |entries|.
+  double bound = 2e-3;
+  if (m.storage == zhskin::CoefficientStorage::i8) {
+    const zhskin::ShZonalAxes& B = zhskin::sh_zonal_axes();
+    const double gain = std::max({1.0, B.band2.cwiseAbs().rowwise().sum().maxCoeff(),
+                                  B.band3.cwiseAbs().rowwise().sum().maxCoeff()});
+    const double s = *std::max_element(m.coefficient_scales.begin(), m.coefficient_scales.end());
+    bound = 0.5 * s * gain * (1 + 1e-3) + 1e-6;
+  }
+  EXPECT_LT(worst, bound) << "the constant model is the baked pose (" << zhskin::coefficient_storage_name(m.storage)
+                          << " storage)";
 
   const std::string json = dir + "/eval.json";
   r = cli("eval " + shq(model) + " --bake " + shq(bake) + " --rays 64 --frames 1 --modes none --json " + shq(json));

@@ -32,4 +32,8 @@ class HeadlessContext {
 // True when create() would succeed (tests use it to skip with a clear message).
 bool headless_gl_available(std::string* why_not = nullptr);
 
+// Throws Error("<who>OpenGL error 0x.... in <what>") when the current context has a GL error
+// pending (who: "" or a prefix such as "shadow maps: ").
+void check_gl_error(const char* what, const char* who = "");
+
 }  // namespace zhskin::gl

@@ -81,6 +81,7 @@ class RayScene {
 }  // namespace zhskin
 
 #include "zhskin/runtime/image.hpp"
+#include "zhskin/runtime/camera.hpp"
 #include "zhskin/runtime/software_render.hpp"
 
 namespace zhskin {
@@ -90,9 +91,5 @@ namespace zhskin {
 ImageRGB8 raycast_image(const RayScene& scene, const std::vector<std::uint32_t>& triangles,
                         const std::vector<Vec3f>& vertex_colours, const Camera& camera, int width, int height,
                         const Vec3f& background = Vec3f(1, 1, 1));
-
-// A camera for a character: up = the bounding box's tallest axis, looking along
-// `front` (an axis index 0..2, sign included as ±1..±3; 0 picks the shorter horizontal axis).
-Camera character_camera(const Box3& box, int front = 0, double aspect = 1.0);
 
 }  // namespace zhskin

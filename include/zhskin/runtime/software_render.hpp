@@ -9,24 +9,11 @@
 #include <string>
 #include <vector>
 
+#include "zhskin/runtime/camera.hpp"
 #include "zhskin/runtime/character.hpp"
 #include "zhskin/runtime/image.hpp"
 
 namespace zhskin {
-
-struct Camera {
-  Eigen::Vector3d eye = {0, 0, 5};
-  Eigen::Vector3d target = {0, 0, 0};
-  Eigen::Vector3d up = {0, 1, 0};
-  double fov_y_degrees = 40;  // vertical field of view
-  double near_plane = 1e-3;   // distance in front of the eye
-};
-
-// A camera looking at the centre of `box` from direction `view_dir` (from the target
-// toward the eye), just far enough (plus 5 %) that all eight box corners fit the
-// vertical and horizontal field of view for the given aspect (width / height).
-Camera camera_framing(const Box3& box, const Eigen::Vector3d& view_dir, const Eigen::Vector3d& up,
-                      double fov_y_degrees = 35, double aspect = 1.0);
 
 // Draws the mesh into `image` (already sized; not cleared). colours: linear RGB in
 // [0, 1] per vertex, written as 8-bit values (clamped, no sRGB curve). `depth` is the
