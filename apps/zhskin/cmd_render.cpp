@@ -33,15 +33,10 @@
 #include "zhskin/offline/raycast.hpp"
 #include "zhskin/runtime/software_render.hpp"
 #include "zhskin/runtime/shade_fast.hpp"
+#include "shading_backend.hpp"
 #ifdef ZHSKIN_HAVE_GL
 #include "zhskin/gl/gl_context.hpp"
 #include "zhskin/gl/gl_render.hpp"
-#if __has_include("zhskin/gl/gpu_shade.hpp")
-#include "zhskin/gl/gpu_shade.hpp"
-#include "zhskin/runtime/animation.hpp"
-#include "zhskin/runtime/skinning.hpp"
-#define ZHSKIN_RENDER_GPU 1
-#endif
 #endif
 
 namespace zhskin::cli {
@@ -338,35 +333,26 @@ void run_render(const RenderArgs& a) {
   const Camera cam = a.camera.empty() ? character_camera(box, 0, double(a.width) / a.height)
                                       : parse_camera_option(a.camera, up);
 
-  ShadeEngine engine(model);
-  std::unique_ptr<ShadeEngine> baseline_engine;
-  if (baseline) baseline_engine = std::make_unique<ShadeEngine>(*baseline);
   PanelDrawer drawer(c, a.software);
   // --path gpu: steps 0-5 by the OpenGL compute path (gpu_shade.hpp) in the drawer's context,
   // read back (the error numbers and the software fall-back need the values on the CPU).
-#ifdef ZHSKIN_RENDER_GPU
-  std::unique_ptr<gl::GpuShadeEngine> gpu;
-  if (a.path == "gpu") {
-    if (!drawer.has_gl()) fail("--path gpu needs OpenGL 4.5 (see the message above); use --path cpu");
-    gpu = std::make_unique<gl::GpuShadeEngine>(model);
-  }
+  const ShadingKind kind = parse_shading_kind(a.path);
+  require_shading_backend(kind);
+  if (kind == ShadingKind::gpu && !drawer.has_gl())
+    fail("--path gpu needs OpenGL 4.5 (see the message above); use --path cpu");
+  const std::unique_ptr<ShadingBackend> shader = make_shading_backend(kind, model);
+  std::unique_ptr<ShadingBackend> baseline_shader;  // the baseline on the CPU path
+  if (baseline) baseline_shader = make_shading_backend(ShadingKind::cpu, *baseline);
   auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
-    if (gpu) gpu->shade(pose, {}, frame, rgb);
-    else engine.shade(pose, {}, frame, rgb);
+    shader->shade(pose, frame, rgb);
   };
-#else
-  if (a.path == "gpu") fail("--path gpu: this zhskin was built without the GPU compute path");
-  auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
-    engine.shade(pose, {}, frame, rgb);
-  };
-#endif
   // The lights' visibility, in the drawer's context for the shadow maps (none with --no-shadows).
   std::unique_ptr<LightVisibility> light_vis;
   if (lit_mode && !a.no_shadows) light_vis = std::make_unique<LightVisibility>(light_kind, drawer.has_gl());
   const bool sequence = !ends_with(a.output, ".png");
   if (sequence) create_output_directory(a.output);
   std::printf("render %s (%zu vertices, %s, %s): shading on the %s, drawn with %s, %zu frame%s\n", a.model.c_str(),
-              c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), a.path == "gpu" ? "GPU" : "CPU", drawer.backend().c_str(),
+              c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), shader->name(), drawer.backend().c_str(),
               times.size(), times.size() > 1 ? "s" : "");
   if (light_vis) std::printf("light visibility: %s\n", light_vis->description().c_str());
   float exposure = a.exposure;
@@ -380,7 +366,7 @@ void run_render(const RenderArgs& a) {
     shade(poses[f], frame, shadowed);
     FastShadeFrame sh_frame = frame;  // the sh mode, SH-lit: the first panel of a lit --compare
     sh_frame.lit = nullptr;
-    if (baseline_engine) baseline_engine->shade(poses[f], {}, sh_frame, base);
+    if (baseline_shader) baseline_shader->shade(poses[f], sh_frame, base);
     else if (lit_mode && a.compare) shade(poses[f], sh_frame, base);
     if (a.compare || exposure == 0) {
       FastShadeFrame open = frame;

@@ -35,13 +35,10 @@
 #include <backends/imgui_impl_opengl3.h>
 #include <imgui.h>
 
+#include "shading_backend.hpp"
 #include "zhskin/gl/gl_render.hpp"
-#if __has_include("zhskin/gl/gpu_shade.hpp")
-#include "zhskin/gl/gpu_shade.hpp"
 #include "zhskin/runtime/animation.hpp"
 #include "zhskin/runtime/skinning.hpp"
-#define ZHSKIN_VIEW_GPU 1
-#endif
 #endif
 
 namespace zhskin::cli {
@@ -112,10 +109,8 @@ struct Viewer {
   const ViewOptions& opt;
   std::unique_ptr<PoseModel> model;
   std::map<int, std::unique_ptr<PoseModel>> lobe_models;  // lobes -> model (lobes < model->lobes)
-  std::map<int, std::unique_ptr<ShadeEngine>> engines;    // lobes -> CPU engine
-#ifdef ZHSKIN_VIEW_GPU
-  std::map<int, std::unique_ptr<gl::GpuShadeEngine>> gpu_engines;
-#endif
+  std::map<int, std::unique_ptr<ShadingBackend>> engines;      // lobes -> CPU path
+  std::map<int, std::unique_ptr<ShadingBackend>> gpu_engines;  // lobes -> GPU path (in the window's context)
   std::unique_ptr<gl::CharacterDraw> draw;
   std::unique_ptr<ViewModes> modes;  // sh / lights / hybrid (view_modes.hpp)
   Box3 box;
@@ -146,9 +141,9 @@ struct Viewer {
 
   explicit Viewer(const ViewOptions& o) : opt(o) {}
 
-  ShadeEngine& cpu_engine() {
+  ShadingBackend& cpu_engine() {
     auto& e = engines[lobes];
-    if (!e) e = std::make_unique<ShadeEngine>(model_for(lobes));
+    if (!e) e = make_shading_backend(ShadingKind::cpu, model_for(lobes));
     return *e;
   }
   const PoseModel& model_for(int n) {
@@ -195,25 +190,21 @@ struct Viewer {
     open.shadows = false;
     FastLitFrame open_lit;  // the lit modes unshadowed: no light visibility either
     if (frame.lit) open_lit = *frame.lit, open_lit.light_visibility = {}, open.lit = &open_lit;
-#ifdef ZHSKIN_VIEW_GPU
     if (path == 1 && !frame.lit) {  // the lit modes shade on the CPU path
       try {
         auto& g = gpu_engines[lobes];
-        if (!g) g = std::make_unique<gl::GpuShadeEngine>(model_for(lobes));
-        if (need_open) g->shade(pose, {}, open, rgb_open);  // read back: drawn from the CPU copy
-        g->shade(pose, {}, frame);
-        g->finish();
-        draw->use_colour_buffer(g->shades_buffer(), 4);
+        if (!g) g = make_shading_backend(ShadingKind::gpu, model_for(lobes));
+        if (need_open) g->shade(pose, open, rgb_open);  // read back: drawn from the CPU copy
+        draw->use_colour_buffer(g->shade_for_draw(pose, frame, rgb), 4);
         return;
       } catch (const Error& e) {
         message = std::string("GPU path: ") + e.what() + "; back to the CPU path";
         path = 0;
       }
     }
-#endif
-    ShadeEngine& e = cpu_engine();
-    if (need_open) e.shade(pose, {}, open, rgb_open);
-    e.shade(pose, {}, frame, rgb);
+    ShadingBackend& e = cpu_engine();
+    if (need_open) e.shade(pose, open, rgb_open);
+    e.shade(pose, frame, rgb);
     draw->set_colours(rgb);
   }
 };
@@ -310,14 +301,14 @@ void controls(Viewer& v, const Character& c) {
   if (ImGui::CollapsingHeader("Path", ImGuiTreeNodeFlags_DefaultOpen)) {
     ImGui::RadioButton("CPU", &v.path, 0);
     ImGui::SameLine();
-#ifdef ZHSKIN_VIEW_GPU
-    ImGui::RadioButton("GPU (compute)", &v.path, 1);
-#else
-    ImGui::BeginDisabled();
-    int none = 0;
-    ImGui::RadioButton("GPU (not in this build)", &none, 1);
-    ImGui::EndDisabled();
-#endif
+    if (gpu_shading_built()) {
+      ImGui::RadioButton("GPU (compute)", &v.path, 1);
+    } else {
+      ImGui::BeginDisabled();
+      int none = 0;
+      ImGui::RadioButton("GPU (not in this build)", &none, 1);
+      ImGui::EndDisabled();
+    }
   }
   if (!v.message.empty()) ImGui::TextWrapped("%s", v.message.c_str());
   ImGui::End();
@@ -394,13 +385,12 @@ void run_view(const ViewOptions& o) {
   v.shadows = !o.no_shadows;
   v.split = o.split;
   v.lobes = v.model->lobes;
-  v.path = o.path == "gpu" ? 1 : 0;
+  const ShadingKind kind = parse_shading_kind(o.path);
+  v.path = kind == ShadingKind::gpu ? 1 : 0;
   if (o.mode_lights < 1 || o.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
   v.modes = std::make_unique<ViewModes>(o.mode_lights, !o.screenshot.empty());
   v.modes->mode = int(parse_lighting_mode(o.mode));
-#ifndef ZHSKIN_VIEW_GPU
-  if (v.path == 1) fail("--path gpu: this zhskin was built without the GPU compute path");
-#endif
+  require_shading_backend(kind);
 
   glfwSetErrorCallback(glfw_error);
   if (!glfwInit())
@@ -473,7 +463,7 @@ void run_view(const ViewOptions& o) {
       const Brdf b = v.current_brdf();
       std::vector<Eigen::Vector3f> open;
       const Pose start_pose = c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time);
-      v.cpu_engine().shade(start_pose, {}, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false},
+      v.cpu_engine().shade(start_pose, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false},
                            open);
       double mean = 0;
       for (const auto& s : open) mean += std::max(0.0f, 0.2126f * s.x() + 0.7152f * s.y() + 0.0722f * s.z());
@@ -564,9 +554,7 @@ void run_view(const ViewOptions& o) {
       }
       glfwSwapBuffers(window);
     }
-#ifdef ZHSKIN_VIEW_GPU
     v.gpu_engines.clear();
-#endif
     v.modes.reset();  // its shadow maps before the context
     v.draw.reset();
   }
