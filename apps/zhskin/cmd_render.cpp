@@ -7,8 +7,6 @@
 // drawn the same way, with the error numbers under them. docs/rendering.md has the details.
 #include <unistd.h>
 
-#include <stb/stb_easy_font.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -23,7 +21,9 @@
 
 #include "command.hpp"
 #include "light_visibility.hpp"
+#include "picture_text.hpp"
 #include "stages.hpp"
+#include "video_encode.hpp"
 #include "zhskin/offline/bake.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/offline/eval.hpp"
@@ -79,27 +79,6 @@ void create_output_directory(const std::string& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) fail(dir, "cannot create the output directory: " + ec.message());
-}
-
-// ---- text (stb_easy_font quads, filled as rectangles) ------------------------------------
-
-void draw_text(ImageRGB8& img, int x, int y, const std::string& text, int scale, std::uint8_t grey) {
-  static char buffer[200000];
-  std::string copy = text;
-  const int quads = stb_easy_font_print(0, 0, copy.data(), nullptr, buffer, sizeof buffer);
-  for (int q = 0; q < quads; ++q) {
-    const float* v = reinterpret_cast<const float*>(buffer + q * 4 * 16);  // 4 vertices of 16 bytes
-    const float x0 = v[0], y0 = v[1], x1 = v[2 * 4], y1 = v[2 * 4 + 1];  // corners 0 and 2
-    for (int py = int(y0 * scale); py < int(y1 * scale); ++py)
-      for (int px = int(x0 * scale); px < int(x1 * scale); ++px) {
-        const int X = x + px, Y = y + py;
-        if (X >= 0 && Y >= 0 && X < img.width && Y < img.height) img.set(X, Y, grey, grey, grey);
-      }
-  }
-}
-int text_width(const std::string& text, int scale) {
-  std::string copy = text;
-  return stb_easy_font_width(copy.data()) * scale;
 }
 
 // ---- drawing: OpenGL or the software rasteriser ----------------------------------------
@@ -205,21 +184,6 @@ double relative_rms(const std::vector<Eigen::Vector3f>& x, const std::vector<Eig
 float luminance(const Eigen::Vector3f& c) { return 0.2126f * c.x() + 0.7152f * c.y() + 0.0722f * c.z(); }
 
 // ---- the command ------------------------------------------------------------------------------
-
-std::optional<std::string> find_ffmpeg() {
-  const char* path = std::getenv("PATH");
-  std::stringstream ss(path ? path : "");
-  std::string dir;
-  while (std::getline(ss, dir, ':'))
-    if (!dir.empty() && ::access((dir + "/ffmpeg").c_str(), X_OK) == 0) return dir + "/ffmpeg";
-  return std::nullopt;
-}
-
-std::string shell_quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
 
 }  // namespace
 
@@ -445,22 +409,7 @@ void run_render(const RenderArgs& a) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (sequence) {
     std::printf("wrote %zu frames to %s/frame_NNNN.png in %.1f s\n", times.size(), a.output.c_str(), secs);
-    if (const auto ffmpeg = find_ffmpeg()) {
-      const std::string mp4 = (fs::path(a.output) / "animation.mp4").string(), tmp = mp4 + ".tmp.mp4";
-      const std::string cmd = shell_quote(*ffmpeg) + " -y -loglevel error -framerate " + std::to_string(a.fps) +
-                              " -i " + shell_quote((fs::path(a.output) / "frame_%04d.png").string()) +
-                              " -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -c:v libx264 -pix_fmt yuv420p " + shell_quote(tmp);
-      if (std::system(cmd.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        fail(mp4, "ffmpeg failed to encode the image sequence (the PNG frames are written)");
-      }
-      std::error_code ec;
-      fs::rename(tmp, mp4, ec);
-      if (ec) fail(mp4, "cannot rename the encoded video: " + ec.message());
-      std::printf("wrote %s\n", mp4.c_str());
-    } else {
-      std::printf("ffmpeg not found: no .mp4 (the PNG frames are written)\n");
-    }
+    encode_frames_to_mp4(a.output, a.fps);
   }
 }
 
