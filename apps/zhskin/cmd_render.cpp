@@ -183,7 +183,226 @@ double relative_rms(const std::vector<Eigen::Vector3f>& x, const std::vector<Eig
 
 float luminance(const Eigen::Vector3f& c) { return 0.2126f * c.x() + 0.7152f * c.y() + 0.0722f * c.z(); }
 
+// A panel caption for a model: "SH pose code", "2 ZH lobes, linear", ...
+std::string model_caption(const PoseModel& m) {
+  const std::string what = m.target == ModelTarget::sh ? "SH" : std::to_string(m.lobes) + " ZH lobes";
+  return what + ", " + (m.is_pose_code() ? "pose code" : "linear");
+}
+
 // ---- the command ------------------------------------------------------------------------------
+
+// Everything run_render loads and derives before the first frame. Not copyable: `lit` points
+// into `lit_env`.
+struct RenderScene {
+  Brdf brdf;
+  EnvironmentMap env_map;
+  ShLighting lighting;
+  LightingMode mode = LightingMode::sh;
+  bool lit_mode = false;
+  LightVisibilityKind light_kind = LightVisibilityKind::rays;
+  LitEnvironment lit_env;
+  FastLitFrame lit;
+  PoseModel model;
+  std::unique_ptr<PoseModel> baseline;  // --baseline: another model of the character (the first panel)
+  std::optional<TruthKernel> kernel;    // --compare
+  std::vector<double> times;            // one (--time) or --frames N spread over the clip
+  std::vector<Pose> poses;
+  std::vector<SkinnedMesh> meshes;  // CPU skinning of every pose: the camera, the truth and the fallback
+  Camera cam;
+
+  RenderScene() = default;
+  RenderScene(const RenderScene&) = delete;
+  RenderScene& operator=(const RenderScene&) = delete;
+};
+
+// The checks that need nothing loaded (before any work).
+void check_render_options(const RenderArgs& a) {
+  if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
+    fail("--width and --height must be in 16..8192");
+  if (!std::isfinite(a.time)) fail("--time is not finite");
+  if (a.compare && a.rays < 16) fail("--rays must be >= 16");
+  if (!(a.exposure >= 0) || !std::isfinite(a.exposure)) fail("--exposure must be >= 0 (0: automatic)");
+  if (a.compare && a.no_shadows) fail("--compare already shows the unshadowed panel; drop --no-shadows");
+  check_output(a);
+}
+
+// The BRDF, the map and its SH, and the shading mode.
+// --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
+// prefiltered residual for hybrid, each light's visibility by --light-visibility: one shadow
+// ray per vertex (LightShadows, the default), a shadow map per light (OpenGL) or the SH's.
+// With --compare the truth is lit by the full map (not its SH projection) and the first panel
+// is the same model in the sh mode (or the --baseline model, SH-lit).
+void load_lighting(const RenderArgs& a, RenderScene& s) {
+  s.brdf = parse_brdf(a.brdf);
+  s.env_map = load_environment(a.env);
+  s.lighting = project_environment(s.env_map);
+  s.mode = parse_lighting_mode(a.mode);
+  s.lit_mode = s.mode != LightingMode::sh;
+  if (s.lit_mode && a.path == "gpu") fail("--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
+  if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
+  if (!a.light_visibility.empty() && !s.lit_mode) fail("--light-visibility goes with --mode lights or hybrid");
+  s.light_kind = parse_light_visibility(a.light_visibility.empty() ? std::string("rays") : a.light_visibility);
+  s.lit = FastLitFrame{.mode = s.mode};
+  if (s.lit_mode) {
+    s.lit_env = lit_environment(s.env_map, {.lights = a.mode_lights});
+    const LitKernel kernel = lit_kernel(s.brdf);  // Error for a kernel BRDF
+    if (s.mode == LightingMode::hybrid) add_prefiltered(s.lit_env, kernel);
+    s.lit.env = &s.lit_env;
+    if (s.mode == LightingMode::hybrid) s.lit.prefiltered = &s.lit_env.prefiltered_for(kernel);
+  }
+}
+
+// The model, the --baseline model and the truth's kernel.
+void load_models(const RenderArgs& a, RenderScene& s) {
+  s.model = load_model(a.model);
+  const Character& c = s.model.character;
+  if (!a.baseline.empty()) {
+    if (!a.compare) fail("--baseline goes with --compare (it is the first panel)");
+    s.baseline = std::make_unique<PoseModel>(load_model(a.baseline));
+    if (s.baseline->vertex_count() != c.vertex_count() || s.baseline->character.joints.size() != c.joints.size())
+      fail(a.baseline, "the baseline model is of another character than " + a.model);
+  }
+  if (a.compare) s.kernel = truth_kernel(a, s.brdf);
+}
+
+// The times, the poses, their skinned meshes and the camera that frames them all.
+void pose_and_frame(const RenderArgs& a, RenderScene& s) {
+  const Character& c = s.model.character;
+  const Clip* clip = nullptr;
+  if (!a.animation.empty()) clip = &c.clip(a.animation);
+  else if (!c.clips.empty()) clip = &c.clips.front();
+  if (!clip && a.frames > 1) fail(a.model, "--frames: the character has no animation clip");
+  s.times = {a.time};
+  if (a.frames >= 1) s.times = clip ? clip_times(*clip, std::size_t(a.frames)) : std::vector<double>{0.0};
+  for (double t : s.times) s.poses.push_back(clip ? sample_clip(c, *clip, t) : rest_pose(c));
+
+  const Skinner skinner(c);
+  s.meshes.resize(s.poses.size());
+  Box3 box;
+  for (std::size_t f = 0; f < s.poses.size(); ++f) {
+    skinner.skin_pose(s.poses[f], s.meshes[f]);
+    const Box3 b = bounding_box(s.meshes[f].positions());
+    box = f == 0 ? b : Box3{box.min.cwiseMin(b.min), box.max.cwiseMax(b.max)};
+  }
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();  // --up, else the tallest axis as character_camera
+  const Eigen::Vector3d extent = box.max - box.min;
+  if (a.up.empty()) up[int(std::max_element(extent.data(), extent.data() + 3) - extent.data())] = 1;
+  else up[a.up[0] - 'x'] = 1;
+  s.cam = a.camera.empty() ? character_camera(box, 0, double(a.width) / a.height) : parse_camera_option(a.camera, up);
+}
+
+// The shades of one frame: the model's, the first panel's (baseline or sh mode) and the
+// unshadowed ones (--compare, or the automatic exposure, fixed on the first frame).
+struct FrameShades {
+  std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
+};
+
+struct RenderShaders {
+  std::unique_ptr<ShadingBackend> model;     // --path
+  std::unique_ptr<ShadingBackend> baseline;  // the --baseline model, on the CPU path
+  std::unique_ptr<LightVisibility> light_vis;  // the lit modes' lights (none with --no-shadows)
+};
+
+void shade_frame(const RenderArgs& a, RenderScene& s, RenderShaders& sh, std::size_t f, float& exposure,
+                 FrameShades& out) {
+  if (sh.light_vis) s.lit.light_visibility = sh.light_vis->compute(s.meshes[f], s.model.character.triangles, s.lit_env.lights);
+  const FastShadeFrame frame{.lighting = s.lighting, .eye = s.cam.eye, .brdf = &s.brdf, .shadows = !a.no_shadows,
+                             .lit = s.lit_mode ? &s.lit : nullptr};
+  sh.model->shade(s.poses[f], frame, out.shadowed);
+  FastShadeFrame sh_frame = frame;  // the sh mode, SH-lit: the first panel of a lit --compare
+  sh_frame.lit = nullptr;
+  if (sh.baseline) sh.baseline->shade(s.poses[f], sh_frame, out.base);
+  else if (s.lit_mode && a.compare) sh.model->shade(s.poses[f], sh_frame, out.base);
+  if (a.compare || exposure == 0) {
+    FastShadeFrame open = frame;
+    open.shadows = false;
+    sh.model->shade(s.poses[f], open, out.unshadowed);
+  }
+  if (exposure == 0) {  // automatic, once: the mean unshadowed luminance maps to 0.3 / 1.3
+    double mean = 0;
+    for (const auto& v : out.unshadowed) mean += std::max(0.0f, luminance(v));
+    mean /= double(std::max<std::size_t>(1, out.unshadowed.size()));
+    exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
+  }
+}
+
+// The ray-traced truth of frame f (METHOD.md §5 per vertex with fresh rays) and its noise.
+struct FrameTruth {
+  std::vector<Eigen::Vector3f> g;
+  double noise = 0;
+};
+
+FrameTruth frame_truth(const RenderArgs& a, const RenderScene& s, std::size_t f) {
+  const Character& c = s.model.character;
+  RayScene scene;
+  const SkinnedMesh& m = s.meshes[f];
+  scene.build(m.px.data(), m.py.data(), m.pz.data(), m.count, c.triangles);
+  TruthSettings ts;
+  ts.rays = a.rays;
+  // The bake's default origin offset (BakeSettings::offset_fraction × the rest diagonal), as eval.
+  ts.offset = float(BakeSettings{}.offset_fraction * bounding_box(c.rest_positions).diagonal());
+  ts.seed = a.seed + 7919 * f;  // fresh rays per frame
+  const TruthKernel kernels[] = {*s.kernel};
+  // The sh mode's truth is lit by the map's SH; the lit modes' by the full map (MIS).
+  const TruthFrame truth = s.lit_mode ? ground_truth(m, scene, s.cam.eye, kernels, nullptr, &s.env_map, ts)
+                                      : ground_truth(m, scene, s.cam.eye, kernels, &s.lighting, nullptr, ts);
+  FrameTruth out;
+  out.g = s.lit_mode ? truth.env[0] : truth.sh[0];
+  const auto& g_var = s.lit_mode ? truth.env_var[0] : truth.sh_var[0];
+  double var = 0, energy = 0;
+  for (std::size_t i = 0; i < out.g.size(); ++i) var += g_var[i].sum(), energy += out.g[i].squaredNorm();
+  out.noise = energy > 0 ? std::sqrt(var / energy) : 0.0;
+  return out;
+}
+
+// Under each panel its name and its number; then one line saying what the numbers are.
+ImageRGB8 captioned(const RenderArgs& a, const RenderScene& s, const ImageRGB8& panels, const double errors[2],
+                    double noise, double time) {
+  const int scale = std::max(1, (a.width + 120) / 220), line = 12 * scale;
+  ImageRGB8 image(panels.width, panels.height + 3 * line + line / 2, 255);
+  image.paste(panels, 0, 0);
+  char num[3][96];
+  std::snprintf(num[0], sizeof num[0], "error %.3f", errors[0]);
+  std::snprintf(num[1], sizeof num[1], "error %.3f", errors[1]);
+  std::snprintf(num[2], sizeof num[2], "noise %.3f (%d rays)", noise, a.rays);
+  const std::string first = s.baseline ? "paper (" + model_caption(*s.baseline) + ")"
+                            : s.lit_mode ? "zhskin, SH lighting" : "unshadowed";
+  const std::string ours = s.lit_mode ? "zhskin, " + a.mode + " mode" : "zhskin (" + model_caption(s.model) + ")";
+  const char* captions[3] = {first.c_str(), ours.c_str(), s.lit_mode ? "ray-traced truth, full map" : "ray-traced truth"};
+  for (int k = 0; k < 3; ++k) {
+    draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
+              captions[k], scale, 0);
+    draw_text(image, k * a.width + (a.width - text_width(num[k], scale)) / 2, panels.height + line + line / 3, num[k],
+              scale, 0);
+  }
+  char text[256];
+  std::snprintf(text, sizeof text, "%s  t = %.2f s  error: relative RMS vs truth over vertices", s.brdf.spec.c_str(),
+                time);
+  const int small = std::max(1, scale - (text_width(text, scale) > image.width - 8 ? 1 : 0));
+  draw_text(image, (image.width - text_width(text, small)) / 2, panels.height + 2 * line + line / 2, text, small, 90);
+  return image;
+}
+
+// --compare: the three panels of frame f with their errors, the numbers also printed.
+ImageRGB8 compare_picture(const RenderArgs& a, const RenderScene& s, PanelDrawer& drawer, std::size_t f,
+                          const FrameShades& sh, const std::vector<Mat4>& skinning,
+                          const std::vector<Vec3f>& positions, float exposure, const Eigen::Vector3f& background) {
+  const FrameTruth truth = frame_truth(a, s, f);
+  const std::vector<Eigen::Vector3f>& g = truth.g;
+  const double e_open = relative_rms(sh.unshadowed, g), e_zh = relative_rms(sh.shadowed, g);
+  const bool first_is_base = s.baseline || s.lit_mode;
+  const double e_first = first_is_base ? relative_rms(sh.base, g) : e_open;
+  const ImageRGB8 panels = drawer.draw(skinning, positions, {first_is_base ? sh.base : sh.unshadowed, sh.shadowed, g},
+                                       s.cam, a.width, a.height, exposure, background);
+  const double errors[2] = {e_first, e_zh};
+  ImageRGB8 image = captioned(a, s, panels, errors, truth.noise, s.times[f]);
+  std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
+              "(truth noise %.4f)", f, s.times[f], e_open, e_zh, truth.noise);
+  if (s.baseline) std::printf(", baseline %s %.4f", a.baseline.c_str(), e_first);
+  else if (s.lit_mode) std::printf(", sh mode %.4f (truth lit by the full map; zhskin in the %s mode)", e_first, a.mode.c_str());
+  std::printf("\n");
+  return image;
+}
 
 }  // namespace
 
@@ -220,82 +439,13 @@ Camera parse_camera_option(const std::string& spec, const Eigen::Vector3d& up) {
   return c;
 }
 
-// A panel caption for a model: "SH pose code", "2 ZH lobes, linear", ...
-std::string model_caption(const PoseModel& m) {
-  const std::string what = m.target == ModelTarget::sh ? "SH" : std::to_string(m.lobes) + " ZH lobes";
-  return what + ", " + (m.is_pose_code() ? "pose code" : "linear");
-}
-
 void run_render(const RenderArgs& a) {
-  if (a.width < 16 || a.height < 16 || a.width > 8192 || a.height > 8192)
-    fail("--width and --height must be in 16..8192");
-  if (!std::isfinite(a.time)) fail("--time is not finite");
-  if (a.compare && a.rays < 16) fail("--rays must be >= 16");
-  if (!(a.exposure >= 0) || !std::isfinite(a.exposure)) fail("--exposure must be >= 0 (0: automatic)");
-  if (a.compare && a.no_shadows) fail("--compare already shows the unshadowed panel; drop --no-shadows");
-  check_output(a);
-  const Brdf brdf = parse_brdf(a.brdf);
-  const EnvironmentMap env_map = load_environment(a.env);
-  const ShLighting lighting = project_environment(env_map);
-  // --mode lights | hybrid: the fast path's lit modes (docs/lighting.md §8), the kernel's own
-  // prefiltered residual for hybrid, each light's visibility by --light-visibility: one shadow
-  // ray per vertex (LightShadows, the default), a shadow map per light (OpenGL) or the SH's.
-  // With --compare the truth is lit by the full map (not its SH projection) and the first panel
-  // is the same model in the sh mode (or the --baseline model, SH-lit).
-  const LightingMode mode = parse_lighting_mode(a.mode);
-  const bool lit_mode = mode != LightingMode::sh;
-  if (mode != LightingMode::sh && a.path == "gpu") fail("--mode " + a.mode + ": the GPU path has only sh (use --path cpu)");
-  if (a.mode_lights < 1 || a.mode_lights > kMaxFastLights) fail("--mode-lights must be in 1..8");
-  if (!a.light_visibility.empty() && !lit_mode) fail("--light-visibility goes with --mode lights or hybrid");
-  const LightVisibilityKind light_kind =
-      parse_light_visibility(a.light_visibility.empty() ? std::string("rays") : a.light_visibility);
-  LitEnvironment lit_env;
-  FastLitFrame lit{.mode = mode};
-  if (mode != LightingMode::sh) {
-    lit_env = lit_environment(env_map, {.lights = a.mode_lights});
-    const LitKernel kernel = lit_kernel(brdf);  // Error for a kernel BRDF
-    if (mode == LightingMode::hybrid) add_prefiltered(lit_env, kernel);
-    lit.env = &lit_env;
-    if (mode == LightingMode::hybrid) lit.prefiltered = &lit_env.prefiltered_for(kernel);
-  }
-  const PoseModel model = load_model(a.model);
-  const Character& c = model.character;
-  // --baseline: another model of the character (the paper's linear one) in the first panel.
-  std::unique_ptr<PoseModel> baseline;
-  if (!a.baseline.empty()) {
-    if (!a.compare) fail("--baseline goes with --compare (it is the first panel)");
-    baseline = std::make_unique<PoseModel>(load_model(a.baseline));
-    if (baseline->vertex_count() != c.vertex_count() || baseline->character.joints.size() != c.joints.size())
-      fail(a.baseline, "the baseline model is of another character than " + a.model);
-  }
-  std::optional<TruthKernel> kernel;
-  if (a.compare) kernel = truth_kernel(a, brdf);
-
-  // Times: one (--time) or --frames N spread over the clip.
-  const Clip* clip = nullptr;
-  if (!a.animation.empty()) clip = &c.clip(a.animation);
-  else if (!c.clips.empty()) clip = &c.clips.front();
-  if (!clip && a.frames > 1) fail(a.model, "--frames: the character has no animation clip");
-  std::vector<double> times = {a.time};
-  if (a.frames >= 1) times = clip ? clip_times(*clip, std::size_t(a.frames)) : std::vector<double>{0.0};
-  std::vector<Pose> poses;
-  for (double t : times) poses.push_back(clip ? sample_clip(c, *clip, t) : rest_pose(c));
-
-  // CPU skinning of every pose: the camera frames them all, the truth and the fallback use them.
-  const Skinner skinner(c);
-  std::vector<SkinnedMesh> meshes(poses.size());
-  Box3 box;
-  for (std::size_t f = 0; f < poses.size(); ++f) {
-    skinner.skin_pose(poses[f], meshes[f]);
-    const Box3 b = bounding_box(meshes[f].positions());
-    box = f == 0 ? b : Box3{box.min.cwiseMin(b.min), box.max.cwiseMax(b.max)};
-  }
-  Eigen::Vector3d up = Eigen::Vector3d::Zero();  // --up, else the tallest axis as character_camera
-  const Eigen::Vector3d extent = box.max - box.min;
-  if (a.up.empty()) up[int(std::max_element(extent.data(), extent.data() + 3) - extent.data())] = 1;
-  else up[a.up[0] - 'x'] = 1;
-  const Camera cam = a.camera.empty() ? character_camera(box, 0, double(a.width) / a.height)
-                                      : parse_camera_option(a.camera, up);
+  check_render_options(a);
+  RenderScene s;
+  load_lighting(a, s);
+  load_models(a, s);
+  pose_and_frame(a, s);
+  const Character& c = s.model.character;
 
   PanelDrawer drawer(c, a.software);
   // --path gpu: steps 0-5 by the OpenGL compute path (gpu_shade.hpp) in the drawer's context,
@@ -304,102 +454,28 @@ void run_render(const RenderArgs& a) {
   require_shading_backend(kind);
   if (kind == ShadingKind::gpu && !drawer.has_gl())
     fail("--path gpu needs OpenGL 4.5 (see the message above); use --path cpu");
-  const std::unique_ptr<ShadingBackend> shader = make_shading_backend(kind, model);
-  std::unique_ptr<ShadingBackend> baseline_shader;  // the baseline on the CPU path
-  if (baseline) baseline_shader = make_shading_backend(ShadingKind::cpu, *baseline);
-  auto shade = [&](const Pose& pose, const FastShadeFrame& frame, std::vector<Eigen::Vector3f>& rgb) {
-    shader->shade(pose, frame, rgb);
-  };
+  RenderShaders shaders;
+  shaders.model = make_shading_backend(kind, s.model);
+  if (s.baseline) shaders.baseline = make_shading_backend(ShadingKind::cpu, *s.baseline);
   // The lights' visibility, in the drawer's context for the shadow maps (none with --no-shadows).
-  std::unique_ptr<LightVisibility> light_vis;
-  if (lit_mode && !a.no_shadows) light_vis = std::make_unique<LightVisibility>(light_kind, drawer.has_gl());
+  if (s.lit_mode && !a.no_shadows) shaders.light_vis = std::make_unique<LightVisibility>(s.light_kind, drawer.has_gl());
   const bool sequence = !ends_with(a.output, ".png");
   if (sequence) create_output_directory(a.output);
   std::printf("render %s (%zu vertices, %s, %s): shading on the %s, drawn with %s, %zu frame%s\n", a.model.c_str(),
-              c.vertex_count(), brdf.spec.c_str(), a.env.c_str(), shader->name(), drawer.backend().c_str(),
-              times.size(), times.size() > 1 ? "s" : "");
-  if (light_vis) std::printf("light visibility: %s\n", light_vis->description().c_str());
+              c.vertex_count(), s.brdf.spec.c_str(), a.env.c_str(), shaders.model->name(), drawer.backend().c_str(),
+              s.times.size(), s.times.size() > 1 ? "s" : "");
+  if (shaders.light_vis) std::printf("light visibility: %s\n", shaders.light_vis->description().c_str());
   float exposure = a.exposure;
   const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);  // a neutral grey behind the figure
   const auto t0 = std::chrono::steady_clock::now();
-  std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
-  for (std::size_t f = 0; f < poses.size(); ++f) {
-    if (light_vis) lit.light_visibility = light_vis->compute(meshes[f], c.triangles, lit_env.lights);
-    const FastShadeFrame frame{.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows,
-                               .lit = lit_mode ? &lit : nullptr};
-    shade(poses[f], frame, shadowed);
-    FastShadeFrame sh_frame = frame;  // the sh mode, SH-lit: the first panel of a lit --compare
-    sh_frame.lit = nullptr;
-    if (baseline_shader) baseline_shader->shade(poses[f], sh_frame, base);
-    else if (lit_mode && a.compare) shade(poses[f], sh_frame, base);
-    if (a.compare || exposure == 0) {
-      FastShadeFrame open = frame;
-      open.shadows = false;
-      shade(poses[f], open, unshadowed);
-    }
-    if (exposure == 0) {  // automatic, once: the mean unshadowed luminance maps to 0.3 / 1.3
-      double mean = 0;
-      for (const auto& s : unshadowed) mean += std::max(0.0f, luminance(s));
-      mean /= double(std::max<std::size_t>(1, unshadowed.size()));
-      exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
-    }
-    const std::vector<Mat4> skinning = pose_skinning_matrices(c, poses[f]);
-    const std::vector<Vec3f> positions = meshes[f].positions();
-    ImageRGB8 image;
-    if (!a.compare) {
-      image = drawer.draw(skinning, positions, {shadowed}, cam, a.width, a.height, exposure, background);
-    } else {
-      RayScene scene;
-      const SkinnedMesh& m = meshes[f];
-      scene.build(m.px.data(), m.py.data(), m.pz.data(), m.count, c.triangles);
-      TruthSettings ts;
-      ts.rays = a.rays;
-      // The bake's default origin offset (BakeSettings::offset_fraction × the rest diagonal), as eval.
-      ts.offset = float(BakeSettings{}.offset_fraction * bounding_box(c.rest_positions).diagonal());
-      ts.seed = a.seed + 7919 * f;  // fresh rays per frame
-      const TruthKernel kernels[] = {*kernel};
-      // The sh mode's truth is lit by the map's SH; the lit modes' by the full map (MIS).
-      const TruthFrame truth = lit_mode ? ground_truth(m, scene, cam.eye, kernels, nullptr, &env_map, ts)
-                                        : ground_truth(m, scene, cam.eye, kernels, &lighting, nullptr, ts);
-      const std::vector<Eigen::Vector3f>& g = lit_mode ? truth.env[0] : truth.sh[0];
-      const auto& g_var = lit_mode ? truth.env_var[0] : truth.sh_var[0];
-      double var = 0, energy = 0;
-      for (std::size_t i = 0; i < g.size(); ++i) var += g_var[i].sum(), energy += g[i].squaredNorm();
-      const double e_open = relative_rms(unshadowed, g), e_zh = relative_rms(shadowed, g);
-      const bool first_is_base = baseline || lit_mode;
-      const double e_first = first_is_base ? relative_rms(base, g) : e_open;
-      const double noise = energy > 0 ? std::sqrt(var / energy) : 0.0;
-      const ImageRGB8 panels = drawer.draw(skinning, positions, {first_is_base ? base : unshadowed, shadowed, g}, cam,
-                                           a.width, a.height, exposure, background);
-      // Under each panel its name and its number; then one line saying what the numbers are.
-      const int scale = std::max(1, (a.width + 120) / 220), line = 12 * scale;
-      image = ImageRGB8(panels.width, panels.height + 3 * line + line / 2, 255);
-      image.paste(panels, 0, 0);
-      char num[3][96];
-      std::snprintf(num[0], sizeof num[0], "error %.3f", e_first);
-      std::snprintf(num[1], sizeof num[1], "error %.3f", e_zh);
-      std::snprintf(num[2], sizeof num[2], "noise %.3f (%d rays)", noise, a.rays);
-      const std::string first = baseline ? "paper (" + model_caption(*baseline) + ")"
-                                : lit_mode ? "zhskin, SH lighting" : "unshadowed";
-      const std::string ours = lit_mode ? "zhskin, " + a.mode + " mode" : "zhskin (" + model_caption(model) + ")";
-      const char* captions[3] = {first.c_str(), ours.c_str(), lit_mode ? "ray-traced truth, full map" : "ray-traced truth"};
-      for (int k = 0; k < 3; ++k) {
-        draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
-                  captions[k], scale, 0);
-        draw_text(image, k * a.width + (a.width - text_width(num[k], scale)) / 2, panels.height + line + line / 3,
-                  num[k], scale, 0);
-      }
-      char text[256];
-      std::snprintf(text, sizeof text, "%s  t = %.2f s  error: relative RMS vs truth over vertices", brdf.spec.c_str(),
-                    times[f]);
-      const int small = std::max(1, scale - (text_width(text, scale) > image.width - 8 ? 1 : 0));
-      draw_text(image, (image.width - text_width(text, small)) / 2, panels.height + 2 * line + line / 2, text, small, 90);
-      std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
-                  "(truth noise %.4f)", f, times[f], e_open, e_zh, noise);
-      if (baseline) std::printf(", baseline %s %.4f", a.baseline.c_str(), e_first);
-      else if (lit_mode) std::printf(", sh mode %.4f (truth lit by the full map; zhskin in the %s mode)", e_first, a.mode.c_str());
-      std::printf("\n");
-    }
+  FrameShades shades;
+  for (std::size_t f = 0; f < s.poses.size(); ++f) {
+    shade_frame(a, s, shaders, f, exposure, shades);
+    const std::vector<Mat4> skinning = pose_skinning_matrices(c, s.poses[f]);
+    const std::vector<Vec3f> positions = s.meshes[f].positions();
+    const ImageRGB8 image =
+        a.compare ? compare_picture(a, s, drawer, f, shades, skinning, positions, exposure, background)
+                  : drawer.draw(skinning, positions, {shades.shadowed}, s.cam, a.width, a.height, exposure, background);
     char name[64];
     std::snprintf(name, sizeof name, "frame_%04zu.png", f);
     const std::string path = sequence ? (fs::path(a.output) / name).string() : a.output;
@@ -408,7 +484,7 @@ void run_render(const RenderArgs& a) {
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (sequence) {
-    std::printf("wrote %zu frames to %s/frame_NNNN.png in %.1f s\n", times.size(), a.output.c_str(), secs);
+    std::printf("wrote %zu frames to %s/frame_NNNN.png in %.1f s\n", s.times.size(), a.output.c_str(), secs);
     encode_frames_to_mp4(a.output, a.fps);
   }
 }
