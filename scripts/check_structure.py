@@ -48,10 +48,7 @@ TABLE_FUNCTIONS = {
 OWNED_BY_OTHER_BRANCHES_FILES = {
     "src/runtime/kernels/shade_kernels.cpp",
 }
-OWNED_BY_OTHER_BRANCHES_FUNCTIONS = {
-    ("apps/zhskin/cmd_render.cpp", "run_render"),
-    ("apps/zhskin/view_app.cpp", "run_view"),
-}
+OWNED_BY_OTHER_BRANCHES_FUNCTIONS = set()
 
 
 def _blank(text, start, end):

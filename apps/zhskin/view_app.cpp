@@ -4,6 +4,7 @@
 // it), Dear ImGui controls on the left. docs/viewer.md lists the controls.
 #include "view_app.hpp"
 #include "view_modes.hpp"
+#include "view_window.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -209,10 +210,6 @@ struct Viewer {
   }
 };
 
-void glfw_error(int code, const char* description) {
-  std::fprintf(stderr, "zhskin view: GLFW error %d: %s\n", code, description);
-}
-
 bool slider_log(const char* label, float* v, float lo, float hi, const char* fmt) {
   return ImGui::SliderFloat(label, v, lo, hi, fmt, ImGuiSliderFlags_Logarithmic);
 }
@@ -338,32 +335,19 @@ void check_screenshot_path(const std::string& path) {
   if (!fs::is_directory(parent, ec)) fail(path, "cannot write: directory " + parent.string() + " does not exist");
 }
 
-ImageRGB8 read_back_buffer(int w, int h) {
-  std::vector<std::uint8_t> rgba(std::size_t(w) * h * 4);
-  glReadBuffer(GL_BACK);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
-  ImageRGB8 img(w, h);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const std::uint8_t* p = &rgba[(std::size_t(h - 1 - y) * w + x) * 4];
-      img.set(x, y, p[0], p[1], p[2]);
-    }
-  return img;
-}
-
-}  // namespace
-
-void run_view(const ViewOptions& o) {
+// Before any window opens: a writable screenshot path and a display.
+void check_view_options(const ViewOptions& o) {
   check_screenshot_path(o.screenshot);
   const char* display = std::getenv("DISPLAY");
   const char* wayland = std::getenv("WAYLAND_DISPLAY");
   if ((!display || !*display) && (!wayland || !*wayland))
     fail("no display (DISPLAY is not set): `zhskin view` needs a window; draw pictures headless with "
              "`zhskin render` (or run the viewer under xvfb-run)");
+}
 
-  Viewer v(o);
-  // Everything that can fail on bad input, before any window opens.
+// Everything that can fail on bad input, before any window opens: the model, the first map and
+// the other maps found beside Blender's (projected on first use), the starting controls.
+void load_assets(Viewer& v, const ViewOptions& o) {
   v.model = std::make_unique<PoseModel>(load_model(o.model));
   const Character& c = v.model->character;
   const std::string first_map = o.env.empty() ? std::string(kDefaultEnvironmentMap) : o.env;
@@ -391,173 +375,174 @@ void run_view(const ViewOptions& o) {
   v.modes = std::make_unique<ViewModes>(o.mode_lights, !o.screenshot.empty());
   v.modes->mode = int(parse_lighting_mode(o.mode));
   require_shading_backend(kind);
+}
 
-  glfwSetErrorCallback(glfw_error);
-  if (!glfwInit())
-    fail(std::string("cannot open the display '") + (display ? display : "") +
-                 "' (GLFW init failed): draw pictures headless with `zhskin render`");
-  glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
-  glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
-  glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
-  glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
-  glfwWindowHint(GLFW_SAMPLES, 4);
-  GLFWwindow* window = glfwCreateWindow(o.width, o.height, ("zhskin view: " + c.name).c_str(), nullptr, nullptr);
-  if (!window) {
-    glfwTerminate();
-    fail("cannot open an OpenGL 4.5 core window on this display; draw pictures headless with `zhskin render`");
+// Framing: the starting pose's box, up its tallest axis (or --up), from the front (as zhskin
+// render), then a three-quarter orbit. Returns the front camera.
+Camera frame_character(Viewer& v, const ViewOptions& o, GLFWwindow* window) {
+  const Character& c = v.model->character;
+  SkinnedMesh rest;
+  Skinner(c).skin_pose(c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time), rest);
+  v.box = bounding_box(rest.positions());
+  const Eigen::Vector3d ext = v.box.max - v.box.min;
+  v.up = Eigen::Vector3d::Zero();
+  if (o.up.empty()) v.up[int(std::max_element(ext.data(), ext.data() + 3) - ext.data())] = 1;
+  else v.up[o.up[0] - 'x'] = 1;
+  int fw = 0, fh = 0;
+  glfwGetFramebufferSize(window, &fw, &fh);
+  const double aspect = std::max(1.0, double(fw - kPanelWidth)) / std::max(1, fh);
+  Camera home = character_camera(v.box, 0, aspect);
+  if (!o.up.empty()) {  // from the front (the shorter horizontal axis) about the given up
+    const int u = o.up[0] - 'x', h1 = (u + 1) % 3, h2 = (u + 2) % 3;
+    Eigen::Vector3d view = Eigen::Vector3d::Zero();
+    view[ext[h1] < ext[h2] ? h1 : h2] = 1;
+    home = camera_framing(v.box, view, v.up, 30, aspect);
   }
-  struct Cleanup {
-    GLFWwindow* w;
-    bool imgui = false;
-    ~Cleanup() {
-      if (imgui) {
-        ImGui_ImplOpenGL3_Shutdown();
-        ImGui_ImplGlfw_Shutdown();
-        ImGui::DestroyContext();
-      }
-      glfwDestroyWindow(w);
-      glfwTerminate();
-    }
-  } cleanup{window};
-  glfwMakeContextCurrent(window);
-  glfwSwapInterval(o.screenshot.empty() ? 1 : 0);
-  IMGUI_CHECKVERSION();
-  ImGui::CreateContext();
-  ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini beside the user's files
-  ImGui::StyleColorsDark();
-  ImGui_ImplGlfw_InitForOpenGL(window, true);
-  ImGui_ImplOpenGL3_Init("#version 410 core");
-  cleanup.imgui = true;
+  v.orbit.target = home.target;
+  v.orbit.up = home.up;
+  v.orbit.distance = (home.eye - home.target).norm();
+  v.orbit.dir = (home.eye - home.target) / v.orbit.distance;
+  v.orbit.rotate(0.35, 0.12);  // a three-quarter view, a little farther so the box still fits
+  v.orbit.distance *= 1.1;
+  v.orbit.fov = home.fov_y_degrees;
+  v.orbit_home = v.orbit;
+  return home;
+}
 
-  // The GL objects must go before the context: their own scope.
-  {
-    v.draw = std::make_unique<gl::CharacterDraw>(c);
-    // Framing: the rest pose's box, up its tallest axis, from the front (as zhskin render).
-    SkinnedMesh rest;
-    Skinner(c).skin_pose(c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time), rest);
-    v.box = bounding_box(rest.positions());
-    const Eigen::Vector3d ext = v.box.max - v.box.min;
-    v.up = Eigen::Vector3d::Zero();
-    if (o.up.empty()) v.up[int(std::max_element(ext.data(), ext.data() + 3) - ext.data())] = 1;
-    else v.up[o.up[0] - 'x'] = 1;
+// Exposure as zhskin render: 0.3 / the mean unshadowed luminance of the starting pose.
+void start_exposure(Viewer& v, const Camera& home) {
+  const Character& c = v.model->character;
+  const Brdf b = v.current_brdf();
+  std::vector<Eigen::Vector3f> open;
+  const Pose start_pose = c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time);
+  v.cpu_engine().shade(start_pose, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false}, open);
+  double mean = 0;
+  for (const auto& s : open) mean += std::max(0.0f, 0.2126f * s.x() + 0.7152f * s.y() + 0.0722f * s.z());
+  mean /= double(std::max<std::size_t>(1, open.size()));
+  v.exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
+}
+
+// Pose: playing advances the clip (a fixed 1/30 s a frame for screenshots, so they do not
+// depend on the machine's speed), wrapping at its end.
+void advance_pose(Viewer& v, const ViewOptions& o, double dt, Pose& pose) {
+  const Character& c = v.model->character;
+  if (c.clips.empty()) return;
+  const Clip& clip = c.clips[v.clip];
+  if (v.playing) {
+    v.time += v.speed * (o.screenshot.empty() ? dt : 1.0 / 30);
+    if (clip.duration > 0 && v.time > clip.duration) v.time = std::fmod(v.time, clip.duration);
+  }
+  v.time = std::clamp(v.time, 0.0, clip.duration);
+  sample_clip(c, clip, v.time, pose);
+}
+
+// Steps 0-5 for this frame (the lit modes' lights and shadow maps timed apart), into the
+// drawer's colours. Returns the frame as shaded (its lit part null in the sh mode).
+FastShadeFrame shade_view(Viewer& v, const Pose& pose, const Camera& cam, const Brdf& brdf, bool first) {
+  const Character& c = v.model->character;
+  FastShadeFrame sf{.lighting = v.lighting(), .eye = cam.eye, .brdf = &brdf, .shadows = v.shadows};
+  try {
+    sf.lit = v.modes->prepare(v.envs[v.env].path, v.map_rotation(), brdf, c, pose, v.shadows);
+  } catch (const Error& e) {
+    v.message = e.what();
+    v.modes->mode = 0;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    v.shade(pose, sf, v.split);
+  } catch (const Error& e) {
+    v.message = e.what();
+  }
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  v.shade_ms = first ? ms : 0.9 * v.shade_ms + 0.1 * ms;
+  return sf;
+}
+
+// The character in the 3D view right of the panel: whole, or split zhskin | unshadowed.
+void draw_view(Viewer& v, const Pose& pose, const Camera& cam, int fw, int fh) {
+  const Character& c = v.model->character;
+  const int x0 = std::min(fw - 1, int(kPanelWidth)), w3 = std::max(1, fw - x0), h3 = std::max(1, fh);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  glViewport(0, 0, fw, fh);
+  glDisable(GL_SCISSOR_TEST);
+  gl::clear_for_draw(Eigen::Vector3f(0.32f, 0.33f, 0.35f));
+  v.draw->set_skinning(pose_skinning_matrices(c, pose));
+  const gl::DrawStyle style{.exposure = v.exposure};
+  if (v.split) {  // left half: zhskin (as the shadows box says); right half: unshadowed
+    glEnable(GL_SCISSOR_TEST);
+    glScissor(x0, 0, w3 / 2, h3);
+    v.draw->draw(cam, x0, 0, w3, h3, style);
+    v.draw->set_colours(v.rgb_open);
+    glScissor(x0 + w3 / 2, 0, w3 - w3 / 2, h3);
+    v.draw->draw(cam, x0, 0, w3, h3, style);
+    glDisable(GL_SCISSOR_TEST);
+    ImDrawList* dl = ImGui::GetBackgroundDrawList();
+    const float sx = float(x0 + w3 / 2) * ImGui::GetIO().DisplaySize.x / float(fw);
+    dl->AddLine(ImVec2(sx, 0), ImVec2(sx, ImGui::GetIO().DisplaySize.y), IM_COL32(255, 255, 255, 200), 2);
+    dl->AddText(ImVec2(sx - 110, 10), IM_COL32(255, 255, 255, 255), v.shadows ? "zhskin shadows" : "shadows off");
+    dl->AddText(ImVec2(sx + 12, 10), IM_COL32(255, 255, 255, 255), "unshadowed");
+  } else {
+    v.draw->draw(cam, x0, 0, w3, h3, style);
+  }
+  glViewport(0, 0, fw, fh);
+}
+
+// The frame loop, until the window closes or (--screenshot) the screenshot is written.
+void frame_loop(Viewer& v, const ViewOptions& o, GLFWwindow* window) {
+  const Character& c = v.model->character;
+  auto last = std::chrono::steady_clock::now();
+  Pose pose = rest_pose(c);
+  for (int frame = 0; !glfwWindowShouldClose(window); ++frame) {
+    glfwPollEvents();
+    const auto now = std::chrono::steady_clock::now();
+    const double dt = std::chrono::duration<double>(now - last).count();
+    last = now;
+    v.frame_ms = frame == 0 ? dt * 1e3 : 0.9 * v.frame_ms + 0.1 * dt * 1e3;
+    ImGui_ImplOpenGL3_NewFrame();
+    ImGui_ImplGlfw_NewFrame();
+    ImGui::NewFrame();
+    controls(v, c);
+    mouse(v);
+    advance_pose(v, o, dt, pose);
     int fw = 0, fh = 0;
     glfwGetFramebufferSize(window, &fw, &fh);
-    const double aspect = std::max(1.0, double(fw - kPanelWidth)) / std::max(1, fh);
-    Camera home = character_camera(v.box, 0, aspect);
-    if (!o.up.empty()) {  // from the front (the shorter horizontal axis) about the given up
-      const int u = o.up[0] - 'x', h1 = (u + 1) % 3, h2 = (u + 2) % 3;
-      Eigen::Vector3d view = Eigen::Vector3d::Zero();
-      view[ext[h1] < ext[h2] ? h1 : h2] = 1;
-      home = camera_framing(v.box, view, v.up, 30, aspect);
+    const Camera cam = v.orbit.camera();
+    const Brdf brdf = v.current_brdf();
+    const FastShadeFrame sf = shade_view(v, pose, cam, brdf, frame == 0);
+    draw_view(v, pose, cam, fw, fh);
+    ImGui::Render();
+    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+    if (!o.screenshot.empty() && frame + 1 >= o.frames) {
+      write_png(o.screenshot, read_back_buffer(fw, fh));
+      std::printf("wrote %s (%dx%d) after %d frames, shading on the %s, mode %s\n", o.screenshot.c_str(), fw, fh,
+                  frame + 1, v.path == 1 && !sf.lit ? "GPU" : "CPU", sf.lit ? lighting_mode_name(sf.lit->mode) : "sh");
+      if (!v.modes->status.empty()) std::printf("%s\n", v.modes->status.c_str());
+      if (!v.message.empty()) std::printf("%s\n", v.message.c_str());
+      break;
     }
-    v.orbit.target = home.target;
-    v.orbit.up = home.up;
-    v.orbit.distance = (home.eye - home.target).norm();
-    v.orbit.dir = (home.eye - home.target) / v.orbit.distance;
-    v.orbit.rotate(0.35, 0.12);  // a three-quarter view, a little farther so the box still fits
-    v.orbit.distance *= 1.1;
-    v.orbit.fov = home.fov_y_degrees;
-    v.orbit_home = v.orbit;
-    // Exposure as zhskin render: 0.3 / the mean unshadowed luminance of the starting pose.
-    {
-      const Brdf b = v.current_brdf();
-      std::vector<Eigen::Vector3f> open;
-      const Pose start_pose = c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time);
-      v.cpu_engine().shade(start_pose, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false},
-                           open);
-      double mean = 0;
-      for (const auto& s : open) mean += std::max(0.0f, 0.2126f * s.x() + 0.7152f * s.y() + 0.0722f * s.z());
-      mean /= double(std::max<std::size_t>(1, open.size()));
-      v.exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
-    }
-
-    const Eigen::Vector3f background(0.32f, 0.33f, 0.35f);
-    auto last = std::chrono::steady_clock::now();
-    Pose pose = rest_pose(c);
-    for (int frame = 0; !glfwWindowShouldClose(window); ++frame) {
-      glfwPollEvents();
-      const auto now = std::chrono::steady_clock::now();
-      const double dt = std::chrono::duration<double>(now - last).count();
-      last = now;
-      v.frame_ms = frame == 0 ? dt * 1e3 : 0.9 * v.frame_ms + 0.1 * dt * 1e3;
-      ImGui_ImplOpenGL3_NewFrame();
-      ImGui_ImplGlfw_NewFrame();
-      ImGui::NewFrame();
-      controls(v, c);
-      mouse(v);
-
-      // Pose: playing advances the clip (a fixed 1/30 s a frame for screenshots, so they
-      // do not depend on the machine's speed), wrapping at its end.
-      if (!c.clips.empty()) {
-        const Clip& clip = c.clips[v.clip];
-        if (v.playing) {
-          v.time += v.speed * (o.screenshot.empty() ? dt : 1.0 / 30);
-          if (clip.duration > 0 && v.time > clip.duration) v.time = std::fmod(v.time, clip.duration);
-        }
-        v.time = std::clamp(v.time, 0.0, clip.duration);
-        sample_clip(c, clip, v.time, pose);
-      }
-      int fw = 0, fh = 0;
-      glfwGetFramebufferSize(window, &fw, &fh);
-      const int x0 = std::min(fw - 1, int(kPanelWidth)), w3 = std::max(1, fw - x0), h3 = std::max(1, fh);
-      const Camera cam = v.orbit.camera();
-      const Brdf brdf = v.current_brdf();
-      FastShadeFrame sf{.lighting = v.lighting(), .eye = cam.eye, .brdf = &brdf, .shadows = v.shadows};
-      try {  // the lit modes' lights and shadow maps (timed apart from steps 0-5)
-        sf.lit = v.modes->prepare(v.envs[v.env].path, v.map_rotation(), brdf, c, pose, v.shadows);
-      } catch (const Error& e) {
-        v.message = e.what();
-        v.modes->mode = 0;
-      }
-      const auto t0 = std::chrono::steady_clock::now();
-      try {
-        v.shade(pose, sf, v.split);
-      } catch (const Error& e) {
-        v.message = e.what();
-      }
-      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      v.shade_ms = frame == 0 ? ms : 0.9 * v.shade_ms + 0.1 * ms;
-
-      glBindFramebuffer(GL_FRAMEBUFFER, 0);
-      glViewport(0, 0, fw, fh);
-      glDisable(GL_SCISSOR_TEST);
-      gl::clear_for_draw(background);
-      v.draw->set_skinning(pose_skinning_matrices(c, pose));
-      const gl::DrawStyle style{.exposure = v.exposure};
-      if (v.split) {  // left half: zhskin (as the shadows box says); right half: unshadowed
-        glEnable(GL_SCISSOR_TEST);
-        glScissor(x0, 0, w3 / 2, h3);
-        v.draw->draw(cam, x0, 0, w3, h3, style);
-        v.draw->set_colours(v.rgb_open);
-        glScissor(x0 + w3 / 2, 0, w3 - w3 / 2, h3);
-        v.draw->draw(cam, x0, 0, w3, h3, style);
-        glDisable(GL_SCISSOR_TEST);
-        ImDrawList* dl = ImGui::GetBackgroundDrawList();
-        const float sx = float(x0 + w3 / 2) * ImGui::GetIO().DisplaySize.x / float(fw);
-        dl->AddLine(ImVec2(sx, 0), ImVec2(sx, ImGui::GetIO().DisplaySize.y), IM_COL32(255, 255, 255, 200), 2);
-        dl->AddText(ImVec2(sx - 110, 10), IM_COL32(255, 255, 255, 255), v.shadows ? "zhskin shadows" : "shadows off");
-        dl->AddText(ImVec2(sx + 12, 10), IM_COL32(255, 255, 255, 255), "unshadowed");
-      } else {
-        v.draw->draw(cam, x0, 0, w3, h3, style);
-      }
-      glViewport(0, 0, fw, fh);
-      ImGui::Render();
-      ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-      if (!o.screenshot.empty() && frame + 1 >= o.frames) {
-        write_png(o.screenshot, read_back_buffer(fw, fh));
-        std::printf("wrote %s (%dx%d) after %d frames, shading on the %s, mode %s\n", o.screenshot.c_str(), fw, fh,
-                    frame + 1, v.path == 1 && !sf.lit ? "GPU" : "CPU",
-                    sf.lit ? lighting_mode_name(sf.lit->mode) : "sh");
-        if (!v.modes->status.empty()) std::printf("%s\n", v.modes->status.c_str());
-        if (!v.message.empty()) std::printf("%s\n", v.message.c_str());
-        break;
-      }
-      glfwSwapBuffers(window);
-    }
-    v.gpu_engines.clear();
-    v.modes.reset();  // its shadow maps before the context
-    v.draw.reset();
+    glfwSwapBuffers(window);
   }
+}
+
+}  // namespace
+
+void run_view(const ViewOptions& o) {
+  check_view_options(o);
+  Viewer v(o);
+  load_assets(v, o);
+  const ViewWindow window(o, "zhskin view: " + v.model->character.name);
+  // The GL objects must go before the context (also when the loop throws).
+  struct ReleaseGl {
+    Viewer& v;
+    ~ReleaseGl() {
+      v.gpu_engines.clear();
+      v.modes.reset();  // its shadow maps
+      v.draw.reset();
+    }
+  } release{v};
+  v.draw = std::make_unique<gl::CharacterDraw>(v.model->character);
+  start_exposure(v, frame_character(v, o, window.get()));
+  frame_loop(v, o, window.get());
 }
 
 #endif  // ZHSKIN_HAVE_VIEWER
