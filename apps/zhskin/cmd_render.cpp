@@ -297,15 +297,19 @@ struct FrameShades {
   std::vector<Eigen::Vector3f> shadowed, unshadowed, base;
 };
 
+// What shades the frames: the model by --path, the --baseline model on the CPU path, and the lit
+// modes' light visibility (none with --no-shadows).
 struct RenderShaders {
-  std::unique_ptr<ShadingBackend> model;     // --path
-  std::unique_ptr<ShadingBackend> baseline;  // the --baseline model, on the CPU path
-  std::unique_ptr<LightVisibility> light_vis;  // the lit modes' lights (none with --no-shadows)
+  std::unique_ptr<ShadingBackend> model;
+  std::unique_ptr<ShadingBackend> baseline;
+  std::unique_ptr<LightVisibility> light_vis;
 };
 
+// Steps 0-5 for frame f into `out`; the automatic exposure (0) is set on the first frame.
 void shade_frame(const RenderArgs& a, RenderScene& s, RenderShaders& sh, std::size_t f, float& exposure,
                  FrameShades& out) {
-  if (sh.light_vis) s.lit.light_visibility = sh.light_vis->compute(s.meshes[f], s.model.character.triangles, s.lit_env.lights);
+  if (sh.light_vis)
+    s.lit.light_visibility = sh.light_vis->compute(s.meshes[f], s.model.character.triangles, s.lit_env.lights);
   const FastShadeFrame frame{.lighting = s.lighting, .eye = s.cam.eye, .brdf = &s.brdf, .shadows = !a.no_shadows,
                              .lit = s.lit_mode ? &s.lit : nullptr};
   sh.model->shade(s.poses[f], frame, out.shadowed);
@@ -368,7 +372,8 @@ ImageRGB8 captioned(const RenderArgs& a, const RenderScene& s, const ImageRGB8& 
   const std::string first = s.baseline ? "paper (" + model_caption(*s.baseline) + ")"
                             : s.lit_mode ? "zhskin, SH lighting" : "unshadowed";
   const std::string ours = s.lit_mode ? "zhskin, " + a.mode + " mode" : "zhskin (" + model_caption(s.model) + ")";
-  const char* captions[3] = {first.c_str(), ours.c_str(), s.lit_mode ? "ray-traced truth, full map" : "ray-traced truth"};
+  const char* truth = s.lit_mode ? "ray-traced truth, full map" : "ray-traced truth";
+  const char* captions[3] = {first.c_str(), ours.c_str(), truth};
   for (int k = 0; k < 3; ++k) {
     draw_text(image, k * a.width + (a.width - text_width(captions[k], scale)) / 2, panels.height + line / 3,
               captions[k], scale, 0);
@@ -399,7 +404,8 @@ ImageRGB8 compare_picture(const RenderArgs& a, const RenderScene& s, PanelDrawer
   std::printf("frame %zu (t = %.3f s): relative RMS error vs ray-traced truth: unshadowed %.4f, zhskin %.4f "
               "(truth noise %.4f)", f, s.times[f], e_open, e_zh, truth.noise);
   if (s.baseline) std::printf(", baseline %s %.4f", a.baseline.c_str(), e_first);
-  else if (s.lit_mode) std::printf(", sh mode %.4f (truth lit by the full map; zhskin in the %s mode)", e_first, a.mode.c_str());
+  else if (s.lit_mode)
+    std::printf(", sh mode %.4f (truth lit by the full map; zhskin in the %s mode)", e_first, a.mode.c_str());
   std::printf("\n");
   return image;
 }
