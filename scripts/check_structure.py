@@ -46,10 +46,7 @@ TABLE_FUNCTIONS = {
 # Temporary entries for files that other engineers are changing now (issue 19): remove each
 # entry once its file or function has been split.
 OWNED_BY_OTHER_BRANCHES_FILES = set()
-OWNED_BY_OTHER_BRANCHES_FUNCTIONS = {
-    ("apps/zhskin/cmd_render.cpp", "run_render"),
-    ("apps/zhskin/view_app.cpp", "run_view"),
-}
+OWNED_BY_OTHER_BRANCHES_FUNCTIONS = set()
 
 
 def _blank(text, start, end):
