@@ -238,6 +238,29 @@ void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, co
       report.comparisons.push_back({png, caption});
     }
   }
+  // Real-map lighting (docs/lighting.md): the hybrid mode beside the SH mode and the full-map
+  // truth at the middle frame, Phong 32.
+  if (!shown.empty()) {
+    const std::size_t frame = shown[shown.size() / 2];
+    const BakeFrame& f = b.frames.at(frame);
+    char name[160];
+    std::snprintf(name, sizeof name, "%s/hybrid_phong32_frame%03zu.png", dir.c_str(), frame);
+    const std::string png = name;
+    stages.run("picture " + fs::path(png).filename().string(), png,
+               "compare hybrid " + model_hash + " " + file_hash(o.env) + " phong:32 " + std::to_string(f.time), [&] {
+                 RenderArgs ra = comparison_args(o, files, "phong:32", b.settings.animations.at(f.animation), png);
+                 ra.baseline.clear();
+                 ra.mode = "hybrid";
+                 ra.time = f.time;
+                 ra.rays = o.picture_rays;
+                 run_render(ra);
+                 return Json::object();
+               });
+    report.comparisons.push_back(
+        {png, "phong:32 at held-out frame " + std::to_string(frame) +
+                  " under the whole map: the SH mode | hybrid (1 light + the prefiltered residual) | ray-traced truth "
+                  "lit by the full map"});
+  }
   const std::string anim_dir = o.out + "/animation";
   stages.run("animation", anim_dir + "/frame_0000.png",
              "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " frames " +

@@ -25,6 +25,7 @@
 #include "stages.hpp"
 #include "video_encode.hpp"
 #include "zhskin/offline/bake.hpp"
+#include "zhskin/runtime/camera.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/offline/eval.hpp"
 #include "zhskin/runtime/image.hpp"
@@ -181,8 +182,6 @@ double relative_rms(const std::vector<Eigen::Vector3f>& x, const std::vector<Eig
   return den > 0 ? std::sqrt(num / den) : 0.0;
 }
 
-float luminance(const Eigen::Vector3f& c) { return 0.2126f * c.x() + 0.7152f * c.y() + 0.0722f * c.z(); }
-
 // A panel caption for a model: "SH pose code", "2 ZH lobes, linear", ...
 std::string model_caption(const PoseModel& m) {
   const std::string what = m.target == ModelTarget::sh ? "SH" : std::to_string(m.lobes) + " ZH lobes";
@@ -323,10 +322,7 @@ void shade_frame(const RenderArgs& a, RenderScene& s, RenderShaders& sh, std::si
     sh.model->shade(s.poses[f], open, out.unshadowed);
   }
   if (exposure == 0) {  // automatic, once: the mean unshadowed luminance maps to 0.3 / 1.3
-    double mean = 0;
-    for (const auto& v : out.unshadowed) mean += std::max(0.0f, luminance(v));
-    mean /= double(std::max<std::size_t>(1, out.unshadowed.size()));
-    exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
+    exposure = auto_exposure(out.unshadowed);  // camera.hpp
   }
 }
 

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "zhskin/runtime/camera.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/runtime/image.hpp"
 #include "zhskin/runtime/lighting.hpp"
@@ -416,10 +417,7 @@ void start_exposure(Viewer& v, const Camera& home) {
   std::vector<Eigen::Vector3f> open;
   const Pose start_pose = c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[v.clip], v.time);
   v.cpu_engine().shade(start_pose, {.lighting = v.lighting(), .eye = home.eye, .brdf = &b, .shadows = false}, open);
-  double mean = 0;
-  for (const auto& s : open) mean += std::max(0.0f, 0.2126f * s.x() + 0.7152f * s.y() + 0.0722f * s.z());
-  mean /= double(std::max<std::size_t>(1, open.size()));
-  v.exposure = mean > 0 ? float(0.3 / mean) : 1.0f;
+  v.exposure = auto_exposure(open);  // camera.hpp: the mean luminance maps to 0.3
 }
 
 // Pose: playing advances the clip (a fixed 1/30 s a frame for screenshots, so they do not

@@ -4,6 +4,8 @@
 // stage and says so.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -67,11 +69,15 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
   EXPECT_TRUE(load_model(out + "/tube.zhmodel").is_pose_code());
 
   // Comparison pictures: two shown frames (eval traced 2) x three Phong exponents, plus
-  // translucency; each is three panels wide and not one flat colour.
+  // translucency, plus the hybrid mode against the full-map truth at the middle frame; each is
+  // three panels wide and not one flat colour.
   std::vector<std::string> pictures;
   for (const auto& e : fs::directory_iterator(out + "/compare"))
     if (e.path().extension() == ".png") pictures.push_back(e.path().string());
-  EXPECT_EQ(pictures.size(), 7u);
+  EXPECT_EQ(pictures.size(), 8u);
+  EXPECT_EQ(std::count_if(pictures.begin(), pictures.end(),
+                          [](const std::string& p) { return p.find("/hybrid_phong32_frame") != std::string::npos; }),
+            1);
   for (const auto& png : pictures) {
     int w = 0, h = 0, n = 0;
     unsigned char* px = stbi_load(png.c_str(), &w, &h, &n, 3);
@@ -118,7 +124,7 @@ TEST(Demo, RunsEndToEndWritesAReportAndReusesEveryStage) {
 
   r = test::run_command(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, fit paper_linear, eval, animation, bench, 7 comparison pictures"),
+  EXPECT_NE(r.output.find("reused stages:   lighting, bake, ambient picture, fit, fit paper_linear, eval, animation, bench, 8 comparison pictures"),
             std::string::npos)
       << r.output;
 }
