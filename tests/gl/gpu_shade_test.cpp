@@ -382,6 +382,21 @@ TEST_F(GpuShade, ShModelsMatchCpuFastPathForEveryMode) {
   std::printf("SH models: worst relative error GPU vs CPU fast path %.3g over %d frames\n", worst, checked);
 }
 
+// int8 models (the shipped storage, model.hpp): the CPU reads the file's int8 values, the GPU the
+// model's floats (the SH of q·s); quantized in the CPU's own form, they are the same numbers.
+TEST_F(GpuShade, Int8ModelsMatchCpuFastPathForEveryMode) {
+  double worst = 0;
+  int checked = 0;
+  for (PoseModel m : {make_sh_model(7), make_tube_model(2, ZhAxisEncoding::kHemisphereXY)}) {
+    m.storage = CoefficientStorage::i8;
+    m.round_coefficients_to_storage();
+    ASSERT_EQ(ShadeEngine(m).storage(), CoefficientStorage::i8);
+    worst = std::max(worst, gpu_vs_cpu_every_mode(m, m.target == ModelTarget::sh ? "SH i8" : "lobes i8", checked));
+  }
+  EXPECT_EQ(checked, 2 * 2 * 13 * 3);
+  std::printf("int8 models: worst relative error GPU vs CPU fast path %.3g over %d frames\n", worst, checked);
+}
+
 // An SH pose-code model directly against the double reference (sh.hpp's exact rotation).
 TEST_F(GpuShade, ShPoseCodeModelMatchesDoubleReference) {
   const PoseModel model = make_sh_model(7);
