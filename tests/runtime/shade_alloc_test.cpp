@@ -3,6 +3,8 @@
 // lobe model) frame after frame, serial and parallel, new poses, views, α and lightings.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <Eigen/Geometry>
 #include <atomic>
 #include <cstdlib>
@@ -88,6 +90,34 @@ TEST(ShadeAlloc, ShadeAllocatesNothingAfterTheFirstFrame) {
                   engine.shade(poses[1], {}, fr, fresh);
                 }),
                 0);
+    }
+  }
+}
+
+// The crowd path too: K characters in different poses each frame, serial and parallel, every
+// storage (step 1 shared by the characters of a chunk, the pose code in batches).
+TEST(ShadeAlloc, CrowdAllocatesNothingAfterTheFirstFrame) {
+  const Character c = make_bending_tube({.segments = 24, .rings = 13}).character;
+  SyntheticModelOptions sh_code;
+  sh_code.target = ModelTarget::sh;
+  sh_code.code_outputs = 9;
+  for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16, CoefficientStorage::i8}) {
+    const PoseModel model = synthetic_model(c, sh_code);
+    ShadeEngine engine(model, storage);
+    const Brdf brdf = phong_brdf(12);
+    std::vector<std::vector<Eigen::Vector3f>> rgb;
+    std::vector<Pose> poses(13);  // two whole chunks of the kernels' 6 characters and a rest
+    const auto frame = [&](int f, Threading threading) {
+      for (std::size_t k = 0; k < poses.size(); ++k) sample_clip(c, c.clip("bend"), std::fmod(0.07 * double(k + f), 1.0), poses[k]);
+      const FastShadeFrame fr{.lighting = lighting(f), .eye = Vec3(0.5, -2.5, 1), .brdf = &brdf};
+      engine.shade_crowd(poses, {}, fr, rgb, threading);
+    };
+    frame(0, Threading::parallel);
+    for (Threading threading : {Threading::serial, Threading::parallel}) {
+      const long n = allocations_in([&] {
+        for (int f = 1; f < 6; ++f) frame(f, threading);
+      });
+      EXPECT_EQ(n, 0) << coefficient_storage_name(storage) << (threading == Threading::serial ? " serial" : " parallel");
     }
   }
 }
