@@ -129,19 +129,27 @@ BlockRowLayout block_row_layout(const PoseModel& model, std::size_t block) {
   return L;
 }
 
-std::vector<float> PoseModel::i8_scales(const BlockRowLayout& L) const {
-  if (storage == CoefficientStorage::i8) return coefficient_scales;
-  const int d = params_per_vertex;
+namespace {
+
+// The scales i8 storage chooses: max |value| / 127 over each block row, in the fast path's form.
+std::vector<float> chosen_i8_scales(const PoseModel& model, const BlockRowLayout& L) {
+  const int d = model.params_per_vertex;
   std::vector<double> m(L.inputs.size(), 0.0);
   for (std::size_t r = 0; r < L.row_of.size(); ++r) {
     double v[kMaxRowParams], z[kMaxRowParams];
-    for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
-    to_fast_form(*this, v, z);
+    for (int k = 0; k < d; ++k) v[k] = model.coefficients[r * d + k];
+    to_fast_form(model, v, z);
     for (int k = 0; k < d; ++k) m[L.row_of[r]] = std::max(m[L.row_of[r]], std::abs(z[k]));
   }
   std::vector<float> s(m.size());
   for (std::size_t i = 0; i < m.size(); ++i) s[i] = float(m[i] / 127.0);
   return s;
+}
+
+}  // namespace
+
+std::vector<float> PoseModel::i8_scales(const BlockRowLayout& L) const {
+  return storage == CoefficientStorage::i8 ? coefficient_scales : chosen_i8_scales(*this, L);
 }
 
 void PoseModel::i8_row(std::size_t r, float s, std::int8_t* q) const {
@@ -160,9 +168,7 @@ void PoseModel::round_coefficients_to_storage() {
     return;
   }
   const BlockRowLayout L = block_row_layout(*this, kI8Block);
-  storage = CoefficientStorage::f32;  // the scales i8 storage chooses for these values
-  coefficient_scales = i8_scales(L);
-  storage = CoefficientStorage::i8;
+  coefficient_scales = chosen_i8_scales(*this, L);
   std::int8_t q[kMaxRowParams];
   for (std::size_t r = 0; r < L.row_of.size(); ++r) {
     const float s = coefficient_scales[L.row_of[r]];

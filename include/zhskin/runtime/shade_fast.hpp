@@ -178,8 +178,8 @@ struct ShadeOptions {
 // block tables, step 1's coefficients re-laid for the block loop, the chosen ISA's kernels. Every
 // frame function is const and takes the caller's ShadeScratch; concurrent calls with distinct
 // scratches are safe. Keeps the PoseModel by pointer: it must outlive the tables, unchanged.
-// Step 1 reads the coefficients as float32 or float16 (CoefficientStorage, model.hpp): half the
-// bytes per frame (docs/runtime.md has the measured effect).
+// Step 1 reads the coefficients as float32, float16 or int8 (CoefficientStorage, model.hpp): a
+// half or about a quarter of the bytes per frame (docs/runtime.md has the measured effect).
 class ShadeTables {
  public:
   // Validates the model (Error naming the problem); Error for an ISA this CPU cannot run.
