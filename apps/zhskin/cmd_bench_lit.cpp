@@ -103,16 +103,18 @@ std::array<double, 3> three_cases(const Shade& shade, const LitBench& b, double 
 #ifdef ZHSKIN_HAVE_GL
 // The GPU's shades against the CPU fast path's on this model (max |Δ| / max |CPU shade| per frame,
 // the worst): one pose and map turn, Phong 16, diffuse and translucency 0.5, lights and hybrid,
-// the SH visibility and the rays' array. The CPU reads the coefficients as float32, as the GPU
-// does (an f16 SH model's rows, converted to zonal weights and rounded to half on the CPU, differ
-// by about 1e-4 in every mode, sh included).
+// the SH visibility and the rays' array. The CPU reads an int8 model as stored (the model's
+// floats are exactly its int8 values) and others as float32, as the GPU does (an f16 SH model's
+// rows, converted to zonal weights and rounded to half on the CPU, differ by about 1e-4).
 double gpu_vs_cpu(gl::GpuShadeEngine& gpu, const LitBench& b) {
   const Character& c = b.model->character;
   const Pose pose = c.clips.empty() ? rest_pose(c) : sample_clip(c, c.clips[0], 0.3 * c.clips[0].duration);
   LitEnvironment env;
   rotate_lit_lighting(b.base, Eigen::AngleAxisd(0.8, Vec3(1, 2, 3).normalized()).toRotationMatrix(), env);
   const Vec3 eye = 0.5 * (b.box.min + b.box.max) + 1.5 * b.box.diagonal() * Vec3(0.3, -0.9, 0.3).normalized();
-  ShadeEngine cpu(*b.model, ShadeOptions{.storage = CoefficientStorage::f32, .isa = {}});
+  const CoefficientStorage storage =
+      b.model->storage == CoefficientStorage::i8 ? CoefficientStorage::i8 : CoefficientStorage::f32;
+  ShadeEngine cpu(*b.model, ShadeOptions{.storage = storage, .isa = {}});
   std::vector<Eigen::Vector3f> want, got;
   double worst = 0;
   for (const Brdf& brdf : {phong_brdf(16), diffuse_brdf(), translucency_brdf(0.5)})
