@@ -79,6 +79,13 @@ void from_fast_form(const PoseModel& m, const double* z, double* v) {
   else std::copy_n(z, m.params_per_vertex, v);
 }
 
+// Coefficient row r in the fast path's form.
+void fast_form_row(const PoseModel& m, std::size_t r, double* z) {
+  double v[kMaxRowParams];
+  for (int k = 0; k < m.params_per_vertex; ++k) v[k] = m.coefficients[r * m.params_per_vertex + k];
+  to_fast_form(m, v, z);
+}
+
 // Row r's coefficients from its int8 values and scale: the SH (or parameters) of q·s.
 void dequantize_row(PoseModel& m, std::size_t r, const std::int8_t* q, float s) {
   const int d = m.params_per_vertex;
@@ -136,9 +143,8 @@ std::vector<float> chosen_i8_scales(const PoseModel& model, const BlockRowLayout
   const int d = model.params_per_vertex;
   std::vector<double> m(L.inputs.size(), 0.0);
   for (std::size_t r = 0; r < L.row_of.size(); ++r) {
-    double v[kMaxRowParams], z[kMaxRowParams];
-    for (int k = 0; k < d; ++k) v[k] = model.coefficients[r * d + k];
-    to_fast_form(model, v, z);
+    double z[kMaxRowParams];
+    fast_form_row(model, r, z);
     for (int k = 0; k < d; ++k) m[L.row_of[r]] = std::max(m[L.row_of[r]], std::abs(z[k]));
   }
   std::vector<float> s(m.size());
@@ -153,11 +159,9 @@ std::vector<float> PoseModel::i8_scales(const BlockRowLayout& L) const {
 }
 
 void PoseModel::i8_row(std::size_t r, float s, std::int8_t* q) const {
-  const int d = params_per_vertex;
-  double v[kMaxRowParams], z[kMaxRowParams];
-  for (int k = 0; k < d; ++k) v[k] = coefficients[r * d + k];
-  to_fast_form(*this, v, z);
-  for (int k = 0; k < d; ++k) q[k] = s > 0 ? std::int8_t(std::clamp(std::lround(z[k] / s), -127l, 127l)) : 0;
+  double z[kMaxRowParams];
+  fast_form_row(*this, r, z);
+  for (int k = 0; k < params_per_vertex; ++k) q[k] = s > 0 ? std::int8_t(std::clamp(std::lround(z[k] / s), -127l, 127l)) : 0;
 }
 
 void PoseModel::round_coefficients_to_storage() {
@@ -310,13 +314,11 @@ PoseModel load_model(const std::string& path) {
     m.coefficients.resize(halves.size());
     for (std::size_t i = 0; i < halves.size(); ++i) m.coefficients[i] = from_half(halves[i]);
   } else if (m.storage == CoefficientStorage::i8) {
-    if (m.feature_offsets.size() != m.character.vertex_count() + 1) b.corrupt("feature offsets have the wrong size");
     quantized = b.get_vector<std::int8_t>();
-    m.coefficient_scales = b.get_vector<float>(std::uint64_t(m.feature_offsets.back()) + 1);
+    m.coefficient_scales = b.get_vector<float>();
     for (const std::int8_t q : quantized)
       if (q < -127) b.corrupt("i8 coefficient out of range");
-    for (const float c : m.coefficient_scales)
-      if (!std::isfinite(c) || c < 0) b.corrupt("i8 coefficient scale negative or not finite");
+    m.coefficients.assign(quantized.size(), 0.0f);  // made from q and s once validate has checked the sizes
   } else {
     m.coefficients = b.get_vector<float>();
   }
@@ -337,25 +339,16 @@ PoseModel load_model(const std::string& path) {
     m.code = read_pose_code(b, int(m.feature_spec.size()) - 1);
   }
   if (b.remaining() != 0) b.corrupt("trailing bytes");
-  if (m.storage == CoefficientStorage::i8) {
-    const std::size_t d = std::size_t(m.params_per_vertex), rows = m.feature_index.size();
-    if (d < 1 || d > std::size_t(kMaxRowParams) || quantized.size() != rows * d)
-      b.corrupt("i8 coefficient count disagrees with offsets");
-    if (m.feature_offsets.back() != rows) b.corrupt("feature index count disagrees with offsets");
-    for (std::size_t p = 0; p + 1 < m.feature_offsets.size(); ++p)
-      if (m.feature_offsets[p + 1] < m.feature_offsets[p]) b.corrupt("feature offsets are not ascending");
-    for (const auto j : m.feature_index)
-      if (j >= m.input_count()) b.corrupt("input index out of range");
-    const BlockRowLayout L = block_row_layout(m, kI8Block);
-    if (m.coefficient_scales.size() != L.inputs.size()) b.corrupt("i8 coefficient scales disagree with the vertex blocks' inputs");
-    m.coefficients.resize(quantized.size());
-    for (std::size_t r = 0; r < rows; ++r)
-      dequantize_row(m, r, &quantized[r * d], m.coefficient_scales[L.row_of[r]]);
-  }
   try {
     m.validate("model");
   } catch (const Error& e) {
     b.corrupt(e.what());
+  }
+  if (m.storage == CoefficientStorage::i8) {  // sizes, offsets, indices and scales validated above
+    const std::size_t d = std::size_t(m.params_per_vertex);
+    const BlockRowLayout L = block_row_layout(m, kI8Block);
+    for (std::size_t r = 0; r < L.row_of.size(); ++r)
+      dequantize_row(m, r, &quantized[r * d], m.coefficient_scales[L.row_of[r]]);
   }
   return m;
 }

@@ -69,10 +69,9 @@ std::array<double, kZonalWeights> sh_zonal_weights(const ShVector& f) {
 }
 
 void sh_row_to_zonal(const double* v, double* z) {
-  const ShZonalAxes& B = sh_zonal_axes();
-  for (int q = 0; q < 4; ++q) z[q] = v[q];  // bands 0 and 1 as they are
-  Eigen::Map<Eigen::Matrix<double, 5, 1>>(z + 4) = B.inv2 * Eigen::Map<const Eigen::Matrix<double, 5, 1>>(v + 4);
-  Eigen::Map<Eigen::Matrix<double, 7, 1>>(z + 9) = B.inv3 * Eigen::Map<const Eigen::Matrix<double, 7, 1>>(v + 9);
+  const std::array<double, kZonalWeights> w = sh_zonal_weights(Eigen::Map<const ShVector>(v));
+  for (int q = 0; q < 4; ++q) z[q] = v[q];                  // bands 0 and 1 as they are
+  for (int q = 4; q < kShCoeffs; ++q) z[q] = w[q - 1];      // bands 2, 3: their zonal weights
 }
 
 void zonal_row_to_sh(const double* z, double* v) {

@@ -138,6 +138,8 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
   (void)fast::zonal_tables();
   const int d = model.params_per_vertex, group = kernels_of(kernels_).group;
   BlockRowLayout layout = block_row_layout(model, W);
+  std::vector<float> i8_scales;  // per block row (int8 tables only)
+  if (storage_ == CoefficientStorage::i8) i8_scales = model.i8_scales(layout);
   block_rows_ = std::move(layout.rows);
   block_inputs_ = std::move(layout.inputs);
   const std::size_t values = block_inputs_.size() * d * W;
@@ -162,7 +164,7 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
     static_assert(std::size_t(W) == kI8Block, "the i8 scales are per block of the engine's lanes");
     auto q8 = std::make_shared<I8Tables>();
     q8->values.assign(values, 0);
-    q8->scales = model.i8_scales(BlockRowLayout{block_rows_, block_inputs_, layout.row_of});  // layout's rows moved above
+    q8->scales = std::move(i8_scales);
     std::int8_t q[kMaxParams];
     for (std::size_t p = 0; p < n_; ++p) {
       const std::size_t b = p / W;
