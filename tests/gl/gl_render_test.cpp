@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "gl_fixtures.hpp"
 #include "test_support.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/gl/gl_context.hpp"
@@ -25,15 +26,7 @@
 namespace zhskin::gl {
 namespace {
 
-class GlRender : public ::testing::Test {
- protected:
-  void SetUp() override {
-    std::string why;
-    if (!headless_gl_available(&why)) GTEST_SKIP() << "no OpenGL 4.5: " << why;
-    context_ = HeadlessContext::create();
-  }
-  std::unique_ptr<HeadlessContext> context_;
-};
+class GlRender : public test::PerTestGlContext {};
 
 struct Posed {
   Tube tube;

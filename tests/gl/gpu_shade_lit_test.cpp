@@ -12,6 +12,7 @@
 #include <cmath>
 #include <random>
 
+#include "gl_fixtures.hpp"
 #include "env_maps.hpp"
 #include "shading_cases.hpp"
 #include "test_support.hpp"
@@ -31,28 +32,7 @@ using test::relative_error;
 
 namespace {
 
-std::unique_ptr<gl::HeadlessContext>& context() {
-  static std::unique_ptr<gl::HeadlessContext> c;
-  return c;
-}
-
-class GpuLit : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    if (context()) return;
-    try {
-      context() = gl::HeadlessContext::create();
-      std::printf("GPU shading on: %s (%s)\n", context()->renderer().c_str(), context()->version().c_str());
-    } catch (const Error& e) {
-      std::printf("no OpenGL 4.5: %s\n", e.what());
-    }
-  }
-  void SetUp() override {
-    ASSERT_TRUE(context() != nullptr) << "no headless OpenGL 4.5 context: the GPU path cannot be tested (CI has "
-                                         "Mesa llvmpipe; install it with scripts/install-deps)";
-    context()->make_current();
-  }
-};
+class GpuLit : public test::SharedGlContext {};
 
 // A positive sky and a 4° sun of 200 (shade_fast_lit_test.cpp's map), 2 lights of at most 8
 // pieces, a short Phong chain of the residual, and the exact table at α = 20 (between levels).

@@ -15,6 +15,7 @@
 #include <fstream>
 #include <random>
 
+#include "gl_fixtures.hpp"
 #include "shading_cases.hpp"
 #include "test_support.hpp"
 #include "zhskin/runtime/error.hpp"
@@ -33,29 +34,7 @@ using zhskin::gl::Synthesis;
 
 namespace {
 
-std::unique_ptr<gl::HeadlessContext>& context() {
-  static std::unique_ptr<gl::HeadlessContext> c;
-  return c;
-}
-
-class GpuShade : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    if (context()) return;
-    try {
-      context() = gl::HeadlessContext::create();
-      std::printf("GPU shading on: %s (%s, %s)\n", context()->renderer().c_str(), context()->version().c_str(),
-                  context()->platform().c_str());
-    } catch (const Error& e) {
-      std::printf("no OpenGL 4.5: %s\n", e.what());
-    }
-  }
-  void SetUp() override {
-    ASSERT_TRUE(context() != nullptr) << "no headless OpenGL 4.5 context: the GPU path cannot be tested (CI has "
-                                         "Mesa llvmpipe; install it with scripts/install-deps)";
-    context()->make_current();
-  }
-};
+class GpuShade : public test::SharedGlContext {};
 
 // A tube with a small model in any encoding and lobe count: every vertex uses every feature;
 // the constant row holds plausible lobes (a dominant g0), the joint rows small random slopes, so
@@ -365,7 +344,7 @@ TEST_F(GpuShade, NoCurrentContextIsAClearError) {
   ASSERT_NE(display, EGL_NO_DISPLAY);
   ASSERT_TRUE(eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT));
   const std::string message = test::expect_error([&] { GpuShadeEngine e(model); });
-  context()->make_current();
+  test::shared_gl_context()->make_current();
   EXPECT_NE(message.find("no current OpenGL 4.5 context"), std::string::npos) << message;
   GpuShadeEngine e(model);  // and with the context current again it works
   EXPECT_EQ(e.vertex_count(), model.vertex_count());

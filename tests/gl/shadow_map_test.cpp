@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "gl_fixtures.hpp"
 #include "test_support.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/gl/gl_context.hpp"
@@ -25,15 +26,7 @@ namespace {
 
 using test::expect_error;
 
-class ShadowMap : public ::testing::Test {
- protected:
-  void SetUp() override {
-    std::string why;
-    if (!headless_gl_available(&why)) GTEST_SKIP() << "no OpenGL 4.5: " << why;
-    context_ = HeadlessContext::create();
-  }
-  std::unique_ptr<HeadlessContext> context_;
-};
+class ShadowMap : public test::PerTestGlContext {};
 
 struct Scene {
   SkinnedMesh mesh;
