@@ -40,21 +40,26 @@ const Kernels& kernels(Isa isa) {
   fail(std::string("shade: no kernels for ISA ") + isa_name(isa) + " in this build");
 }
 
-void for_block_ranges(std::size_t blocks, Threading threading, void (*body)(const void*, std::size_t, std::size_t),
-                      const void* ctx) {
+std::size_t block_range_count(std::size_t blocks, Threading threading) {
   std::size_t T = 1;
   if (threading == Threading::parallel) {
     T = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
     T = std::min<std::size_t>(T, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
     T = std::min<std::size_t>(T, blocks / 2);  // at least two blocks per range
   }
-  if (T <= 1) return body(ctx, 0, blocks);
+  return std::max<std::size_t>(T, 1);
+}
+
+void for_block_ranges(std::size_t blocks, Threading threading,
+                      void (*body)(const void*, std::size_t, std::size_t, std::size_t), const void* ctx) {
+  const std::size_t T = block_range_count(blocks, threading);
+  if (T == 1) return body(ctx, 0, 0, blocks);
   // A fixed split: T equal ranges, one task each, spread over the arena's threads by the static
   // partitioner (no stealing of sub-ranges, no allocation beyond oneTBB's own task pool).
   tbb::parallel_for(
       tbb::blocked_range<std::size_t>(0, T, 1),
       [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t t = r.begin(); t != r.end(); ++t) body(ctx, blocks * t / T, blocks * (t + 1) / T);
+        for (std::size_t t = r.begin(); t != r.end(); ++t) body(ctx, t, blocks * t / T, blocks * (t + 1) / T);
       },
       tbb::static_partitioner());
 }
@@ -142,6 +147,8 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
   if (storage_ == CoefficientStorage::i8) i8_scales = model.i8_scales(layout);
   block_rows_ = std::move(layout.rows);
   block_inputs_ = std::move(layout.inputs);
+  for (std::size_t b = 0; b + 1 < block_rows_.size(); ++b)
+    max_block_rows_ = std::max<std::size_t>(max_block_rows_, block_rows_[b + 1] - block_rows_[b]);
   const std::size_t values = block_inputs_.size() * d * W;
   auto coeffs = std::make_shared<fast::AlignedVector<float>>(values, 0.0f);
   double row[kMaxParams];
@@ -322,11 +329,14 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
     for (std::size_t t = 0; t < T; ++t)
       if (error[t]) std::rethrow_exception(error[t]);
   }
-  run_blocks(s.jobs, frame, threading);
+  s.crowd_inputs_t.resize(F * K);  // [j][k], for step 1's row weights (run_blocks)
+  for (std::size_t k = 0; k < K; ++k)
+    for (std::size_t j = 0; j < F; ++j) s.crowd_inputs_t[j * K + k] = s.crowd_inputs[k * F + j];
+  run_blocks(s.jobs, frame, threading, &s);
 }
 
 void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame,
-                             Threading threading) const {
+                             Threading threading, ShadeScratch* crowd) const {
   const bool given_params = jobs[0].params != nullptr;
   // The lit modes (FastLitFrame): the residual's SH through steps 2-5, the lit terms after step 5
   // (sh: the map's SH, nothing else). Built on the stack: nothing allocated.
@@ -357,8 +367,25 @@ void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const Fas
   job.K = jobs.size();
   job.lit = litp;
   const fast::Kernels& k = kernels_of(kernels_);
-  fast::for_block_ranges((n_ + W - 1) / W, threading,
-                         [&](std::size_t b0, std::size_t b1) { k.shade_blocks(job, b0, b1); });
+  const std::size_t blocks = (n_ + W - 1) / W;
+  // A crowd's step 1 (K > 1 characters with inputs): per range a workspace for a block's rows as
+  // float and its row weights, from the inputs transposed (shade_kernels.hpp).
+  float* work = nullptr;
+  std::size_t work_floats = 0;
+  if (jobs.size() > 1 && jobs[0].inputs != nullptr) {
+    if (crowd == nullptr || crowd->crowd_inputs_t.size() != jobs.size() * model_->input_count())
+      fail(ErrorKind::internal, "shade", "a crowd without its transposed inputs");
+    job.inputs_t = crowd->crowd_inputs_t.data();
+    work_floats = max_block_rows_ * (std::size_t(model_->params_per_vertex) * W + jobs.size());
+    work_floats = (work_floats + W - 1) / W * W;
+    const std::size_t need = fast::block_range_count(blocks, threading) * work_floats + W;
+    if (crowd->crowd_rows.size() < need) crowd->crowd_rows.resize(need);
+    work = crowd->crowd_rows.data();
+    work += (W - (reinterpret_cast<std::uintptr_t>(work) / sizeof(float)) % W) % W;  // 64-byte aligned
+  }
+  fast::for_block_ranges(blocks, threading, [&](std::size_t t, std::size_t b0, std::size_t b1) {
+    k.shade_blocks(job, work != nullptr ? work + t * work_floats : nullptr, b0, b1);
+  });
 }
 
 }  // namespace zhskin

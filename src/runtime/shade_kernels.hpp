@@ -125,12 +125,15 @@ struct BlockJob {
   const CharacterJob* chars = nullptr;
   std::size_t K = 0;
   const LitConsts* lit = nullptr;  // the lit modes, or null
+  const float* inputs_t = nullptr;  // a crowd's step-1 inputs transposed, [j][k] (K per row), or null
 };
 
 struct Kernels {
   Isa isa;
   int group;  // RowTables::group this ISA's step 1 reads
-  void (*shade_blocks)(const BlockJob& job, std::size_t b0, std::size_t b1);
+  // work: for a crowd (K > 1 characters with inputs), 64-byte aligned floats for one block's rows
+  // as float and its row weights, max_block_rows × (d × W + K); else null.
+  void (*shade_blocks)(const BlockJob& job, float* work, std::size_t b0, std::size_t b1);
   // The SH rotation of steps 3 (tests/runtime/shade_isa_test): out = D(Z(α) Y(β) Z(γ)) in for W lanes,
   // angles[6][W] = cos γ, sin γ, cos β, sin β, cos α, sin α; in, out [16][W] (bands 0-3).
   void (*rotate_sh)(const float* angles, const float* in, float* out);
@@ -143,13 +146,16 @@ const Kernels& kernels_avx512();  // only with ZHSKIN_HAVE_AVX512_KERNELS
 // Runs body(b0, b1) over [0, blocks) split into exactly T equal ranges, T the threads the caller may
 // use now (the oneTBB arena's concurrency under any global_control limit; 1 for serial): a fixed
 // split, one task per thread, nothing allocated (shade_fast.cpp).
-void for_block_ranges(std::size_t blocks, Threading threading, void (*body)(const void* ctx, std::size_t b0, std::size_t b1),
-                      const void* ctx);
+// body(t, b0, b1) for range t of T (block_range_count).
+std::size_t block_range_count(std::size_t blocks, Threading threading);
+void for_block_ranges(std::size_t blocks, Threading threading,
+                      void (*body)(const void* ctx, std::size_t t, std::size_t b0, std::size_t b1), const void* ctx);
 template <class F>
 void for_block_ranges(std::size_t blocks, Threading threading, const F& body) {
   for_block_ranges(
       blocks, threading,
-      [](const void* ctx, std::size_t b0, std::size_t b1) { (*static_cast<const F*>(ctx))(b0, b1); }, &body);
+      [](const void* ctx, std::size_t t, std::size_t b0, std::size_t b1) { (*static_cast<const F*>(ctx))(t, b0, b1); },
+      &body);
 }
 
 }  // namespace zhskin::fast

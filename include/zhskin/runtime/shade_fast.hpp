@@ -161,8 +161,10 @@ struct ShadeScratch {
   InputScratch inputs;
   std::vector<float> mats;    // K × bones × 12: float 3x4 bone matrices per character
   std::vector<float> crowd_inputs;  // K × input_count()
+  std::vector<float> crowd_inputs_t;  // input_count() × K: crowd_inputs transposed
   std::vector<float> crowd_features;  // K × feature_count(): clamped, the pose code's input
   std::vector<fast::CharacterJob> jobs;
+  std::vector<float> crowd_rows;  // shade_crowd: per thread a block's step-1 rows as float and row weights
   std::vector<ShadeScratch> helpers;  // shade_crowd: the workspaces of the further threads preparing characters
 };
 
@@ -212,7 +214,9 @@ class ShadeTables {
 
  private:
   // Steps 0 (fused per block, or from given meshes) to 5 for the jobs in s.jobs.
-  void run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame, Threading threading) const;
+  // crowd: a crowd's scratch (crowd_inputs_t, crowd_rows), or null.
+  void run_blocks(std::span<const fast::CharacterJob> jobs, const FastShadeFrame& frame, Threading threading,
+                  ShadeScratch* crowd = nullptr) const;
   // Checks a pose (crowd_index names it in errors; SIZE_MAX: a single character), then its features
   // (or pose_features) into u and its bone matrices into mats.
   // clamped non-null: the clamped features go there and u is left to the caller (a crowd's batch).
@@ -233,6 +237,7 @@ class ShadeTables {
   // zonal weights that step 3's rotation consumes (ShRows::zonal).
   std::vector<std::uint32_t> block_rows_;
   std::vector<std::uint16_t> block_inputs_;
+  std::size_t max_block_rows_ = 0;
   std::unique_ptr<fast::RowTables> rows_;
   std::shared_ptr<void> coeffs_;  // aligned float or half storage behind rows_
   bool zonal_rows_ = false;

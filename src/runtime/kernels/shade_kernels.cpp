@@ -21,7 +21,6 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
-#include <type_traits>
 
 #include "../shade_kernels.hpp"
 #include "zhskin/runtime/sh.hpp"
@@ -379,75 +378,137 @@ void skin_lanes(const SkinBlocks& s, const float* mats, std::size_t b, VertexLan
 }
 
 // ---- step 1: synthesis -----------------------------------------------------------------------
+// params_p = Σ_{j ∈ J_p} u_j X_p[j] (model.hpp) from the row layout (RowTables, X at the block's
+// first row). Every accumulator is one chain of FMAs in row order whose terms are (u_j S_r) X[r]
+// (S_r: an int8 row's scale, else 1), so one character and a crowd get the same sums bit for bit.
 
-// One pass over a block's rows: P_c[q + t][lane] = Σ_r u_c[j_r] X[r][q + t][lane] for NQ parameters
-// starting at q and KC characters. X points at row 0's parameter q, rows are `stride` values apart.
-// The NQ·KC accumulators stay in registers, each coefficient load serves KC characters, and every
-// accumulator is one chain of FMAs in row order (so any NQ, KC gives the same sums).
-// int8 rows (T = std::int8_t) carry a scale per block row, S[r]: the term is then
-// (u_c[j_r] S[r]) X[r], the input scaled once per character and row.
-template <int NQ, int KC, class T>
+// One character, one pass over a block's rows: P[q + t][lane] = Σ_r u[j_r] S_r X[r][q + t][lane] for
+// NQ parameters from q; X points at row 0's parameter q, rows are `stride` values apart.
+template <int NQ, bool Scaled, class T>
 void synthesize_pass(const T* X, std::size_t stride, const float* S, const std::uint16_t* inputs, std::size_t rows,
-                     const float* const* u, ParamBlock* const* P, int q) {
+                     const float* u, ParamBlock& P, int q) {
+  VF acc[NQ];
+  for (int t = 0; t < NQ; ++t) acc[t] = vzero();
+  for (std::size_t r = 0; r < rows; ++r) {
+    const T* x = X + r * stride;
+    const float uj = Scaled ? u[inputs[r]] * S[r] : u[inputs[r]];
+    for (int t = 0; t < NQ; ++t) vfma(acc[t], uj, vload(x + t * W));
+  }
+  for (int t = 0; t < NQ; ++t) vstore(P.p[q + t], acc[t]);
+}
+
+// synthesize_pass<nq> for a run-time nq in 1..N.
+template <int N, bool Scaled, class T>
+void synthesize_pass_n(int nq, const T* X, std::size_t stride, const float* S, const std::uint16_t* inputs,
+                       std::size_t rows, const float* u, ParamBlock& P, int q) {
+  if constexpr (N > 1)
+    if (nq < N) return synthesize_pass_n<N - 1, Scaled>(nq, X, stride, S, inputs, rows, u, P, q);
+  synthesize_pass<N, Scaled>(X, stride, S, inputs, rows, u, P, q);
+}
+
+// Step 1 for one block of one character: a pass per parameter group (kGroup accumulators).
+template <bool Scaled, class T>
+void synthesize_block(const T* X, const float* S, const std::uint16_t* inputs, std::size_t rows, int d, const float* u,
+                      ParamBlock& P) {
+  for (int q0 = 0; q0 < d; q0 += kGroup) {
+    const int nq = imin(kGroup, d - q0);
+    synthesize_pass_n<kGroup, Scaled>(nq, X + std::size_t(q0) * rows * W, std::size_t(nq) * W, S, inputs, rows, u, P, q0);
+  }
+}
+
+// A crowd, one pass: as synthesize_pass for KC characters at once (NQ·KC accumulators in registers,
+// each row load serving KC characters), from float rows X (float storage, or the block's rows
+// widened once by widen_rows) and the characters' row weights w[r][k] = u_k[j_r] S_r (row_weights:
+// the same products), row r's at w + r·K.
+template <int NQ, int KC>
+void synthesize_crowd_pass(const float* X, std::size_t stride, const float* w, std::size_t K, std::size_t rows,
+                           ParamBlock* P, int q) {
   VF acc[KC][NQ];
   for (int c = 0; c < KC; ++c)
     for (int t = 0; t < NQ; ++t) acc[c][t] = vzero();
   for (std::size_t r = 0; r < rows; ++r) {
-    const T* x = X + r * stride;
+    const float* x = X + r * stride;
     VF xv[NQ];
     for (int t = 0; t < NQ; ++t) xv[t] = vload(x + t * W);
-    const std::uint16_t j = inputs[r];
-    const float s = std::is_same_v<T, std::int8_t> ? S[r] : 1.0f;
-    for (int c = 0; c < KC; ++c) {
-      const float uj = std::is_same_v<T, std::int8_t> ? u[c][j] * s : u[c][j];
-      for (int t = 0; t < NQ; ++t) vfma(acc[c][t], uj, xv[t]);
-    }
+    for (int c = 0; c < KC; ++c)
+      for (int t = 0; t < NQ; ++t) vfma(acc[c][t], w[r * K + c], xv[t]);
   }
   for (int c = 0; c < KC; ++c)
-    for (int t = 0; t < NQ; ++t) vstore(P[c]->p[q + t], acc[c][t]);
+    for (int t = 0; t < NQ; ++t) vstore(P[c].p[q + t], acc[c][t]);
 }
-
-// synthesize_pass<nq, KC> for a run-time nq in 1..N.
-template <int N, int KC, class T>
-void synthesize_pass_n(int nq, const T* X, std::size_t stride, const float* S, const std::uint16_t* inputs,
-                       std::size_t rows, const float* const* u, ParamBlock* const* P, int q) {
+template <int N, int KC>
+void synthesize_crowd_pass_n(int nq, const float* X, std::size_t stride, const float* w, std::size_t K,
+                             std::size_t rows, ParamBlock* P, int q) {
   if constexpr (N > 1)
-    if (nq < N) return synthesize_pass_n<N - 1, KC>(nq, X, stride, S, inputs, rows, u, P, q);
-  synthesize_pass<N, KC>(X, stride, S, inputs, rows, u, P, q);
+    if (nq < N) return synthesize_crowd_pass_n<N - 1, KC>(nq, X, stride, w, K, rows, P, q);
+  synthesize_crowd_pass<N, KC>(X, stride, w, K, rows, P, q);
 }
-
-// Step 1 for one block and KC characters: params_p = Σ_{j ∈ J_p} u_j X_p[j] (model.hpp), from the
-// row layout (X at the block's first row). One character: a pass per parameter group (kGroup
-// accumulators); several: passes of kCrowdNQ parameters, every load shared by the KC characters.
-template <int KC, class T>
-void synthesize_block(const T* X, const float* S, const std::uint16_t* inputs, std::size_t rows, int d,
-                      const float* const* u, ParamBlock* const* P) {
+// Step 1 for one block and KC characters: passes of kCrowdNQ parameters.
+template <int KC>
+void synthesize_crowd_block(const float* X, const float* w, std::size_t K, std::size_t rows, int d, ParamBlock* P) {
   for (int q0 = 0; q0 < d; q0 += kGroup) {
     const int nq = imin(kGroup, d - q0);
-    const T* group = X + std::size_t(q0) * rows * W;
-    const std::size_t stride = std::size_t(nq) * W;
-    if constexpr (KC == 1) {
-      synthesize_pass_n<kGroup, 1>(nq, group, stride, S, inputs, rows, u, P, q0);
+    const float* group = X + std::size_t(q0) * rows * W;
+    for (int t = 0; t < nq; t += kCrowdNQ)
+      synthesize_crowd_pass_n<kCrowdNQ, KC>(imin(kCrowdNQ, nq - t), group + t * W, std::size_t(nq) * W, w, K, rows, P,
+                                            q0 + t);
+  }
+}
+// kc <= kCrowdChunk characters: w at the chunk's first character.
+void synthesize_crowd_chunk(int kc, const float* X, const float* w, std::size_t K, std::size_t rows, int d,
+                            ParamBlock* P) {
+  static_assert(kCrowdChunk == 6, "synthesize_crowd_chunk dispatches 1..6");
+  switch (kc) {
+    case 1: return synthesize_crowd_block<1>(X, w, K, rows, d, P);
+    case 2: return synthesize_crowd_block<2>(X, w, K, rows, d, P);
+    case 3: return synthesize_crowd_block<3>(X, w, K, rows, d, P);
+    case 4: return synthesize_crowd_block<4>(X, w, K, rows, d, P);
+    case 5: return synthesize_crowd_block<5>(X, w, K, rows, d, P);
+    default: return synthesize_crowd_block<6>(X, w, K, rows, d, P);
+  }
+}
+
+// A crowd's block rows, int8 or half, as float (exact), once per block for all its characters.
+template <class T>
+void widen_rows(const T* X, std::size_t values, float* out) {
+  for (std::size_t i = 0; i < values; i += W) vstore(out + i, vload(X + i));
+}
+
+// w[r][k] = u_k[j_r] S_r (S null: 1) for the block's rows and the crowd's K characters, from their
+// inputs transposed, uT[j][k].
+void row_weights(const float* uT, std::size_t K, const std::uint16_t* inputs, const float* S, std::size_t rows,
+                 float* w) {
+  for (std::size_t r = 0; r < rows; ++r) {
+    const float* u = uT + std::size_t(inputs[r]) * K;
+    float* out = w + r * K;
+    if (S != nullptr) {
+      const float s = S[r];
+      ZH_SIMD for (std::size_t k = 0; k < K; ++k) out[k] = u[k] * s;
     } else {
-      for (int t = 0; t < nq; t += kCrowdNQ)
-        synthesize_pass_n<kCrowdNQ, KC>(imin(kCrowdNQ, nq - t), group + t * W, stride, S, inputs, rows, u, P, q0 + t);
+      ZH_SIMD for (std::size_t k = 0; k < K; ++k) out[k] = u[k];
     }
   }
 }
 
-// Step 1 for kc <= kCrowdChunk characters (a crowd's chunk, or one character).
-template <class T>
-void synthesize_characters(int kc, const T* X, const float* S, const std::uint16_t* inputs, std::size_t rows, int d,
-                           const float* const* u, ParamBlock* const* P) {
-  static_assert(kCrowdChunk == 6, "synthesize_characters dispatches 1..6");
-  switch (kc) {
-    case 1: return synthesize_block<1>(X, S, inputs, rows, d, u, P);
-    case 2: return synthesize_block<2>(X, S, inputs, rows, d, u, P);
-    case 3: return synthesize_block<3>(X, S, inputs, rows, d, u, P);
-    case 4: return synthesize_block<4>(X, S, inputs, rows, d, u, P);
-    case 5: return synthesize_block<5>(X, S, inputs, rows, d, u, P);
-    default: return synthesize_block<6>(X, S, inputs, rows, d, u, P);
-  }
+// Step 1 for one block of one character, from the storage the rows are in.
+void synthesize_one(const RowTables& T, std::size_t r0, std::size_t rows, const float* u, ParamBlock& P) {
+  const std::size_t at = r0 * std::size_t(T.d) * W;
+  if (T.i8 != nullptr) synthesize_block<true>(T.i8 + at, T.scales + r0, T.inputs + r0, rows, T.d, u, P);
+  else if (T.f16 != nullptr) synthesize_block<false>(T.f16 + at, nullptr, T.inputs + r0, rows, T.d, u, P);
+  else synthesize_block<false>(T.f32 + at, nullptr, T.inputs + r0, rows, T.d, u, P);
+}
+
+// A crowd's block: its rows as float (X) and its row weights (w) in `work` (shade_kernels.hpp).
+const float* crowd_block_rows(const BlockJob& job, std::size_t r0, std::size_t rows, float* work, const float*& w) {
+  const RowTables& T = job.rows;
+  const std::size_t at = r0 * std::size_t(T.d) * W, values = rows * std::size_t(T.d) * W;
+  float* weights = work + values;
+  row_weights(job.inputs_t, job.K, T.inputs + r0, T.i8 != nullptr ? T.scales + r0 : nullptr, rows, weights);
+  w = weights;
+  if (T.f32 != nullptr) return T.f32 + at;
+  if (T.i8 != nullptr) widen_rows(T.i8 + at, values, work);
+  else widen_rows(T.f16 + at, values, work);
+  return work;
 }
 
 // Given parameters (n × d, the model's form) for the block's lanes.
@@ -490,30 +551,25 @@ void shade_lanes(const FrameConsts& c, const LitConsts* lit, const ZonalTables& 
 
 // ---- the frame: blocks outer, characters inner -------------------------------------------------
 
-void shade_blocks(const BlockJob& job, std::size_t b0, std::size_t b1) {
+void shade_blocks(const BlockJob& job, float* work, std::size_t b0, std::size_t b1) {
   const FrameConsts& c = *job.c;
   const RowTables& T = job.rows;
   const int d = T.d;
+  const bool synthesize = !c.hemisphere && job.chars[0].inputs != nullptr;  // else given parameters, or none
+  const bool crowd = synthesize && job.K > 1;  // work and job.inputs_t are set (run_blocks)
   for (std::size_t b = b0; b < b1; ++b) {
     const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
     const int count = int(zmin(W, job.n - base));
+    const float* w = nullptr;
+    const float* X = crowd ? crowd_block_rows(job, r0, rows, work, w) : nullptr;
     for (std::size_t k0 = 0; k0 < job.K; k0 += kCrowdChunk) {
       const int kc = int(zmin(kCrowdChunk, job.K - k0));
       const CharacterJob* ch = job.chars + k0;
       ParamBlock P[kCrowdChunk];
-      if (!c.hemisphere) {
-        if (ch[0].inputs != nullptr) {
-          ParamBlock* Pk[kCrowdChunk];
-          const float* u[kCrowdChunk];
-          for (int j = 0; j < kc; ++j) Pk[j] = &P[j], u[j] = ch[j].inputs;
-          if (T.i8 != nullptr)
-            synthesize_characters(kc, T.i8 + r0 * d * W, T.scales + r0, T.inputs + r0, rows, d, u, Pk);
-          else if (T.f16 != nullptr) synthesize_characters(kc, T.f16 + r0 * d * W, nullptr, T.inputs + r0, rows, d, u, Pk);
-          else synthesize_characters(kc, T.f32 + r0 * d * W, nullptr, T.inputs + r0, rows, d, u, Pk);
-        } else {
-          for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
-        }
-      }
+      if (crowd) synthesize_crowd_chunk(kc, X, w + k0, job.K, rows, d, P);
+      else if (synthesize) synthesize_one(T, r0, rows, ch[0].inputs, P[0]);
+      else if (!c.hemisphere)
+        for (int j = 0; j < kc; ++j) gather_block(ch[j].params, d, job.n, base, P[j]);
       for (int j = 0; j < kc; ++j) {
         VertexLanes x;
         if (ch[j].mats != nullptr) skin_lanes(*job.skin, ch[j].mats, b, x);
