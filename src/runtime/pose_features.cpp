@@ -155,24 +155,6 @@ int geometric_reference_joint(const Character& c, const std::vector<int>& joints
   return a < 0 ? -1 : a;
 }
 
-// G_A⁻¹ G_j for every feature joint j (forward kinematics down to the largest index).
-std::vector<Mat4> relative_transforms(const Character& c, const std::vector<int>& joints, const Pose& pose,
-                                      int reference) {
-  int last = reference;
-  for (const int j : joints) last = std::max(last, j);
-  std::vector<Mat4> global(std::size_t(last) + 1);
-  for (int j = 0; j <= last; ++j) {
-    const Mat4 local = pose[j].matrix();
-    const int p = c.joints[j].parent;
-    global[j] = p >= 0 ? Mat4(global[p] * local) : local;
-  }
-  const Mat4 to_reference = reference >= 0 ? Mat4(global[reference].inverse()) : Mat4(Mat4::Identity());
-  std::vector<Mat4> out;
-  out.reserve(joints.size());
-  for (const int j : joints) out.push_back(to_reference * global[j]);
-  return out;
-}
-
 // Origin and scale-free rotation of G = G_A⁻¹ G_j: 12 values (see FeatureEncoding::geometric).
 void geometric_values(const Mat4& g, double length_scale, double* o) {
   for (int a = 0; a < 3; ++a) *o++ = g(a, 3) / length_scale;
@@ -185,21 +167,50 @@ void geometric_values(const Mat4& g, double length_scale, double* o) {
     for (int b = 0; b < 3; ++b) *o++ = r(a, b);
 }
 
-void geometric_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose, double* out) {
-  const int reference = geometric_reference_joint(c, spec.joints);
-  const std::vector<Mat4> bind = relative_transforms(c, spec.joints, rest_pose(c), reference);
-  const std::vector<Mat4> now = relative_transforms(c, spec.joints, pose, reference);
-  double length_scale = 0;
-  for (const Mat4& g : bind) length_scale = std::max(length_scale, g.col(3).head<3>().norm());
-  if (!(length_scale > 0)) length_scale = 1;
+// G_A⁻¹ (the reference joint's global inverse; without one, the root transform's: the features
+// never depend on where the character stands).
+Mat4 to_reference(const GeometricBind& g, const std::vector<Mat4>& globals) {
+  return g.reference >= 0 ? Mat4(globals[g.reference].inverse()) : g.root_inverse;
+}
+
+}  // namespace
+
+GeometricBind geometric_bind(const Character& c, const PoseFeatureSpec& spec) {
+  GeometricBind g;
+  g.reference = geometric_reference_joint(c, spec.joints);
+  g.root_inverse = c.root_transform.inverse();
+  std::vector<Mat4> globals;
+  global_matrices(c, rest_pose(c), globals);
+  const Mat4 to_ref = to_reference(g, globals);
+  g.length_scale = 0;
+  for (const int j : spec.joints) g.length_scale = std::max(g.length_scale, (to_ref * globals[j]).col(3).head<3>().norm());
+  if (!(g.length_scale > 0)) g.length_scale = 1;
+  g.bind.resize(spec.joints.size() * 12);
+  for (std::size_t k = 0; k < spec.joints.size(); ++k)
+    geometric_values(to_ref * globals[spec.joints[k]], g.length_scale, &g.bind[12 * k]);
+  return g;
+}
+
+void geometric_features(const GeometricBind& g, const PoseFeatureSpec& spec, const std::vector<Mat4>& globals,
+                        double* out) {
+  if (g.bind.size() != 12 * spec.joints.size()) fail("geometric features: the bind values are not the spec's");
+  for (const int j : spec.joints)
+    if (j < 0 || std::size_t(j) >= globals.size()) fail("feature joint " + std::to_string(j) + " out of range");
+  const Mat4 to_ref = to_reference(g, globals);
   for (std::size_t k = 0; k < spec.joints.size(); ++k) {
-    double b[12];
-    geometric_values(bind[k], length_scale, b);
-    geometric_values(now[k], length_scale, out);
-    for (int i = 0; i < 12; ++i) out[i] -= b[i];
+    geometric_values(to_ref * globals[spec.joints[k]], g.length_scale, out);
+    for (int i = 0; i < 12; ++i) out[i] -= g.bind[12 * k + i];
     out += 12;
   }
   *out = 1.0;
+}
+
+namespace {
+
+void geometric_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose, double* out) {
+  std::vector<Mat4> globals;
+  global_matrices(c, pose, globals);
+  geometric_features(geometric_bind(c, spec), spec, globals, out);
 }
 
 }  // namespace

@@ -140,6 +140,8 @@ ShadeTables::ShadeTables(const PoseModel& model, ShadeOptions options)
       kernels_(&fast::kernels(isa_)),
       zonal_rows_(model.target == ModelTarget::sh) {
   (void)sh_zonal_axes();  // build the tables once, outside the first frame
+  if (model.feature_spec.encoding == FeatureEncoding::geometric)
+    geometric_ = std::make_unique<GeometricBind>(geometric_bind(model.character, model.feature_spec));
   (void)fast::zonal_tables();
   const int d = model.params_per_vertex, group = kernels_of(kernels_).group;
   BlockRowLayout layout = block_row_layout(model, W);
@@ -212,9 +214,11 @@ void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::s
     ok = pose[j].translation.allFinite() && pose[j].rotation.coeffs().allFinite() && pose[j].scale.allFinite();
   if (!ok)  // the message (an allocation) only for a bad pose
     check_pose(c, pose, crowd_index == SIZE_MAX ? "shade" : "shade: crowd pose " + std::to_string(crowd_index));
+  global_matrices(c, pose, s.globals);  // into the caller's scratch: no allocation
   if (features.empty()) {
     s.pose_features.resize(model_->feature_count());
-    pose_features(c, model_->feature_spec, pose, s.pose_features.data());
+    if (geometric_ != nullptr) geometric_features(*geometric_, model_->feature_spec, s.globals, s.pose_features.data());
+    else pose_features(c, model_->feature_spec, pose, s.pose_features.data());
     features = s.pose_features;
   }
   if (clamped != nullptr) {
@@ -223,7 +227,6 @@ void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::s
     const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
     std::copy(in.begin(), in.end(), u);
   }
-  global_matrices(c, pose, s.globals);  // into the caller's scratch: no allocation
   skinning_matrices(c, s.globals, s.skinning);
   fast::pack_bone_matrices(s.skinning, mats);
 }

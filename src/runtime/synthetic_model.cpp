@@ -60,7 +60,7 @@ PoseModel synthetic_model(const Character& c, const SyntheticModelOptions& o) {
   if (o.code_outputs < 0) fail("synthetic model: negative pose code size");
   PoseModel m;
   m.character = c;
-  m.feature_spec = {moving_joints(c), FeatureEncoding::axis_angle};
+  m.feature_spec = {moving_joints(c), o.features};
   m.target = o.target;
   m.lobes = o.target == ModelTarget::sh ? 0 : o.lobes;
   m.encoding = o.encoding;

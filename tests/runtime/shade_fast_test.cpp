@@ -352,6 +352,26 @@ TEST(ShadeFast, ShModelsMatchReferenceAcrossModesViewsAndLightings) {
   }
 }
 
+// Geometric features (the shipped encoding): the engine computes them from the frame's global
+// matrices with the bind part kept once (GeometricBind), the reference with pose_features.
+TEST(ShadeFast, GeometricFeaturesMatchReference) {
+  const PoseModel model = test::sh_tube_model(7, 5, FeatureEncoding::geometric);
+  ASSERT_EQ(model.feature_spec.encoding, FeatureEncoding::geometric);
+  int checked = 0;
+  const double worst = fast_vs_reference_every_mode(model, 1e-5, "SH, geometric features", checked);
+  EXPECT_EQ(checked, 33);
+  std::printf("SH model, geometric features: worst relative error fast vs reference %.3g\n", worst);
+  // The features really move the shading: two poses differ.
+  const Character& c = model.character;
+  ShadeEngine engine(model);
+  const Brdf brdf = phong_brdf(5);
+  const FastShadeFrame frame{.lighting = random_lighting(3), .eye = Vec3(0.5, -2, 1), .brdf = &brdf};
+  std::vector<Eigen::Vector3f> a, b;
+  engine.shade(sample_clip(c, c.clip("bend"), 0.1), {}, frame, a);
+  engine.shade(sample_clip(c, c.clip("bend"), 0.9), {}, frame, b);
+  EXPECT_GT(relative_error(a, b), 1e-3);
+}
+
 // The pose code's float MLP (vectorised tanh, pose_code.cpp) against the same MLP in double with
 // std::tanh, pre-activations from -12 to 12 (both tanh branches and the saturation), and a batch
 // of characters equal to one at a time bit for bit (what a crowd relies on).
@@ -461,7 +481,8 @@ TEST(ShadeFast, ShFloat16StaysWithinAThousandth) {
 // coefficient load among several characters, in the same order of sums), for every target and
 // for crowds that are not a multiple of the engine's character chunk.
 TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
-  const std::vector<PoseModel> models = {make_tube_model(), make_sh_model(0), make_sh_model(7)};
+  const std::vector<PoseModel> models = {make_tube_model(), make_sh_model(0), make_sh_model(7),
+                                         test::sh_tube_model(7, 5, FeatureEncoding::geometric)};
   for (const PoseModel& model : models) {
     const Character& c = model.character;
     for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16, CoefficientStorage::i8}) {

@@ -68,8 +68,10 @@ inline std::vector<BrdfCase> shading_modes() {
 
 // An SH-target model on the tube (synthetic_model.hpp): the paper's linear form (u = x), or with a
 // pose code g (a tiny random MLP with code_outputs outputs), so that step 1 runs over u = [g(x); 1].
-inline PoseModel sh_tube_model(int code_outputs, std::uint32_t seed = 5) {
+inline PoseModel sh_tube_model(int code_outputs, std::uint32_t seed = 5,
+                               FeatureEncoding features = FeatureEncoding::axis_angle) {
   SyntheticModelOptions o;
+  o.features = features;
   o.target = ModelTarget::sh;
   o.code_outputs = code_outputs;
   o.code_hidden = 5;

@@ -51,4 +51,19 @@ struct PoseFeatureSpec {
 void pose_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose, double* out);
 std::vector<double> pose_features(const Character& c, const PoseFeatureSpec& spec, const Pose& pose);
 
+// The geometric encoding's pose-independent part: the reference joint A, the length scale and
+// the bind pose's 12 values per feature joint. pose_features builds it on every call; a runtime
+// that shades many frames keeps one (ShadeTables).
+struct GeometricBind {
+  int reference = -1;           // A, or -1: the root transform's frame
+  Mat4 root_inverse = Mat4::Identity();
+  double length_scale = 1;
+  std::vector<double> bind;     // 12 per feature joint
+};
+GeometricBind geometric_bind(const Character& c, const PoseFeatureSpec& spec);
+// The geometric features of a pose from its global matrices (global_matrices(c, pose)): what
+// pose_features gives for the geometric encoding. Writes spec.size() values.
+void geometric_features(const GeometricBind& g, const PoseFeatureSpec& spec, const std::vector<Mat4>& globals,
+                        double* out);
+
 }  // namespace zhskin

@@ -227,6 +227,7 @@ class ShadeTables {
   std::size_t n_ = 0;
   std::unique_ptr<fast::SkinBlocks> skin_;  // step 0, fused into the block loop
   Pose rest_pose_;  // for an empty pose
+  std::unique_ptr<GeometricBind> geometric_;  // geometric features: their bind part, once
   CoefficientStorage storage_ = CoefficientStorage::f32;
   Isa isa_ = Isa::avx2;
   const void* kernels_ = nullptr;  // fast::Kernels of isa_

@@ -8,6 +8,7 @@
 #include <cstdint>
 
 #include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
 
@@ -18,10 +19,11 @@ struct SyntheticModelOptions {
   int code_outputs = 0;   // K: 0 = the paper's linear model (u = x); else an MLP pose code g with K outputs
   int code_hidden = 16;   // the MLP's one hidden layer (tanh)
   double slope = 0.05;    // scale of the non-constant rows (per unit input)
+  FeatureEncoding features = FeatureEncoding::axis_angle;  // of the moving joints
   std::uint32_t seed = 1;
 };
 
-// A validated model of c over its moving joints (axis-angle features). Throws Error for lobes
+// A validated model of c over its moving joints' features. Throws Error for lobes
 // outside 1..3 or code_outputs < 0.
 PoseModel synthetic_model(const Character& c, const SyntheticModelOptions& options = {});
 
