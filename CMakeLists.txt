@@ -96,6 +96,12 @@ foreach(isa IN LISTS ZHSKIN_KERNEL_ISAS)
   target_link_libraries(zhskin_kernels_${isa} PRIVATE Eigen3::Eigen TBB::tbb)
   target_sources(zhskin_runtime PRIVATE $<TARGET_OBJECTS:zhskin_kernels_${isa}>)
 endforeach()
+# The pose code's batched MLP layer in AVX-512 registers (pose_code_kernels.hpp).
+if(ZHSKIN_CXX_HAS_X86_64_V4)
+  add_library(zhskin_pose_code_avx512 OBJECT ${PROJECT_SOURCE_DIR}/src/runtime/kernels/pose_code_kernels.cpp)
+  target_compile_options(zhskin_pose_code_avx512 PRIVATE -march=x86-64-v4 -mprefer-vector-width=512)
+  target_sources(zhskin_runtime PRIVATE $<TARGET_OBJECTS:zhskin_pose_code_avx512>)
+endif()
 
 set(ZHSKIN_EXPORT_TARGETS zhskin_runtime)
 

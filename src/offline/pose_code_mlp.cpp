@@ -159,7 +159,7 @@ PoseCode train_mlp(const Eigen::MatrixXf& X, const Eigen::MatrixXf& C, const Mlp
     L.in = int(net.W[l].cols()), L.out = int(net.W[l].rows());
     L.weights.resize(std::size_t(L.in) * L.out);
     for (int o = 0; o < L.out; ++o)
-      for (int i = 0; i < L.in; ++i) L.weights[std::size_t(o) * L.in + i] = net.W[l](o, i);
+      for (int i = 0; i < L.in; ++i) L.weights[std::size_t(i) * L.out + o] = net.W[l](o, i);  // in-major
     L.bias.assign(net.b[l].data(), net.b[l].data() + L.out);
     code.layers.push_back(std::move(L));
   }

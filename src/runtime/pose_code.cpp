@@ -1,13 +1,17 @@
 // The pose code g (pose_code.hpp, METHOD.md §4): evaluation and its file form.
 #include "zhskin/runtime/pose_code.hpp"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 
+#include "pose_code_kernels.hpp"
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/isa.hpp"
 
 namespace zhskin {
 namespace {
@@ -44,73 +48,104 @@ inline float tanh_float(float x) {
   return std::bit_cast<float>(t | (std::bit_cast<std::int32_t>(x) & std::int32_t(0x80000000u)));
 }
 
-// Layer products in blocks of R weight rows × C characters (GCC/Clang vector extensions, 8
-// floats: AVX2 registers at the x86-64-v3 baseline). Every (row, character) value is one chain:
-// lane-wise FMAs over the 8-input chunks in order, then the lanes summed in a fixed tree, then
-// the tail inputs in order. Any R, C gives the same bits, so a character evaluated alone
-// (R = 8, C = 1) gets exactly what it gets in a batch (R = 4, C = 2); each weight load serves C
-// characters and each input load R rows.
-using V8 = float __attribute__((vector_size(32)));
-inline V8 load8(const float* p) {
-  V8 v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-inline float lane_sum(V8 v) {
-  const float a0 = v[0] + v[4], a1 = v[1] + v[5], a2 = v[2] + v[6], a3 = v[3] + v[7];
-  return (a0 + a2) + (a1 + a3);
-}
-template <int R, int C>
-void dot_block(const float* w, std::size_t in, const float* const* h, float* const* y, int o) {
-  V8 acc[R][C];
-  for (int r = 0; r < R; ++r)
-    for (int c = 0; c < C; ++c) acc[r][c] = V8{};
-  std::size_t i = 0;
-  for (; i + 8 <= in; i += 8) {
-    V8 hv[C];
-    for (int c = 0; c < C; ++c) hv[c] = load8(h[c] + i);
-    for (int r = 0; r < R; ++r) {
-      const V8 wv = load8(w + std::size_t(r) * in + i);
-      for (int c = 0; c < C; ++c) acc[r][c] += wv * hv[c];
-    }
+// Layer products y = W h (METHOD.md §4), W in the layer's in-major form (weights[i·out + o]). Every
+// (row, character) value is one chain of FMAs over the inputs in order, starting from zero, so a
+// character alone (its outputs across the register lanes, layer_one) and in a batch (characters
+// across the lanes, layer_batch here in AVX2 registers and pose_code_kernels.hpp in AVX-512) gets
+// the same bits; explicit FMAs everywhere (what a compiler contracts differs between contexts).
+
+// One character: outputs [o, o + 8V), V registers of 8.
+template <int V>
+void outputs_one(const float* WT, int in, int out, int o, const float* h, float* y) {
+  __m256 acc[V];
+  for (int v = 0; v < V; ++v) acc[v] = _mm256_setzero_ps();
+  for (int i = 0; i < in; ++i) {
+    const __m256 hb = _mm256_set1_ps(h[i]);
+    const float* w = WT + std::size_t(i) * std::size_t(out) + std::size_t(o);
+    for (int v = 0; v < V; ++v) acc[v] = _mm256_fmadd_ps(_mm256_loadu_ps(w + 8 * v), hb, acc[v]);
   }
-  for (int r = 0; r < R; ++r)
-    for (int c = 0; c < C; ++c) {
-      float s = lane_sum(acc[r][c]);
-      for (std::size_t t = i; t < in; ++t) s += w[std::size_t(r) * in + t] * h[c][t];
-      y[c][o + r] = s;
-    }
+  for (int v = 0; v < V; ++v) _mm256_storeu_ps(y + o + 8 * v, acc[v]);
 }
-// Rows [o, o + R) of W (row-major out × in) times the n characters' h: pairs of characters,
-// then a single one, while the R rows (R·in floats) stay in L1.
-template <int R>
-[[gnu::noinline]] void dot_rows(const float* W, int o, std::size_t in, const float* const* h, float* const* y,
-                                std::size_t n) {
-  const float* w = W + std::size_t(o) * in;
-  std::size_t c = 0;
-  for (; c + 3 <= n; c += 3) dot_block<R, 3>(w, in, h + c, y + c, o);
-  if (c + 2 == n) dot_block<R, 2>(w, in, h + c, y + c, o);
-  else if (c < n) dot_block<R, 1>(w, in, h + c, y + c, o);
-}
-[[gnu::noinline]] void tanh_all(float* y, int n) {
-#pragma omp simd
-  for (int o = 0; o < n; ++o) y[o] = tanh_float(y[o]);
+void layer_one(const float* WT, int in, int out, const float* h, float* y) {
+  int o = 0;
+  for (; o + 64 <= out; o += 64) outputs_one<8>(WT, in, out, o, h, y);
+  for (; o + 8 <= out; o += 8) outputs_one<1>(WT, in, out, o, h, y);
+  for (; o < out; ++o) {
+    float s = 0;
+    for (int i = 0; i < in; ++i) s = __builtin_fmaf(WT[std::size_t(i) * std::size_t(out) + std::size_t(o)], h[i], s);
+    y[o] = s;
+  }
 }
 
-// y_c = W h_c + b for one layer (W row-major out × in) and the n characters c, then tanh when
-// `hidden`: one character in blocks of 8 rows, a batch in blocks of 4 rows, each serving the
-// characters two at a time (the same bits either way: dot_block).
-void apply_layer(const PoseCode::Layer& L, const float* const* h, float* const* y, std::size_t n, bool hidden) {
-  const std::size_t in = std::size_t(L.in);
-  int o = 0;
-  if (n == 1)
-    for (; o + 8 <= L.out; o += 8) dot_rows<8>(L.weights.data(), o, in, h, y, n);
-  for (; o + 4 <= L.out; o += 4) dot_rows<4>(L.weights.data(), o, in, h, y, n);
-  for (; o < L.out; ++o) dot_rows<1>(L.weights.data(), o, in, h, y, n);
-  for (std::size_t c = 0; c < n; ++c) {
-    for (int q = 0; q < L.out; ++q) y[c][q] += L.bias[q];
-    if (hidden) tanh_all(y[c], L.out);
+// A batch of 16 characters in AVX2 registers (h [in][16], y [out][16]): R rows from o.
+constexpr std::size_t kBatchAvx2 = 16;
+template <int R>
+void rows_batch(const float* WT, int in, int out, int o, const float* h, float* y) {
+  __m256 acc[R][2];
+  for (int r = 0; r < R; ++r) acc[r][0] = acc[r][1] = _mm256_setzero_ps();
+  for (int i = 0; i < in; ++i) {
+    const __m256 h0 = _mm256_load_ps(h + std::size_t(i) * kBatchAvx2), h1 = _mm256_load_ps(h + std::size_t(i) * kBatchAvx2 + 8);
+    const float* w = WT + std::size_t(i) * std::size_t(out) + std::size_t(o);
+    for (int r = 0; r < R; ++r) {
+      const __m256 wb = _mm256_set1_ps(w[r]);
+      acc[r][0] = _mm256_fmadd_ps(wb, h0, acc[r][0]);
+      acc[r][1] = _mm256_fmadd_ps(wb, h1, acc[r][1]);
+    }
   }
+  for (int r = 0; r < R; ++r) {
+    _mm256_store_ps(y + std::size_t(o + r) * kBatchAvx2, acc[r][0]);
+    _mm256_store_ps(y + std::size_t(o + r) * kBatchAvx2 + 8, acc[r][1]);
+  }
+}
+void layer_batch_avx2(const float* WT, int in, int out, const float* h, float* y) {
+  int o = 0;
+  for (; o + 6 <= out; o += 6) rows_batch<6>(WT, in, out, o, h, y);
+  for (; o < out; ++o) rows_batch<1>(WT, in, out, o, h, y);
+}
+
+[[gnu::noinline]] void tanh_all(float* y, std::size_t n) {
+#pragma omp simd
+  for (std::size_t o = 0; o < n; ++o) y[o] = tanh_float(y[o]);
+}
+
+// evaluate_batch for an MLP, B characters at a time in `layer`'s registers (activations
+// [unit][character], 64-byte aligned); bias, tanh and out_scale as evaluate_one applies them.
+void mlp_batch(const PoseCode& g, const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch,
+               std::size_t B, void (*layer)(const float* WT, int in, int out, const float* h, float* y)) {
+  std::size_t widest = std::size_t(g.inputs);
+  for (const PoseCode::Layer& L : g.layers) widest = std::max(widest, std::size_t(L.out));
+  if (scratch.size() < 2 * widest * B + 16) scratch.resize(2 * widest * B + 16);
+  float* a = scratch.data() + (16 - reinterpret_cast<std::uintptr_t>(scratch.data()) / sizeof(float) % 16) % 16;
+  float* b = a + widest * B;
+  for (std::size_t c0 = 0; c0 < n; c0 += B) {
+    const std::size_t m = std::min(B, n - c0);
+    std::fill(a, a + std::size_t(g.inputs) * B, 0.0f);
+    for (std::size_t c = 0; c < m; ++c)
+      for (int i = 0; i < g.inputs; ++i) a[i * B + c] = (x[c0 + c][i] - g.shift[i]) * g.scale[i];  // z
+    float* h = a;
+    float* y = b;
+    for (std::size_t l = 0; l < g.layers.size(); ++l) {
+      const PoseCode::Layer& L = g.layers[l];
+      layer(L.weights.data(), L.in, L.out, h, y);
+      for (int q = 0; q < L.out; ++q)
+        for (std::size_t c = 0; c < B; ++c) y[q * B + c] += L.bias[q];
+      if (l + 1 < g.layers.size()) {
+        tanh_all(y, std::size_t(L.out) * B);
+      } else {
+        for (std::size_t c = 0; c < m; ++c)
+          for (int q = 0; q < L.out; ++q) out[c0 + c][q] = y[q * B + c] * g.out_scale[q];
+      }
+      std::swap(h, y);
+    }
+  }
+}
+
+// The file stores W row-major (out × in), memory in-major.
+std::vector<float> transposed(const std::vector<float>& m, std::size_t rows, std::size_t cols) {
+  std::vector<float> t(m.size());
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t c = 0; c < cols; ++c) t[c * rows + r] = m[r * cols + c];
+  return t;
 }
 
 }  // namespace
@@ -159,25 +194,11 @@ void PoseCode::evaluate_batch(const float* const* x, float* const* out, std::siz
     for (std::size_t c = 0; c < n; ++c) evaluate_one(x[c], out[c], scratch);
     return;
   }
-  constexpr std::size_t kBatch = 8;  // characters per pass over the weights
-  const std::size_t width = scratch_size() / 2;
-  if (scratch.size() < 2 * kBatch * width) scratch.resize(2 * kBatch * width);
-  for (std::size_t c0 = 0; c0 < n; c0 += kBatch) {
-    const std::size_t m = std::min(kBatch, n - c0);
-    float* a[kBatch];
-    float* b[kBatch];
-    for (std::size_t c = 0; c < m; ++c) {
-      a[c] = scratch.data() + 2 * c * width, b[c] = a[c] + width;
-      for (int i = 0; i < inputs; ++i) a[c][i] = (x[c0 + c][i] - shift[i]) * scale[i];  // z
-    }
-    for (std::size_t l = 0; l < layers.size(); ++l) {
-      const bool hidden = l + 1 < layers.size();
-      apply_layer(layers[l], a, hidden ? b : out + c0, m, hidden);
-      std::swap(a, b);
-    }
-    for (std::size_t c = 0; c < m; ++c)
-      for (int o = 0; o < outputs; ++o) out[c0 + c][o] *= out_scale[o];
-  }
+#if ZHSKIN_HAVE_AVX512_KERNELS
+  if (n > kBatchAvx2 && default_isa() == Isa::avx512)  // (fewer would leave most of 32 lanes empty)
+    return mlp_batch(*this, x, out, n, scratch, mlp::kBatchLanes, &mlp::layer_batch_avx512);
+#endif
+  mlp_batch(*this, x, out, n, scratch, kBatchAvx2, &layer_batch_avx2);
 }
 
 void PoseCode::evaluate_one(const float* x, float* out, std::vector<float>& scratch) const {
@@ -188,9 +209,12 @@ void PoseCode::evaluate_one(const float* x, float* out, std::vector<float>& scra
   for (int i = 0; i < inputs; ++i) a[i] = (x[i] - shift[i]) * scale[i];  // z
   if (kind == Kind::mlp) {
     for (std::size_t l = 0; l < layers.size(); ++l) {
+      const Layer& L = layers[l];
       const bool hidden = l + 1 < layers.size();
       float* y = hidden ? b : out;
-      apply_layer(layers[l], &a, &y, 1, hidden);
+      layer_one(L.weights.data(), L.in, L.out, a, y);
+      for (int q = 0; q < L.out; ++q) y[q] += L.bias[q];
+      if (hidden) tanh_all(y, std::size_t(L.out));
       std::swap(a, b);
     }
   } else {
@@ -233,7 +257,7 @@ void write_pose_code(BinaryWriter& w, const PoseCode& c) {
   for (const PoseCode::Layer& L : c.layers) {
     w.put<std::int32_t>(L.in);
     w.put<std::int32_t>(L.out);
-    w.put_vector(L.weights);
+    w.put_vector(transposed(L.weights, std::size_t(L.in), std::size_t(L.out)));  // out × in
     w.put_vector(L.bias);
   }
   w.put_vector(c.centres);
@@ -260,7 +284,8 @@ PoseCode read_pose_code(BinaryReader& r, int inputs) {
     L.in = r.get<std::int32_t>();
     L.out = r.get<std::int32_t>();
     if (L.in < 1 || L.out < 1 || L.in > 65536 || L.out > 65536) r.corrupt("pose code layer size out of range");
-    L.weights = r.get_vector<float>(std::size_t(L.in) * std::size_t(L.out));
+    L.weights = transposed(r.get_vector<float>(std::size_t(L.in) * std::size_t(L.out)), std::size_t(L.out),
+                           std::size_t(L.in));  // the file's out × in
     L.bias = r.get_vector<float>(std::size_t(L.out));
     c.layers.push_back(std::move(L));
   }

@@ -303,7 +303,7 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
                         code ? s.crowd_features.data() + k * X : nullptr);
     }
     if (!code) return;
-    constexpr std::size_t kBatch = 8;
+    constexpr std::size_t kBatch = 32;
     for (std::size_t b = k0; b < k1; b += kBatch) {
       const std::size_t m = std::min(kBatch, k1 - b);
       const float* xs[kBatch];

@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <random>
 
@@ -392,7 +393,7 @@ TEST(ShadeFast, PoseCodeMlpMatchesDoubleAndItsBatchEqualsSingles) {
     width = out;
   }
   g.validate("test code");
-  constexpr int kN = 11;
+  constexpr int kN = 37;  // AVX-512 batches of 32 and a rest; AVX2 ones of 16
   std::vector<std::vector<float>> x(kN, std::vector<float>(g.inputs)), one(kN, std::vector<float>(g.outputs)),
       many = one;
   std::vector<float> scratch;
@@ -407,7 +408,7 @@ TEST(ShadeFast, PoseCodeMlpMatchesDoubleAndItsBatchEqualsSingles) {
       std::vector<double> y(L.out);
       for (int o = 0; o < L.out; ++o) {
         double s = L.bias[o];
-        for (int i = 0; i < L.in; ++i) s += double(L.weights[o * L.in + i]) * h[i];
+        for (int i = 0; i < L.in; ++i) s += double(L.weights[i * L.out + o]) * h[i];  // in-major
         y[o] = l + 1 < g.layers.size() ? std::tanh(s) : s;
       }
       h = y;
@@ -421,11 +422,38 @@ TEST(ShadeFast, PoseCodeMlpMatchesDoubleAndItsBatchEqualsSingles) {
   const float* xs[kN];
   float* ys[kN];
   for (int c = 0; c < kN; ++c) xs[c] = x[c].data(), ys[c] = many[c].data();
-  std::vector<float> scratch2;
-  g.evaluate_batch(xs, ys, kN, scratch2);
-  for (int c = 0; c < kN; ++c)
-    for (int o = 0; o < g.outputs; ++o) ASSERT_EQ(many[c][o], one[c][o]) << c << " " << o;
+  const char* given = std::getenv("ZHSKIN_ISA");
+  const std::string was = given != nullptr ? given : "";
+  for (Isa isa : available_isas()) {  // the batch kernels follow the shading's ISA (default_isa)
+    setenv("ZHSKIN_ISA", isa_name(isa), 1);
+    for (std::size_t n : {std::size_t(2), std::size_t(kN)}) {
+      std::vector<float> scratch2;
+      for (auto& m : many) std::fill(m.begin(), m.end(), 0.0f);
+      g.evaluate_batch(xs, ys, n, scratch2);
+      for (std::size_t c = 0; c < n; ++c)
+        for (int o = 0; o < g.outputs; ++o) ASSERT_EQ(many[c][o], one[c][o]) << isa_name(isa) << " " << c << " " << o;
+    }
+  }
+  if (given != nullptr) setenv("ZHSKIN_ISA", was.c_str(), 1);
+  else unsetenv("ZHSKIN_ISA");
   std::printf("pose code MLP: float against double %.3g relative\n", worst / scale);
+
+  // The file keeps W row-major (out × in) whatever the memory layout: the first layer's weights
+  // follow outputs, kind, shift, scale, out_scale, the layer count, in and out and their count.
+  BinaryWriter w;
+  write_pose_code(w, g);
+  const std::vector<std::uint8_t>& bytes = w.bytes();
+  const std::size_t at = 4 + 4 + 2 * (8 + 4 * std::size_t(g.inputs)) + (8 + 4 * std::size_t(g.outputs)) + 4 + 4 + 4 + 8;
+  const PoseCode::Layer& L0 = g.layers[0];
+  for (int o = 0; o < L0.out; o += 5)
+    for (int i = 0; i < L0.in; i += 3) {
+      float v;
+      std::memcpy(&v, bytes.data() + at + 4 * (std::size_t(o) * L0.in + i), 4);
+      ASSERT_EQ(v, L0.weights[std::size_t(i) * L0.out + o]) << o << " " << i;
+    }
+  BinaryReader r(bytes, "memory");
+  const PoseCode back = read_pose_code(r, g.inputs);
+  for (std::size_t l = 0; l < g.layers.size(); ++l) EXPECT_EQ(back.layers[l].weights, g.layers[l].weights);
 }
 
 // Given features drive step 1 through the pose code (u = [g(x); 1]) while the pose skins.
@@ -490,7 +518,7 @@ TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
       for (const Brdf& brdf : {phong_brdf(6), diffuse_brdf()}) {
         const FastShadeFrame frame{.lighting = random_lighting(4), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
         std::vector<Pose> poses;
-        for (int k = 0; k < 14; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 13.0));  // whole chunks and a rest
+        for (int k = 0; k < 40; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 39.0));  // whole chunks and a rest
         std::vector<std::vector<Eigen::Vector3f>> crowd;
         engine.shade_crowd(poses, {}, frame, crowd);
         ASSERT_EQ(crowd.size(), poses.size());

@@ -23,7 +23,7 @@ struct PoseCode {
   enum class Kind : std::int32_t { mlp = 1, kernel = 2 };
   struct Layer {
     int in = 0, out = 0;
-    std::vector<float> weights;  // out × in, row-major
+    std::vector<float> weights;  // in-major: weights[i·out + o] = W[o][i] (the file stores W row-major)
     std::vector<float> bias;     // out
   };
 
@@ -45,7 +45,7 @@ struct PoseCode {
   // caller's (grown on the first call, then reused: no allocation per frame).
   void evaluate(const float* x, float* out, std::vector<float>& scratch) const;
   // g(x_c) for n characters: out[c] gets exactly (bit for bit) what evaluate(x[c]) gives; an MLP
-  // reads each group of weights once for up to 8 characters.
+  // runs 16 characters at a time across AVX2 lanes, or 32 across AVX-512 ones.
   void evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch) const;
   std::size_t scratch_size() const;
   double multiply_adds() const;  // per evaluation
