@@ -19,6 +19,7 @@ template <int R>
 void rows_of_32(const float* WT, int in, int out, int o, const float* h, float* y) {
   __m512 acc[R][2];
   for (int r = 0; r < R; ++r) acc[r][0] = acc[r][1] = _mm512_setzero_ps();
+#pragma GCC unroll 2
   for (int i = 0; i < in; ++i) {
     const __m512 h0 = _mm512_load_ps(h + std::size_t(i) * kBatchLanes);
     const __m512 h1 = _mm512_load_ps(h + std::size_t(i) * kBatchLanes + 16);

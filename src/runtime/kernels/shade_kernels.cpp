@@ -426,6 +426,7 @@ void synthesize_crowd_pass(const float* X, std::size_t stride, const float* w, s
   VF acc[KC][NQ];
   for (int c = 0; c < KC; ++c)
     for (int t = 0; t < NQ; ++t) acc[c][t] = vzero();
+#pragma GCC unroll 2
   for (std::size_t r = 0; r < rows; ++r) {
     const float* x = X + r * stride;
     VF xv[NQ];
