@@ -66,11 +66,12 @@ void outputs_one(const float* WT, int in, int out, int o, const float* h, float*
   }
   for (int v = 0; v < V; ++v) _mm256_storeu_ps(y + o + 8 * v, acc[v]);
 }
-void layer_one(const float* WT, int in, int out, const float* h, float* y) {
-  int o = 0;
-  for (; o + 64 <= out; o += 64) outputs_one<8>(WT, in, out, o, h, y);
-  for (; o + 8 <= out; o += 8) outputs_one<1>(WT, in, out, o, h, y);
-  for (; o < out; ++o) {
+// Outputs [o0, o1) of the layer (out in all).
+void layer_one(const float* WT, int in, int out, const float* h, float* y, int o0, int o1) {
+  int o = o0;
+  for (; o + 64 <= o1; o += 64) outputs_one<8>(WT, in, out, o, h, y);
+  for (; o + 8 <= o1; o += 8) outputs_one<1>(WT, in, out, o, h, y);
+  for (; o < o1; ++o) {
     float s = 0;
     for (int i = 0; i < in; ++i) s = __builtin_fmaf(WT[std::size_t(i) * std::size_t(out) + std::size_t(o)], h[i], s);
     y[o] = s;
@@ -201,20 +202,31 @@ void PoseCode::evaluate_batch(const float* const* x, float* const* out, std::siz
   mlp_batch(*this, x, out, n, scratch, kBatchAvx2, &layer_batch_avx2);
 }
 
+void PoseCode::standardise(const float* x, float* z) const {
+  for (int i = 0; i < inputs; ++i) z[i] = (x[i] - shift[i]) * scale[i];
+}
+
+void PoseCode::layer_outputs(std::size_t l, const float* h, float* y, int o0, int o1) const {
+  const Layer& L = layers[l];
+  layer_one(L.weights.data(), L.in, L.out, h, y, o0, o1);
+  for (int q = o0; q < o1; ++q) y[q] += L.bias[q];
+  if (l + 1 < layers.size()) tanh_all(y + o0, std::size_t(o1 - o0));
+}
+
+void PoseCode::scale_outputs(float* y) const {
+  for (int o = 0; o < outputs; ++o) y[o] *= out_scale[o];
+}
+
 void PoseCode::evaluate_one(const float* x, float* out, std::vector<float>& scratch) const {
   if (scratch.size() < scratch_size()) scratch.resize(scratch_size());
   const std::size_t half = (scratch.size() - centre_count()) / 2;
   float* a = scratch.data();
   float* b = a + half;
-  for (int i = 0; i < inputs; ++i) a[i] = (x[i] - shift[i]) * scale[i];  // z
+  standardise(x, a);
   if (kind == Kind::mlp) {
     for (std::size_t l = 0; l < layers.size(); ++l) {
-      const Layer& L = layers[l];
-      const bool hidden = l + 1 < layers.size();
-      float* y = hidden ? b : out;
-      layer_one(L.weights.data(), L.in, L.out, a, y);
-      for (int q = 0; q < L.out; ++q) y[q] += L.bias[q];
-      if (hidden) tanh_all(y, std::size_t(L.out));
+      float* y = l + 1 < layers.size() ? b : out;
+      layer_outputs(l, a, y, 0, layers[l].out);
       std::swap(a, b);
     }
   } else {
@@ -231,7 +243,7 @@ void PoseCode::evaluate_one(const float* x, float* out, std::vector<float>& scra
     for (std::size_t c = 0; c < m; ++c)
       for (int o = 0; o < outputs; ++o) out[o] += k[c] * alpha[c * outputs + o];
   }
-  for (int o = 0; o < outputs; ++o) out[o] *= out_scale[o];
+  scale_outputs(out);
 }
 
 double PoseCode::multiply_adds() const {

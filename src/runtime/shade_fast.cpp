@@ -11,6 +11,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/partitioner.h>
 #include <tbb/task_arena.h>
 
@@ -206,7 +207,7 @@ ShadeEngine::ShadeEngine(std::shared_ptr<const ShadeTables> tables) : tables_(st
 }
 
 void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::span<const double> features, float* u,
-                                    float* mats, std::size_t crowd_index, float* clamped) const {
+                                    float* mats, std::size_t crowd_index, float* clamped, Threading threading) const {
   const Character& c = model_->character;
   const Pose& pose = pose_in.empty() ? rest_pose_ : pose_in;
   bool ok = pose.size() == c.joints.size();
@@ -223,6 +224,17 @@ void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::s
   }
   if (clamped != nullptr) {
     checked_features(*model_, features, clamped);
+  } else if (model_->is_pose_code() && fast::block_range_count((n_ + W - 1) / W, threading) > 1) {
+    // One character on several threads: the MLP's layers in two halves, one per core, so that
+    // both read weights the block loop of the last frame has pushed out of their caches.
+    InputScratch& in = s.inputs;  // as checked_inputs uses it
+    in.features.resize(model_->feature_count());
+    checked_features(*model_, features, in.features.data());
+    in.inputs.resize(model_->input_count());
+    model_->code.evaluate_halves(in.features.data(), in.inputs.data(), in.code,
+                                 [](const auto& first, const auto& second) { tbb::parallel_invoke(first, second); });
+    in.inputs[model_->code.outputs] = 1.0f;  // the constant input (PoseModel::inputs)
+    std::copy(in.inputs.begin(), in.inputs.end(), u);
   } else {
     const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
     std::copy(in.begin(), in.end(), u);
@@ -236,7 +248,7 @@ void ShadeTables::shade(ShadeScratch& s, const Pose& pose, std::span<const doubl
   const std::size_t bones = model_->character.bones.size(), F = model_->input_count();
   s.mats.resize(bones * 12);
   s.crowd_inputs.resize(F);
-  prepare_character(s, pose, features, s.crowd_inputs.data(), s.mats.data(), SIZE_MAX);
+  prepare_character(s, pose, features, s.crowd_inputs.data(), s.mats.data(), SIZE_MAX, nullptr, threading);
   rgb.resize(n_);
   s.jobs.assign(1, fast::CharacterJob{.mats = s.mats.data(), .inputs = s.crowd_inputs.data(),
                                       .rgb = reinterpret_cast<float*>(rgb.data())});

@@ -47,6 +47,17 @@ struct PoseCode {
   // g(x_c) for n characters: out[c] gets exactly (bit for bit) what evaluate(x[c]) gives; an MLP
   // runs 16 characters at a time across AVX2 lanes, or 32 across AVX-512 ones.
   void evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch) const;
+  // evaluate with each MLP layer's outputs in two halves handed to run_both(first, second), e.g.
+  // to tbb::parallel_invoke (ShadeTables: one character on two threads, each core reading half of
+  // a layer's weights). Every output is its own chain, so the bits are evaluate's. A kernel code
+  // runs evaluate.
+  template <class RunBoth>
+  void evaluate_halves(const float* x, float* out, std::vector<float>& scratch, RunBoth&& run_both) const;
+  // evaluate's steps: z = (x - shift) ∘ scale; layer l's outputs [o0, o1) from h (W_l h + b_l,
+  // tanh for hidden layers); g = y ∘ out_scale.
+  void standardise(const float* x, float* z) const;
+  void layer_outputs(std::size_t l, const float* h, float* y, int o0, int o1) const;
+  void scale_outputs(float* y) const;
   std::size_t scratch_size() const;
   double multiply_adds() const;  // per evaluation
   std::size_t parameter_count() const;
@@ -55,6 +66,22 @@ struct PoseCode {
  private:
   void evaluate_one(const float* x, float* out, std::vector<float>& scratch) const;
 };
+
+template <class RunBoth>
+void PoseCode::evaluate_halves(const float* x, float* out, std::vector<float>& scratch, RunBoth&& run_both) const {
+  if (kind != Kind::mlp) return evaluate(x, out, scratch);
+  if (scratch.size() < scratch_size()) scratch.resize(scratch_size());
+  float* a = scratch.data();
+  float* b = a + (scratch.size() - centre_count()) / 2;
+  standardise(x, a);
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    float* y = l + 1 < layers.size() ? b : out;
+    const int n = layers[l].out, mid = n / 16 * 8;  // a multiple of 8: whole registers on both sides
+    run_both([&] { layer_outputs(l, a, y, 0, mid); }, [&] { layer_outputs(l, a, y, mid, n); });
+    std::swap(a, b);
+  }
+  scale_outputs(out);
+}
 
 // Embeddable form for the model file (docs/formats.md, "Model file", version 4).
 void write_pose_code(BinaryWriter& w, const PoseCode& code);

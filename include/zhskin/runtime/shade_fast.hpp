@@ -220,8 +220,10 @@ class ShadeTables {
   // Checks a pose (crowd_index names it in errors; SIZE_MAX: a single character), then its features
   // (or pose_features) into u and its bone matrices into mats.
   // clamped non-null: the clamped features go there and u is left to the caller (a crowd's batch).
+  // threading: a single character's (parallel: its pose code's MLP on the frame's threads).
   void prepare_character(ShadeScratch& s, const Pose& pose, std::span<const double> features, float* u, float* mats,
-                         std::size_t crowd_index, float* clamped = nullptr) const;
+                         std::size_t crowd_index, float* clamped = nullptr,
+                         Threading threading = Threading::serial) const;
 
   const PoseModel* model_;
   std::size_t n_ = 0;
