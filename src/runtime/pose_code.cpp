@@ -187,16 +187,17 @@ std::size_t PoseCode::scratch_size() const {
 }
 
 void PoseCode::evaluate(const float* x, float* out, std::vector<float>& scratch) const {
-  evaluate_batch(&x, &out, 1, scratch);
+  evaluate_one(x, out, scratch);
 }
 
-void PoseCode::evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch) const {
+void PoseCode::evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch,
+                              Isa isa) const {
   if (kind != Kind::mlp || n == 1) {
     for (std::size_t c = 0; c < n; ++c) evaluate_one(x[c], out[c], scratch);
     return;
   }
 #if ZHSKIN_HAVE_AVX512_KERNELS
-  if (n > kBatchAvx2 && default_isa() == Isa::avx512)  // (fewer would leave most of 32 lanes empty)
+  if (n > kBatchAvx2 && isa == Isa::avx512 && isa_supported(Isa::avx512))  // (fewer would leave most of 32 lanes empty)
     return mlp_batch(*this, x, out, n, scratch, mlp::kBatchLanes, &mlp::layer_batch_avx512);
 #endif
   mlp_batch(*this, x, out, n, scratch, kBatchAvx2, &layer_batch_avx2);

@@ -321,7 +321,7 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
       const float* xs[kBatch];
       float* us[kBatch];
       for (std::size_t c = 0; c < m; ++c) xs[c] = s.crowd_features.data() + (b + c) * X, us[c] = s.crowd_inputs.data() + (b + c) * F;
-      model_->code.evaluate_batch(xs, us, m, w.inputs.code);
+      model_->code.evaluate_batch(xs, us, m, w.inputs.code, isa_);
       for (std::size_t c = 0; c < m; ++c) us[c][F - 1] = 1.0f;  // the constant input (PoseModel::inputs)
     }
   };

@@ -422,20 +422,15 @@ TEST(ShadeFast, PoseCodeMlpMatchesDoubleAndItsBatchEqualsSingles) {
   const float* xs[kN];
   float* ys[kN];
   for (int c = 0; c < kN; ++c) xs[c] = x[c].data(), ys[c] = many[c].data();
-  const char* given = std::getenv("ZHSKIN_ISA");
-  const std::string was = given != nullptr ? given : "";
-  for (Isa isa : available_isas()) {  // the batch kernels follow the shading's ISA (default_isa)
-    setenv("ZHSKIN_ISA", isa_name(isa), 1);
+  for (Isa isa : available_isas()) {  // the batch kernels of each ISA
     for (std::size_t n : {std::size_t(2), std::size_t(kN)}) {
       std::vector<float> scratch2;
       for (auto& m : many) std::fill(m.begin(), m.end(), 0.0f);
-      g.evaluate_batch(xs, ys, n, scratch2);
+      g.evaluate_batch(xs, ys, n, scratch2, isa);
       for (std::size_t c = 0; c < n; ++c)
         for (int o = 0; o < g.outputs; ++o) ASSERT_EQ(many[c][o], one[c][o]) << isa_name(isa) << " " << c << " " << o;
     }
   }
-  if (given != nullptr) setenv("ZHSKIN_ISA", was.c_str(), 1);
-  else unsetenv("ZHSKIN_ISA");
   std::printf("pose code MLP: float against double %.3g relative\n", worst / scale);
 
   // The file keeps W row-major (out × in) whatever the memory layout: the first layer's weights

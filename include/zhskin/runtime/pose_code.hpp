@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/isa.hpp"
 
 namespace zhskin {
 
@@ -45,8 +46,11 @@ struct PoseCode {
   // caller's (grown on the first call, then reused: no allocation per frame).
   void evaluate(const float* x, float* out, std::vector<float>& scratch) const;
   // g(x_c) for n characters: out[c] gets exactly (bit for bit) what evaluate(x[c]) gives; an MLP
-  // runs 16 characters at a time across AVX2 lanes, or 32 across AVX-512 ones.
-  void evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch) const;
+  // runs its characters across the register lanes (no sum crosses lanes).
+  // isa: the registers an MLP batch may use (avx512: 32 characters across AVX-512 lanes where the
+  // build has them, else 16 across AVX2 ones); the same bits either way.
+  void evaluate_batch(const float* const* x, float* const* out, std::size_t n, std::vector<float>& scratch,
+                      Isa isa = default_isa()) const;
   // evaluate with each MLP layer's outputs in two halves handed to run_both(first, second), e.g.
   // to tbb::parallel_invoke (ShadeTables: one character on two threads, each core reading half of
   // a layer's weights). Every output is its own chain, so the bits are evaluate's. A kernel code
