@@ -51,7 +51,7 @@ inline float tanh_float(float x) {
 // Layer products y = W h (METHOD.md §4), W in the layer's in-major form (weights[i·out + o]). Every
 // (row, character) value is one chain of FMAs over the inputs in order, starting from zero, so a
 // character alone (its outputs across the register lanes, layer_one) and in a batch (characters
-// across the lanes, layer_batch here in AVX2 registers and pose_code_kernels.hpp in AVX-512) gets
+// across the lanes, layer_batch_avx2 here and pose_code_kernels.hpp in AVX-512 registers) gets
 // the same bits; explicit FMAs everywhere (what a compiler contracts differs between contexts).
 
 // One character: outputs [o, o + 8V), V registers of 8.
