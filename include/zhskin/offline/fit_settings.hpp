@@ -40,7 +40,7 @@ struct FitSettings {
   bool synthetic_poses = true;
   // pose_code: K basis columns, the code g and how it is trained, and whether the basis and
   // mean are re-solved by least squares for the trained g's codes (fit_pose_code.cpp).
-  int basis = 64;
+  int basis = 60;  // measured against 56 and 64: docs/generalisation.md, "K = 60"
   PoseCode::Kind code = PoseCode::Kind::mlp;
   MlpSettings mlp;
   KernelSettings kernel;
