@@ -115,14 +115,28 @@ void checked_features(const PoseModel& model, std::span<const double> features, 
   model.clamp_features(out);  // into the training range, once
 }
 
-}  // namespace
-
-const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
+// checked_inputs; two_cores: a pose code's MLP layers in two halves on the frame's threads
+// (PoseCode::evaluate_halves, the same bits): one character's frame on several threads, where the
+// block loop of the last frame has pushed the weights out of both cores' caches.
+const std::vector<float>& inputs_of(const PoseModel& model, std::span<const double> features, InputScratch& s,
+                                    bool two_cores) {
   s.features.resize(model.feature_count());
   checked_features(model, features, s.features.data());
   s.inputs.resize(model.input_count());
-  model.inputs(s.features.data(), s.inputs.data(), s.code);
+  if (two_cores && model.is_pose_code()) {
+    model.code.evaluate_halves(s.features.data(), s.inputs.data(), s.code,
+                               [](const auto& first, const auto& second) { tbb::parallel_invoke(first, second); });
+    s.inputs[model.code.outputs] = 1.0f;  // the constant input, as PoseModel::inputs sets it
+  } else {
+    model.inputs(s.features.data(), s.inputs.data(), s.code);
+  }
   return s.inputs;
+}
+
+}  // namespace
+
+const std::vector<float>& checked_inputs(const PoseModel& model, std::span<const double> features, InputScratch& s) {
+  return inputs_of(model, features, s, false);
 }
 
 // The int8 step-1 tables (CoefficientStorage::i8): values in the row layout, a scale per block row.
@@ -224,19 +238,9 @@ void ShadeTables::prepare_character(ShadeScratch& s, const Pose& pose_in, std::s
   }
   if (clamped != nullptr) {
     checked_features(*model_, features, clamped);
-  } else if (model_->is_pose_code() && fast::block_range_count((n_ + W - 1) / W, threading) > 1) {
-    // One character on several threads: the MLP's layers in two halves, one per core, so that
-    // both read weights the block loop of the last frame has pushed out of their caches.
-    InputScratch& in = s.inputs;  // as checked_inputs uses it
-    in.features.resize(model_->feature_count());
-    checked_features(*model_, features, in.features.data());
-    in.inputs.resize(model_->input_count());
-    model_->code.evaluate_halves(in.features.data(), in.inputs.data(), in.code,
-                                 [](const auto& first, const auto& second) { tbb::parallel_invoke(first, second); });
-    in.inputs[model_->code.outputs] = 1.0f;  // the constant input (PoseModel::inputs)
-    std::copy(in.inputs.begin(), in.inputs.end(), u);
   } else {
-    const std::vector<float>& in = checked_inputs(*model_, features, s.inputs);  // clamped once
+    const bool two_cores = fast::block_range_count((n_ + W - 1) / W, threading) > 1;
+    const std::vector<float>& in = inputs_of(*model_, features, s.inputs, two_cores);  // clamped once
     std::copy(in.begin(), in.end(), u);
   }
   skinning_matrices(c, s.globals, s.skinning);
