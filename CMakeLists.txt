@@ -102,6 +102,21 @@ if(ZHSKIN_CXX_HAS_X86_64_V4)
   target_compile_options(zhskin_pose_code_avx512 PRIVATE -march=x86-64-v4 -mprefer-vector-width=512)
   target_sources(zhskin_runtime PRIVATE $<TARGET_OBJECTS:zhskin_pose_code_avx512>)
 endif()
+# A crowd's int8 step 1 on AMX-BF16 tiles (Isa::amx, src/runtime/crowd_tiles.hpp), where the
+# compiler has the AMX intrinsics; it runs only where the CPU has them and Linux grants the tile
+# state (isa.cpp), else the avx512 kernels' FMA loop does the same work.
+check_cxx_compiler_flag("-march=x86-64-v4 -mamx-tile -mamx-bf16 -mavx512bf16" ZHSKIN_CXX_HAS_AMX)
+if(ZHSKIN_CXX_HAS_X86_64_V4 AND ZHSKIN_CXX_HAS_AMX)
+  add_library(zhskin_crowd_tiles OBJECT ${PROJECT_SOURCE_DIR}/src/runtime/kernels/crowd_tiles.cpp)
+  target_compile_options(zhskin_crowd_tiles PRIVATE -march=x86-64-v4 -mamx-tile -mamx-bf16 -mavx512bf16
+    -Wno-maybe-uninitialized -Wno-uninitialized)  # (GCC 12: its intrinsics' _mm512_undefined)
+  target_sources(zhskin_runtime PRIVATE $<TARGET_OBJECTS:zhskin_crowd_tiles>)
+  target_compile_definitions(zhskin_runtime PRIVATE ZHSKIN_HAVE_AMX_KERNELS=1)
+  target_compile_definitions(zhskin_kernels_avx512 PRIVATE ZHSKIN_HAVE_AMX_KERNELS=1)
+  set(ZHSKIN_SHADE_ISAS ${ZHSKIN_KERNEL_ISAS} amx)  # what ZHSKIN_ISA may name (tests/CMakeLists.txt)
+else()
+  set(ZHSKIN_SHADE_ISAS ${ZHSKIN_KERNEL_ISAS})
+endif()
 
 set(ZHSKIN_EXPORT_TARGETS zhskin_runtime)
 

@@ -235,7 +235,7 @@ std::vector<Isa> bench_isas(const std::string& isa_option) {
       const std::size_t e = std::min(isa_option.find(',', b), isa_option.size());
       const std::string name = isa_option.substr(b, e - b);
       const std::optional<Isa> isa = parse_isa(name);
-      if (!isa) fail("bench: unknown ISA '" + name + "' in --isa (expected scalar, avx2, avx512 or all)");
+      if (!isa) fail("bench: unknown ISA '" + name + "' in --isa (expected scalar, avx2, avx512, amx or all)");
       if (!isa_supported(*isa)) fail("bench: ISA " + name + " is not available on this machine");
       isas.push_back(*isa);
       b = e + 1;
@@ -250,7 +250,8 @@ struct Machine {
   double stream = 0, stream1 = 0, fma = 0, fma1 = 0, fma512 = 0, fma512_1 = 0;
   Roofs roofs(int threads, Isa isa) const {
     const bool one = threads == 1;
-    return Roofs{one ? stream1 : stream, isa == Isa::avx512 ? (one ? fma512_1 : fma512) : (one ? fma1 : fma)};
+    const bool wide = isa == Isa::avx512 || isa == Isa::amx;  // (the FMA roof: tiles only serve crowds)
+    return Roofs{one ? stream1 : stream, wide ? (one ? fma512_1 : fma512) : (one ? fma1 : fma)};
   }
 };
 
@@ -491,7 +492,7 @@ ZHSKIN_COMMAND([](CLI::App& app) {
                   "with a message when no device offers OpenGL 4.5)")
       ->capture_default_str();
   cmd->add_option("--isa", o->isa,
-                  "Kernels to measure, comma separated: scalar, avx2, avx512, or all (default: the best this CPU "
+                  "Kernels to measure, comma separated: scalar, avx2, avx512, amx, or all (default: the best this CPU "
                   "runs, or ZHSKIN_ISA)");
   cmd->add_option("--plot", o->plot, "Write the roofline of the CPU cases as SVG (with --from: of a saved bench JSON)");
   cmd->add_option("--from", o->from, "With --plot: replot this bench JSON instead of measuring");

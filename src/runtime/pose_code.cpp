@@ -197,7 +197,7 @@ void PoseCode::evaluate_batch(const float* const* x, float* const* out, std::siz
     return;
   }
 #if ZHSKIN_HAVE_AVX512_KERNELS
-  if (n > kBatchAvx2 && isa == Isa::avx512 && isa_supported(Isa::avx512))  // (fewer would leave most of 32 lanes empty)
+  if (n > kBatchAvx2 && (isa == Isa::avx512 || isa == Isa::amx) && isa_supported(Isa::avx512))  // (fewer would leave most of 32 lanes empty)
     return mlp_batch(*this, x, out, n, scratch, mlp::kBatchLanes, &mlp::layer_batch_avx512);
 #endif
   mlp_batch(*this, x, out, n, scratch, kBatchAvx2, &layer_batch_avx2);

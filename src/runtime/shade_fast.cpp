@@ -15,6 +15,7 @@
 #include <tbb/partitioner.h>
 #include <tbb/task_arena.h>
 
+#include "crowd_tiles.hpp"
 #include "shade_kernels.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/runtime/shade_fast.hpp"
@@ -34,6 +35,12 @@ const Kernels& kernels(Isa isa) {
     case Isa::avx512:
 #ifdef ZHSKIN_HAVE_AVX512_KERNELS
       return kernels_avx512();
+#else
+      break;
+#endif
+    case Isa::amx:
+#ifdef ZHSKIN_HAVE_AMX_KERNELS
+      return kernels_amx();
 #else
       break;
 #endif
@@ -395,7 +402,13 @@ void ShadeTables::run_blocks(std::span<const fast::CharacterJob> jobs, const Fas
     if (crowd == nullptr || crowd->crowd_inputs_t.size() != jobs.size() * model_->input_count())
       fail(ErrorKind::internal, "shade", "a crowd without its transposed inputs");
     job.inputs_t = crowd->crowd_inputs_t.data();
-    work_floats = max_block_rows_ * (std::size_t(model_->params_per_vertex) * W + jobs.size());
+    job.inputs_kj = crowd->crowd_inputs.data();
+    job.F = model_->input_count();
+    job.tiles = k.isa == Isa::amx;
+    const std::size_t d = std::size_t(model_->params_per_vertex), K = jobs.size();
+    work_floats = max_block_rows_ * (d * W + K);
+    if (k.isa == Isa::amx)  // the tile operands (crowd_tiles.hpp), as 32-bit pairs
+      work_floats = std::max(work_floats, fast::tiles::padded(max_block_rows_) * (d * W + fast::tiles::padded(K)));
     work_floats = (work_floats + W - 1) / W * W;
     const std::size_t need = fast::block_range_count(blocks, threading) * work_floats + W;
     if (crowd->crowd_rows.size() < need) crowd->crowd_rows.resize(need);

@@ -21,6 +21,7 @@ namespace zhskin::fast {
 inline constexpr int W = kShadeLanes;
 inline constexpr int kMaxParams = 3 * 7;  // d <= 21 (kUnitXYZ with 3 lobes: 19; SH: 16)
 inline constexpr int kCrowdChunk = 6;     // characters per step-1 pass of a crowd
+inline constexpr int kTilesChunk = 16;    // characters per step 1 on AMX tiles (Isa::amx, crowd_tiles.hpp)
 
 // 64-byte aligned storage for the lane tables (one 16-float row is one cache line).
 template <class T>
@@ -126,13 +127,17 @@ struct BlockJob {
   std::size_t K = 0;
   const LitConsts* lit = nullptr;  // the lit modes, or null
   const float* inputs_t = nullptr;  // a crowd's step-1 inputs transposed, [j][k] (K per row), or null
+  const float* inputs_kj = nullptr;  // the same as [k][j] (F per character), or null
+  std::size_t F = 0;                 // step-1 inputs per character
+  bool tiles = false;                // a crowd's int8 step 1 on AMX tiles (Isa::amx kernels only)
 };
 
 struct Kernels {
   Isa isa;
   int group;  // RowTables::group this ISA's step 1 reads
   // work: for a crowd (K > 1 characters with inputs), 64-byte aligned floats for one block's rows
-  // as float and its row weights, max_block_rows × (d × W + K); else null.
+  // as float and its row weights, max_block_rows × (d × W + K), or (Isa::amx) its tile operands,
+  // padded(max_block_rows) × (d × W + padded(K)) (crowd_tiles.hpp); else null.
   void (*shade_blocks)(const BlockJob& job, float* work, std::size_t b0, std::size_t b1);
   // The SH rotation of steps 3 (tests/runtime/shade_isa_test): out = D(Z(α) Y(β) Z(γ)) in for W lanes,
   // angles[6][W] = cos γ, sin γ, cos β, sin β, cos α, sin α; in, out [16][W] (bands 0-3).
@@ -142,6 +147,7 @@ const Kernels& kernels(Isa isa);  // Error for an ISA not compiled in
 const Kernels& kernels_scalar();
 const Kernels& kernels_avx2();
 const Kernels& kernels_avx512();  // only with ZHSKIN_HAVE_AVX512_KERNELS
+const Kernels& kernels_amx();     // the avx512 kernels with a crowd's step 1 on tiles (ZHSKIN_HAVE_AMX_KERNELS)
 
 // Runs body(b0, b1) over [0, blocks) split into exactly T equal ranges, T the threads the caller may
 // use now (the oneTBB arena's concurrency under any global_control limit; 1 for serial): a fixed

@@ -502,7 +502,8 @@ TEST(ShadeFast, ShFloat16StaysWithinAThousandth) {
 
 // A crowd of K different poses equals K single shades bit for bit (the crowd's step 1 shares each
 // coefficient load among several characters, in the same order of sums), for every target and
-// for crowds that are not a multiple of the engine's character chunk.
+// for crowds that are not a multiple of the engine's character chunk. On AMX tiles (Isa::amx,
+// int8 rows, crowd_tiles.hpp) step 1's weights are two bf16 halves: the same to 1e-5.
 TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
   const std::vector<PoseModel> models = {make_tube_model(), make_sh_model(0), make_sh_model(7),
                                          test::sh_tube_model(7, 5, FeatureEncoding::geometric)};
@@ -510,6 +511,7 @@ TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
     const Character& c = model.character;
     for (CoefficientStorage storage : {CoefficientStorage::f32, CoefficientStorage::f16, CoefficientStorage::i8}) {
       ShadeEngine engine(model, storage);
+      const bool tiles = engine.isa() == Isa::amx && storage == CoefficientStorage::i8;
       for (const Brdf& brdf : {phong_brdf(6), diffuse_brdf()}) {
         const FastShadeFrame frame{.lighting = random_lighting(4), .eye = Vec3(0.3, -3, 0.8), .brdf = &brdf};
         std::vector<Pose> poses;
@@ -521,6 +523,10 @@ TEST(ShadeFast, CrowdEqualsSingleShadesForEveryTarget) {
           std::vector<Eigen::Vector3f> single;
           engine.shade(poses[k], {}, frame, single);
           ASSERT_EQ(single.size(), crowd[k].size());
+          if (tiles) {
+            EXPECT_LT(relative_error(crowd[k], single), 1e-5) << model_target_name(model.target) << " " << brdf.spec;
+            continue;
+          }
           for (std::size_t i = 0; i < single.size(); ++i)
             ASSERT_EQ(crowd[k][i], single[i]) << model_target_name(model.target) << " " << brdf.spec << " character "
                                              << k << " vertex " << i;

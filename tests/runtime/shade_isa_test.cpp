@@ -60,7 +60,7 @@ class ScopedEnv {
 }  // namespace
 
 TEST(Isa, NamesTheAvailableKernels) {
-  for (Isa isa : {Isa::scalar, Isa::avx2, Isa::avx512}) EXPECT_EQ(parse_isa(isa_name(isa)), isa);
+  for (Isa isa : {Isa::scalar, Isa::avx2, Isa::avx512, Isa::amx}) EXPECT_EQ(parse_isa(isa_name(isa)), isa);
   EXPECT_FALSE(parse_isa("sse9"));
   const std::vector<Isa> isas = available_isas();
   ASSERT_FALSE(isas.empty());
@@ -165,21 +165,25 @@ TEST(Isa, ZyzShRotationMatchesTheExactRotation) {
   }
 }
 
-// The ISAs agree with each other to float rounding, crowds included.
+// The ISAs agree with each other to float rounding, crowds included (of 9, and of 20 with int8
+// rows: amx's tiles).
 TEST(Isa, IsasAgreeOnCrowds) {
   const PoseModel model = test::sh_tube_model(7);
   const Character& c = model.character;
   const Brdf brdf = phong_brdf(9);
   const FastShadeFrame frame{.lighting = random_lighting(3), .eye = Vec3(0.4, -2.5, 1.0), .brdf = &brdf};
-  std::vector<Pose> poses;
-  for (int k = 0; k < 9; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / 8.0));
-  std::vector<std::vector<Eigen::Vector3f>> first;
-  for (Isa isa : available_isas()) {
-    ShadeEngine engine(model, ShadeOptions{.storage = {}, .isa = isa});
-    std::vector<std::vector<Eigen::Vector3f>> crowd;
-    engine.shade_crowd(poses, {}, frame, crowd);
-    if (first.empty()) first = crowd;
-    for (std::size_t k = 0; k < poses.size(); ++k) EXPECT_LT(relative_error(crowd[k], first[k]), 1e-5) << isa_name(isa);
+  for (const auto& [K, storage] : {std::pair{9, CoefficientStorage::f32}, std::pair{20, CoefficientStorage::i8}}) {
+    std::vector<Pose> poses;
+    for (int k = 0; k < K; ++k) poses.push_back(sample_clip(c, c.clip("bend"), k / double(K - 1)));
+    std::vector<std::vector<Eigen::Vector3f>> first;
+    for (Isa isa : available_isas()) {
+      ShadeEngine engine(model, ShadeOptions{.storage = storage, .isa = isa});
+      std::vector<std::vector<Eigen::Vector3f>> crowd;
+      engine.shade_crowd(poses, {}, frame, crowd);
+      if (first.empty()) first = crowd;
+      for (std::size_t k = 0; k < poses.size(); ++k)
+        EXPECT_LT(relative_error(crowd[k], first[k]), 1e-5) << isa_name(isa) << " " << K;
+    }
   }
 }
 

@@ -164,7 +164,7 @@ struct ShadeScratch {
   std::vector<float> crowd_inputs_t;  // input_count() × K: crowd_inputs transposed
   std::vector<float> crowd_features;  // K × feature_count(): clamped, the pose code's input
   std::vector<fast::CharacterJob> jobs;
-  std::vector<float> crowd_rows;  // shade_crowd: per thread a block's step-1 rows as float and row weights
+  std::vector<float> crowd_rows;  // shade_crowd: per thread a block's step-1 rows as float and row weights (or tile operands)
   std::vector<ShadeScratch> helpers;  // shade_crowd: the workspaces of the further threads preparing characters
 };
 
@@ -294,7 +294,8 @@ class ShadeEngine {
   // A crowd of K characters of this model in K poses: per vertex block steps 0-5 for every
   // character, the block's coefficient rows read from memory once and shared from registers and
   // cache by several characters at a time (the same sums as shade(): character k's shade equals
-  // shade() of pose k bit for bit). rgb[k] is character k's shade. poses.size() = K >= 1; features
+  // shade() of pose k bit for bit; with Isa::amx, int8 rows and K >= 16, step 1 runs on AMX tiles
+  // and equals shade() to about 1e-5). rgb[k] is character k's shade. poses.size() = K >= 1; features
   // empty or K vectors (empty entries = pose_features). Same errors as shade().
   void shade_crowd(std::span<const Pose> poses, std::span<const std::vector<double>> features,
                    const FastShadeFrame& frame, std::vector<std::vector<Eigen::Vector3f>>& rgb,

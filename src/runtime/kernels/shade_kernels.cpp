@@ -23,6 +23,12 @@
 #include <cstdint>
 
 #include "../shade_kernels.hpp"
+#if ZHSKIN_KERNEL_ISA == 2 && defined(ZHSKIN_HAVE_AMX_KERNELS)
+#include "../crowd_tiles.hpp"
+#define ZHSKIN_TILES 1
+#else
+#define ZHSKIN_TILES 0
+#endif
 #include "zhskin/runtime/sh.hpp"
 #include "zhskin/runtime/zh.hpp"
 #include "zhskin/runtime/skinning.hpp"
@@ -419,21 +425,42 @@ void shade_lanes(const FrameConsts& c, const LitConsts* lit, const ZonalTables& 
 
 // ---- the frame: blocks outer, characters inner -------------------------------------------------
 
+// job.tiles (Isa::amx): a crowd of 16 or more with int8 rows runs step 1 on AMX tiles, 16
+// characters per chunk (crowd_tiles.hpp; work holds the block's tile operands, run_blocks sizes it).
 void shade_blocks(const BlockJob& job, float* work, std::size_t b0, std::size_t b1) {
   const FrameConsts& c = *job.c;
   const RowTables& T = job.rows;
   const int d = T.d;
   const bool synthesize = !c.hemisphere && job.chars[0].inputs != nullptr;  // else given parameters, or none
   const bool crowd = synthesize && job.K > 1;  // work and job.inputs_t are set (run_blocks)
+#if ZHSKIN_TILES
+  const bool tiles = job.tiles && crowd && T.i8 != nullptr && job.K >= tiles::kTile;
+  if (tiles) tiles::begin();
+#else
+  constexpr bool tiles = false;
+#endif
+  const std::size_t chunk = tiles ? kTilesChunk : kCrowdChunk;
   for (std::size_t b = b0; b < b1; ++b) {
     const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
     const int count = int(zmin(W, job.n - base));
     const float* w = nullptr;
-    const float* X = crowd ? crowd_block_rows(job, r0, rows, work, w) : nullptr;
-    for (std::size_t k0 = 0; k0 < job.K; k0 += kCrowdChunk) {
-      const int kc = int(zmin(kCrowdChunk, job.K - k0));
+    const float* X = crowd && !tiles ? crowd_block_rows(job, r0, rows, work, w) : nullptr;
+#if ZHSKIN_TILES
+    std::uint32_t* tile_b = reinterpret_cast<std::uint32_t*>(work);
+    std::uint32_t* tile_a = tile_b + std::size_t(d) * tiles::padded(rows) * W;
+    if (tiles) {
+      tiles::pack_rows(T.i8 + r0 * std::size_t(d) * W, rows, d, T.group, tile_b);
+      tiles::pack_weights(job.inputs_kj, job.F, job.K, T.inputs + r0, T.scales + r0, rows, tile_a);
+    }
+#endif
+    for (std::size_t k0 = 0; k0 < job.K; k0 += chunk) {
+      const int kc = int(zmin(chunk, job.K - k0));
       const CharacterJob* ch = job.chars + k0;
-      ParamBlock P[kCrowdChunk];
+      ParamBlock P[ZHSKIN_TILES ? kTilesChunk : kCrowdChunk];
+#if ZHSKIN_TILES
+      if (tiles) tiles::multiply(tile_a + k0 * tiles::padded(rows), tile_b, rows, d, &P[0].p[0][0], sizeof(ParamBlock));
+      else
+#endif
       if (crowd) synthesize_crowd_chunk(kc, X, w + k0, job.K, rows, d, P);
       else if (synthesize) synthesize_one(T, r0, rows, ch[0].inputs, P[0]);
       else if (!c.hemisphere)
@@ -449,17 +476,26 @@ void shade_blocks(const BlockJob& job, float* work, std::size_t b0, std::size_t 
       }
     }
   }
+#if ZHSKIN_TILES
+  if (tiles) tiles::end();
+#endif
 }
 
 }  // namespace
 
 constexpr Kernels kTable{ZHSKIN_KERNEL_ISA == 2 ? Isa::avx512 : ZHSKIN_KERNEL_ISA == 1 ? Isa::avx2 : Isa::scalar, kGroup,
                          &shade_blocks, &rotate_sh};
+#if ZHSKIN_TILES
+constexpr Kernels kTableTiles{Isa::amx, kGroup, &shade_blocks, &rotate_sh};  // run_blocks sets BlockJob::tiles
+#endif
 
 }  // namespace ZHSKIN_KERNEL_NS
 
 #define ZHSKIN_CAT2(a, b) a##b
 #define ZHSKIN_CAT(a, b) ZHSKIN_CAT2(a, b)
 const Kernels& ZHSKIN_CAT(kernels_, ZHSKIN_KERNEL_NS)() { return ZHSKIN_KERNEL_NS::kTable; }
+#if ZHSKIN_TILES
+const Kernels& kernels_amx() { return ZHSKIN_KERNEL_NS::kTableTiles; }
+#endif
 
 }  // namespace zhskin::fast
