@@ -32,6 +32,7 @@ foreach(isa IN LISTS ZHSKIN_KERNEL_ISAS)
 endforeach()
 if(TARGET zhskin_crowd_tiles)
   list(APPEND kernel_objects $<TARGET_OBJECTS:zhskin_crowd_tiles>)
+  target_compile_definitions(crowd_tiles_test PRIVATE ZHSKIN_TEST_HAVE_TILES=1)  # else it skips
 endif()
 add_test(NAME shade_kernels_symbols COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} "-DOBJECTS=$<JOIN:${kernel_objects},|>"
   -P ${CMAKE_CURRENT_SOURCE_DIR}/runtime/kernel_symbols.cmake)

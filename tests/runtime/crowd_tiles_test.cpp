@@ -1,7 +1,8 @@
 // A crowd's step 1 on AMX tiles (src/runtime/crowd_tiles.hpp, Isa::amx) against a double sum
 // Σ_r u_k[j_r] S_r X[r] over the rows, for row counts within one tile, at a tile's edge and over
 // four tiles, contiguous and sparse inputs, an odd parameter count and a partial tile of
-// characters. Skipped where the CPU (or Linux) does not give this process the tiles.
+// characters. Skipped where the build has no tile kernels (ZHSKIN_TEST_HAVE_TILES) or the CPU (or
+// Linux) does not give this process the tiles.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -17,6 +18,7 @@ using namespace zhskin;
 using fast::W;
 namespace tiles = fast::tiles;
 
+#if ZHSKIN_TEST_HAVE_TILES
 namespace {
 
 struct Case {
@@ -71,10 +73,16 @@ void check(const Case& t, std::size_t K) {
 
 }  // namespace
 
+#endif
+
 TEST(CrowdTiles, MultiplyMatchesTheDoubleSum) {
+#if !ZHSKIN_TEST_HAVE_TILES
+  GTEST_SKIP() << "this build has no tile kernels (the compiler lacks -mamx-tile -mamx-bf16)";
+#else
   if (!isa_supported(Isa::amx)) GTEST_SKIP() << "no AMX tiles on this machine";
   for (const Case& t : {Case{61, 16, 8, true}, Case{16, 16, 8, true}, Case{5, 11, 4, false}, Case{49, 11, 8, false},
                         Case{64, 16, 4, true}, Case{70, 21, 8, false}})
     for (std::size_t K : {16, 37})
       check(t, K);
+#endif
 }
