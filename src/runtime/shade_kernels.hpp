@@ -21,7 +21,6 @@ namespace zhskin::fast {
 inline constexpr int W = kShadeLanes;
 inline constexpr int kMaxParams = 3 * 7;  // d <= 21 (kUnitXYZ with 3 lobes: 19; SH: 16)
 inline constexpr int kCrowdChunk = 6;     // characters per step-1 pass of a crowd
-inline constexpr int kTilesChunk = 16;    // characters per step 1 on AMX tiles (Isa::amx, crowd_tiles.hpp)
 
 // 64-byte aligned storage for the lane tables (one 16-float row is one cache line).
 template <class T>

@@ -25,7 +25,7 @@
 #include "../shade_kernels.hpp"
 #if ZHSKIN_KERNEL_ISA == 2 && defined(ZHSKIN_HAVE_AMX_KERNELS)
 #include "../crowd_tiles.hpp"
-#define ZHSKIN_TILES 1
+#define ZHSKIN_TILES 1  // this object also serves Isa::amx (kernels_amx)
 #else
 #define ZHSKIN_TILES 0
 #endif
@@ -434,21 +434,24 @@ void shade_blocks(const BlockJob& job, float* work, std::size_t b0, std::size_t 
   const bool synthesize = !c.hemisphere && job.chars[0].inputs != nullptr;  // else given parameters, or none
   const bool crowd = synthesize && job.K > 1;  // work and job.inputs_t are set (run_blocks)
 #if ZHSKIN_TILES
+  constexpr std::size_t kMaxChunk = tiles::kTile;
   const bool tiles = job.tiles && crowd && T.i8 != nullptr && job.K >= tiles::kTile;
   if (tiles) tiles::begin();
+  std::uint32_t *tile_a = nullptr, *tile_b = nullptr;  // the block's tile operands, in work
 #else
+  constexpr std::size_t kMaxChunk = kCrowdChunk;
   constexpr bool tiles = false;
 #endif
-  const std::size_t chunk = tiles ? kTilesChunk : kCrowdChunk;
+  const std::size_t chunk = tiles ? kMaxChunk : kCrowdChunk;
   for (std::size_t b = b0; b < b1; ++b) {
     const std::size_t base = b * W, r0 = T.rows[b], rows = T.rows[b + 1] - r0;
     const int count = int(zmin(W, job.n - base));
     const float* w = nullptr;
     const float* X = crowd && !tiles ? crowd_block_rows(job, r0, rows, work, w) : nullptr;
 #if ZHSKIN_TILES
-    std::uint32_t* tile_b = reinterpret_cast<std::uint32_t*>(work);
-    std::uint32_t* tile_a = tile_b + std::size_t(d) * tiles::padded(rows) * W;
     if (tiles) {
+      tile_b = reinterpret_cast<std::uint32_t*>(work);
+      tile_a = tile_b + std::size_t(d) * tiles::padded(rows) * W;
       tiles::pack_rows(T.i8 + r0 * std::size_t(d) * W, rows, d, T.group, tile_b);
       tiles::pack_weights(job.inputs_kj, job.F, job.K, T.inputs + r0, T.scales + r0, rows, tile_a);
     }
@@ -456,7 +459,7 @@ void shade_blocks(const BlockJob& job, float* work, std::size_t b0, std::size_t 
     for (std::size_t k0 = 0; k0 < job.K; k0 += chunk) {
       const int kc = int(zmin(chunk, job.K - k0));
       const CharacterJob* ch = job.chars + k0;
-      ParamBlock P[ZHSKIN_TILES ? kTilesChunk : kCrowdChunk];
+      ParamBlock P[kMaxChunk];
 #if ZHSKIN_TILES
       if (tiles) tiles::multiply(tile_a + k0 * tiles::padded(rows), tile_b, rows, d, &P[0].p[0][0], sizeof(ParamBlock));
       else
