@@ -48,7 +48,7 @@ if(ZHSKIN_BUILD_OFFLINE)
   zhskin_add_tests(offline "zhskin_offline;zhskin_runtime;nlohmann_json::nlohmann_json;assimp::assimp")
   zhskin_add_tests(apps "zhskin_offline;zhskin_runtime;nlohmann_json::nlohmann_json")
   foreach(t IN ITEMS info_test bake_cli_test demo_test render_cli_test view_test bad_input_cli_test kill_resume_test
-                     shade_cli_test augment_cli_test bake_mpi_test sub_clip_cli_test
+                     shade_cli_test augment_cli_test bake_mpi_test sub_clip_cli_test output_cli_test
                      survey_test static_character_cli_test)
     if(TARGET ${t})
       add_dependencies(${t} zhskin)

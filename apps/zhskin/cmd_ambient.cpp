@@ -8,6 +8,7 @@
 #include "stages.hpp"
 #include "zhskin/offline/bake.hpp"
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/output_file.hpp"
 #include "zhskin/offline/raycast.hpp"
 #include "zhskin/runtime/skinning.hpp"
 
@@ -15,6 +16,7 @@ namespace zhskin::cli {
 
 void run_ambient(const std::string& bake_path, const std::string& png, std::vector<int> frames, int size, int front) {
   using namespace zhskin;
+  check_output_file(png);
   const Bake bake = load_bake(bake_path);
   const int nf = int(bake.frame_count());
   if (frames.empty()) frames = nf >= 3 ? std::vector<int>{0, nf / 3, 2 * nf / 3} : std::vector<int>{0};

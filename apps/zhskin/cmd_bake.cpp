@@ -13,6 +13,7 @@
 #include "zhskin/offline/bake.hpp"
 #include "zhskin/offline/import.hpp"
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/output_file.hpp"
 #include "zhskin/runtime/sub_clip.hpp"
 
 namespace zhskin::cli {
@@ -20,6 +21,10 @@ namespace zhskin::cli {
 BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, int threads, bool resume,
                      const std::string& output, bool quiet, const std::vector<std::string>& clips) {
   const auto t0 = std::chrono::steady_clock::now();
+  // The outputs before any work: a bake that runs to its end and cannot write is a bake lost.
+  check_output_file(output);
+  const bool to_file = !writes_through(output);  // -o /dev/null, a FIFO: no checkpoint beside it
+  if (resume && !to_file) fail(ErrorKind::bad_argument, output, "--resume needs a file output (its checkpoint goes beside it)");
   Character character = load_any_character(input);
   add_sub_clips(character, clips);
   BakeSettings settings = settings_in;
@@ -27,14 +32,14 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, 
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
   BakeRun run;
-  run.checkpoint = output + ".partial";
+  if (to_file) run.checkpoint = output + ".partial";
   run.resume = resume;
   run.progress = !quiet && interactive_terminal();
   BakeResult result = bake_visibility(character, settings, run);
   if (!result.warning.empty()) std::fprintf(stderr, "zhskin: warning: %s\n", result.warning.c_str());
   save_bake(output, result.bake);
   std::error_code ec;
-  std::filesystem::remove(run.checkpoint, ec);
+  if (!run.checkpoint.empty()) std::filesystem::remove(run.checkpoint, ec);
 
   BakeSummary sum;
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -413,7 +413,9 @@ void run_crowd_synthesis(const PoseModel& model, Scenario& sc, const Machine& ma
 }
 
 void run_bench(const BenchArgs& a, const BenchOptions& o) {
+  if (!o.plot.empty()) check_output_file(o.plot);
   if (!o.from.empty()) return replot_saved(o);
+  if (!a.json.empty()) check_output_file(a.json);
   bool want_cpu = false, want_gpu = false;
   parse_paths(a.paths, want_cpu, want_gpu);
   std::string model_path = a.model, baseline_path = a.baseline;

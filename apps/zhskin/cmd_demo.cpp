@@ -394,8 +394,7 @@ void run_demo(const DemoOptions& o) {
   using namespace zhskin::cli;
   const auto t0 = std::chrono::steady_clock::now();
   std::error_code ec;
-  fs::create_directories(o.out, ec);
-  if (ec) fail(o.out, "cannot create the output directory: " + ec.message());
+  prepare_output_directory(o.out);  // a file, a FIFO, a dangling link, read-only: refused before any work
   check_input_file(o.character);  // missing, a directory, a pipe, ...: one line (io.hpp)
   check_input_file(o.env);
   DemoFiles f;

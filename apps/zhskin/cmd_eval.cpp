@@ -22,6 +22,8 @@ EvalSummary run_eval(const std::string& model_path, const std::string& bake_path
                      int threads, bool quiet, const ShadingModesSettings& modes) {
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  if (!json_path.empty()) check_output_file(json_path);
+  if (!plots_dir.empty()) prepare_output_directory(plots_dir);
   const std::string env_file = env_path.empty() ? std::string(kDefaultEnvironmentMap) : env_path;
   const EnvironmentMap env = load_environment(env_file);  // fails first: cheap
   const PoseModel model = load_model(model_path);

@@ -9,6 +9,7 @@
 #include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/output_file.hpp"
 #include "zhskin/offline/fit.hpp"
 #include "zhskin/offline/fit_settings.hpp"
 #include "zhskin/offline/lobe_fit.hpp"
@@ -77,6 +78,7 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
                    bool quiet) {
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  check_output_file(output);  // before the fit, not after it
   FitSettings s = settings;
   s.progress = !quiet && interactive_terminal();
   Bake loaded = load_bake(bake_path);
@@ -89,12 +91,12 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
   const Bake bake = with_holdout_poses(loaded, s.holdout, s.progress);  // perturb:S poses
   FitReport rep;
   const PoseModel model = fit_model(bake, s, &rep);
-  save_model(output, model);
+  const std::uint64_t model_bytes = save_model(output, model);
   if (!rep.warning.empty()) std::fprintf(stderr, "zhskin: warning: %s\n", rep.warning.c_str());
 
   FitSummary sum;
   sum.seconds = model.fit_seconds;
-  sum.model_mb = double(model_file_bytes(output)) / 1e6;
+  sum.model_mb = double(model_bytes) / 1e6;
   const std::size_t nv = bake.vertex_count();
   const auto& held = rep.holdout.heldout;
   const auto& clip_train = rep.holdout.clip_training;  // the share's mean: over the clip training frames

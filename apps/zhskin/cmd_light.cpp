@@ -10,6 +10,7 @@
 #include "zhskin/runtime/image.hpp"
 #include "zhskin/runtime/lighting.hpp"
 #include "zhskin/runtime/lights.hpp"
+#include "zhskin/runtime/output_file.hpp"
 
 namespace zhskin::cli {
 
@@ -28,6 +29,7 @@ void print_sh(const char* what, const ShLighting& L) {
 
 void run_light(const std::string& map_path, const std::string& png, int width, const LightExtractionSettings& ls) {
   using namespace zhskin;
+  if (!png.empty()) check_output_file(png);
   const EnvironmentMap env = load_environment(map_path);
   const ShLighting L = project_environment(env);
   std::printf("%s: %dx%d texels\n", map_path.c_str(), env.width, env.height);

@@ -53,33 +53,16 @@ bool ends_with(const std::string& s, const std::string& suffix) {
 // "EX,EY,EZ,TX,TY,TZ[,FOV]": eye then target (world space), optionally the vertical field of
 // view; up is `up` (the character's tallest axis) unless the view is nearly along it.
 
-// Fails early (before any work) when the output cannot be written.
+// One picture (OUT.png, or a device / FIFO / /dev/stdout written through), else a directory.
+bool single_picture(const std::string& output) { return ends_with(output, ".png") || writes_through(output); }
+
+// Fails early (before any work) when the output cannot be written; makes the directory of a
+// sequence.
 void check_output(const RenderArgs& a) {
   if (a.output.empty()) fail("no output given (-o OUT.png or -o DIR)");
-  if (ends_with(a.output, ".png")) {
-    if (a.frames > 1) fail(a.output, "--frames N writes an image sequence: give a directory, not a .png");
-    const fs::path parent = fs::path(a.output).parent_path().empty() ? fs::path(".") : fs::path(a.output).parent_path();
-    std::error_code ec;
-    if (!fs::is_directory(parent, ec)) fail(a.output, "cannot write: directory " + parent.string() + " does not exist");
-    if (::access(parent.c_str(), W_OK) != 0) fail(a.output, "cannot write: directory " + parent.string() + " is not writable");
-    if (fs::is_directory(a.output, ec)) fail(a.output, "is a directory");
-    return;
-  }
-  std::error_code ec;
-  if (fs::exists(a.output, ec)) {
-    if (!fs::is_directory(a.output, ec)) fail(a.output, "output is neither a .png nor a directory");
-    if (::access(a.output.c_str(), W_OK) != 0) fail(a.output, "cannot write: the directory is not writable");
-    return;
-  }
-  const fs::path parent = fs::path(a.output).parent_path().empty() ? fs::path(".") : fs::path(a.output).parent_path();
-  if (!fs::is_directory(parent, ec)) fail(a.output, "cannot create: directory " + parent.string() + " does not exist");
-  if (::access(parent.c_str(), W_OK) != 0) fail(a.output, "cannot create: directory " + parent.string() + " is not writable");
-}
-
-void create_output_directory(const std::string& dir) {
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) fail(dir, "cannot create the output directory: " + ec.message());
+  if (!single_picture(a.output)) return prepare_output_directory(a.output);
+  if (a.frames > 1) fail(a.output, "--frames N writes an image sequence: give a directory, not a .png");
+  check_output_file(a.output);
 }
 
 // ---- drawing: OpenGL or the software rasteriser ----------------------------------------
@@ -461,8 +444,7 @@ void run_render(const RenderArgs& a) {
   if (s.baseline) shaders.baseline = make_shading_backend(ShadingKind::cpu, *s.baseline);
   // The lights' visibility, in the drawer's context for the shadow maps (none with --no-shadows).
   if (s.lit_mode && !a.no_shadows) shaders.light_vis = std::make_unique<LightVisibility>(s.light_kind, drawer.has_gl());
-  const bool sequence = !ends_with(a.output, ".png");
-  if (sequence) create_output_directory(a.output);
+  const bool sequence = !single_picture(a.output);
   std::printf("render %s (%zu vertices, %s, %s): shading on the %s, drawn with %s, %zu frame%s\n", a.model.c_str(),
               c.vertex_count(), s.brdf.spec.c_str(), a.env.c_str(), shaders.model->name(), drawer.backend().c_str(),
               s.times.size(), s.times.size() > 1 ? "s" : "");

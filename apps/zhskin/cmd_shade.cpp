@@ -58,9 +58,16 @@ void write_npy(const std::string& path, const std::vector<Eigen::Vector3f>& rgb)
   write_file_atomic(path, bytes);
 }
 
+// .csv or .npy by the name; a device, a FIFO or /dev/stdout without either gets CSV.
+bool npy_output(const std::string& output) {
+  if (ends_with(output, ".npy")) return true;
+  if (ends_with(output, ".csv") || writes_through(output)) return false;
+  fail(ErrorKind::bad_argument, output, "output must end in .csv or .npy");
+}
+
 void run_shade(const ShadeArgs& a) {
-  if (!ends_with(a.output, ".csv") && !ends_with(a.output, ".npy"))
-    fail(a.output, "output must end in .csv or .npy");
+  const bool npy = npy_output(a.output);
+  check_output_file(a.output);
   if (!std::isfinite(a.time)) fail("--time is not finite");
   const Brdf brdf = parse_brdf(a.brdf);
   const ShLighting lighting = project_environment(load_environment(a.env));
@@ -75,9 +82,10 @@ void run_shade(const ShadeArgs& a) {
   ShadeEngine engine(model);
   std::vector<Eigen::Vector3f> rgb;
   engine.shade(pose, {}, {.lighting = lighting, .eye = cam.eye, .brdf = &brdf, .shadows = !a.no_shadows}, rgb);
-  if (ends_with(a.output, ".csv")) write_csv(a.output, rgb);
-  else write_npy(a.output, rgb);
-  std::printf("wrote %s: %zu vertices, RGB (%s, eye %.4g,%.4g,%.4g)\n", a.output.c_str(), rgb.size(), brdf.spec.c_str(),
+  if (npy) write_npy(a.output, rgb);
+  else write_csv(a.output, rgb);
+  // With -o /dev/stdout the summary goes to standard error, out of the CSV's way.
+  std::fprintf(output_is_standard_output(a.output) ? stderr : stdout, "wrote %s: %zu vertices, RGB (%s, eye %.4g,%.4g,%.4g)\n", a.output.c_str(), rgb.size(), brdf.spec.c_str(),
               cam.eye.x(), cam.eye.y(), cam.eye.z());
 }
 

@@ -1,6 +1,8 @@
 // zhskin command-line tool: `zhskin <command> --help` for each command.
 #include <unistd.h>
 
+#include <csignal>
+
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -20,6 +22,7 @@ std::vector<CommandSetup>& command_registry() {
 bool interactive_terminal() { return Progress::terminal_default(); }
 
 void print_error(const char* message) {
+  std::fflush(stdout);  // what the command printed first, so that the error is the last line
   std::fprintf(stderr, "zhskin: error: %s\n", message);
   std::fflush(stderr);
 }
@@ -27,6 +30,11 @@ void print_error(const char* message) {
 }  // namespace zhskin::cli
 
 int main(int argc, char** argv) {
+  // A write past RLIMIT_FSIZE or into a FIFO whose reader has gone fails with EFBIG or EPIPE
+  // instead of killing the process: the output's one-line error says so, and the temporary
+  // is removed (zhskin/runtime/output_file.hpp).
+  std::signal(SIGXFSZ, SIG_IGN);
+  std::signal(SIGPIPE, SIG_IGN);
   CLI::App app{"zhskin: real-time self-shadowing of skinned characters with 1D BRDFs"};
   app.require_subcommand(1);
   for (auto& setup : zhskin::cli::command_registry()) setup(app);

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/output_file.hpp"
 
 namespace zhskin::cli {
 
@@ -35,7 +36,9 @@ void encode_frames_to_mp4(const std::string& dir, double fps) {
     std::printf("ffmpeg not found: no .mp4 (the PNG frames are written)\n");
     return;
   }
-  const std::string mp4 = (fs::path(dir) / "animation.mp4").string(), tmp = mp4 + ".tmp.mp4";
+  const std::string mp4 = (fs::path(dir) / "animation.mp4").string();
+  // ffmpeg writes over a file made exclusively under an unpredictable name, renamed into place.
+  const std::string tmp = exclusive_temporary(mp4, ".mp4");
   const std::string cmd = shell_quote(*ffmpeg) + " -y -loglevel error -framerate " + std::to_string(fps) + " -i " +
                           shell_quote((fs::path(dir) / "frame_%04d.png").string()) +
                           " -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -c:v libx264 -pix_fmt yuv420p " + shell_quote(tmp);

@@ -22,16 +22,9 @@
 namespace zhskin::python {
 
 double Model::model_mb() const {
-  if (file_mb < 0) {  // the bytes save() would write, measured by writing them once
-    static std::atomic<unsigned> counter{0};
-    const std::filesystem::path tmp = std::filesystem::temp_directory_path() /
-                                      ("zhskin-model-size-" + std::to_string(getpid()) + "-" +
-                                       std::to_string(counter++) + ".zhmodel");
-    save_model(tmp.string(), model);
-    file_mb = double(model_file_bytes(tmp.string())) / 1e6;
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-  }
+  // The bytes save() would write, counted by writing them once to /dev/null (written through,
+  // zhskin/runtime/output_file.hpp): no file in a shared directory.
+  if (file_mb < 0) file_mb = double(save_model("/dev/null", model)) / 1e6;
   return file_mb;
 }
 
@@ -351,8 +344,7 @@ void bind_pipeline(py::module_& m) {
       }, py::arg("path"))
       .def("save", [](Model& mo, const FilePath& path) {
         py::gil_scoped_release nogil;
-        save_model(path, mo.model);
-        mo.file_mb = double(model_file_bytes(path)) / 1e6;
+        mo.file_mb = double(save_model(path, mo.model)) / 1e6;
       }, py::arg("path"), "Writes the model file (.zhmodel), as zhskin fit does")
       .def_property_readonly("model_mb", &Model::model_mb, "the model file's bytes / 1e6")
       .def_property_readonly("kind", [](const Model& mo) { return mo.model.kind_name(); }, "linear or pose-code")

@@ -15,6 +15,7 @@
 
 #include "bake_checkpoint.hpp"  // src/offline: bake_fingerprint, BakeCheckpoint
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/output_file.hpp"
 #include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin::mpi {
@@ -209,10 +210,9 @@ DistributedBakeResult bake_distributed(const Character& c, const BakeSettings& s
   collective_step([&] {
     // Every rank must be able to write its part file beside the output (else fail here,
     // together, rather than abort the job once baking has started).
-    const std::filesystem::path dir = std::filesystem::path(run.output).parent_path();
-    const std::string d = dir.empty() ? "." : dir.string();
-    if (!std::filesystem::is_directory(d) || ::access(d.c_str(), W_OK) != 0)
-      fail(ErrorKind::io, run.output, "cannot write there: " + d + " is not a writable directory");
+    check_output_file(run.output);  // zhskin/runtime/output_file.hpp: type, directory, a probe
+    if (writes_through(run.output))
+      fail(ErrorKind::bad_argument, run.output, "an MPI bake needs a file output (its part files go beside it)");
     if (rank != 0) return;
     const std::vector<std::string> parts = part_files(run.output);
     if (!run.resume) {

@@ -68,9 +68,14 @@ void BakeCheckpoint::start() {
   w.put<std::uint64_t>(frames_);
   w.put<std::uint64_t>(vertices_);
   w.put<std::uint64_t>(feature_width_);
+  // Appended to for the whole bake and read back by --resume: a regular file, never written
+  // through to a device or a FIFO.
+  const OutputTarget out = resolve_output_file(path_);
+  if (out.kind != OutputTarget::Kind::replace)
+    fail(ErrorKind::io, path_, "not a regular file: a bake's checkpoint must be one (remove it)");
   write_file_atomic(path_, w.bytes());
   if (fd_ >= 0) ::close(fd_);
-  fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  fd_ = ::open(out.target.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd_ < 0) fail(ErrorKind::io, path_, std::string("cannot open checkpoint: ") + std::strerror(errno));
 }
 

@@ -98,9 +98,7 @@ std::string eval_table(const EvalReport& r) {
 std::vector<std::string> write_eval_plots(const EvalReport& r, const std::string& dir) {
   if (std::system("command -v gnuplot > /dev/null 2>&1") != 0)
     throw Error("eval --plots: gnuplot is not installed (apt-get install gnuplot-nox); no plots written");
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) fail(dir, "cannot create the plot directory: " + ec.message());
+  prepare_output_directory(dir);
   const std::string name = r.character.empty() ? "character" : r.character;
   const std::string d3 = dir + "/fig3_" + name + ".dat", d5 = dir + "/fig5_" + name + ".dat";
   const std::string p3 = dir + "/fig3_" + name + ".png", p5 = dir + "/fig5_" + name + ".png";

@@ -68,6 +68,7 @@ Pose rest_pose(const Character& c) {
 }
 
 void sample_clip(const Character& c, const Clip& clip, double t, Pose& out) {
+  if (!std::isfinite(t)) fail("clip " + clip.name + ": the time " + std::to_string(t) + " is not finite");
   out.resize(c.joints.size());
   for (std::size_t j = 0; j < c.joints.size(); ++j) out[j] = c.joints[j].bind_local;
   for (const auto& tr : clip.tracks) {

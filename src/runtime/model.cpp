@@ -242,7 +242,7 @@ void PoseModel::synthesize_sh(const std::vector<double>& features, std::vector<f
   for (std::size_t p = 0; p < vertex_count(); ++p) zh_to_sh(&l[p * lobes], lobes, &sh[p * kShCoeffs]);
 }
 
-void save_model(const std::string& path, const PoseModel& m) {
+std::uint64_t save_model(const std::string& path, const PoseModel& m) {
   m.validate(path);
   BinaryWriter w;
   w.put_header(kModelMagic, kModelVersion);
@@ -281,6 +281,7 @@ void save_model(const std::string& path, const PoseModel& m) {
   w.put<std::int32_t>(static_cast<std::int32_t>(m.target));  // version 4
   write_pose_code(w, m.code);
   write_checksummed_file_atomic(path, w);
+  return w.bytes().size();
 }
 
 PoseModel load_model(const std::string& path) {

@@ -16,6 +16,7 @@
 #include <fstream>
 #include <limits>
 
+#include "small_pipeline.hpp"
 #include "test_support.hpp"
 #include "zhskin/offline/bake.hpp"
 #include "zhskin/runtime/character.hpp"
@@ -68,31 +69,8 @@ std::size_t character_bytes(const Character& c) {
   return w.bytes().size();
 }
 
-struct Good {
-  std::string character, bake, model;
-};
-
-// A small procedural character, its bake and its model, made once with the CLI.
-const Good& good() {
-  static const Good g = [] {
-    Good r;
-    TubeParams p;
-    p.segments = 8;
-    p.rings = 6;
-    p.clip_keys = 4;
-    r.character = tmp("good.zhchar");
-    save_character(r.character, make_bending_tube(p).character);
-    r.bake = tmp("good.zhbake");
-    r.model = tmp("good.zhmodel");
-    const std::string cli = zhskin::test::cli_path();
-    auto b = zhskin::test::run_command(cli + " bake " + r.character + " --frames 8 --rays 64 --augment none --threads 1 -o " + r.bake);
-    EXPECT_EQ(b.status, 0) << b.output;
-    auto f = zhskin::test::run_command(cli + " fit " + r.bake + " --holdout every:4 --threads 1 -o " + r.model);
-    EXPECT_EQ(f.status, 0) << f.output;
-    return r;
-  }();
-  return g;
-}
+using Good = zhskin::test::SmallPipeline;
+const Good& good() { return zhskin::test::small_pipeline(); }
 
 struct Outcome {
   int status;

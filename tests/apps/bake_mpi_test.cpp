@@ -330,7 +330,7 @@ TEST(BakeBatch, BadInputOneLineErrors) {
     // An output directory that does not exist: refused before baking, in one line.
     r = run_mpi(2, "bake " + tube() + " --frames 2 --rays 64 --augment none --mpi -o " + dir + "/no/such/x.zhbake");
     EXPECT_NE(r.status, 0);
-    EXPECT_NE(r.output.find("not a writable directory"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("cannot write: directory " + dir + "/no/such does not exist"), std::string::npos) << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
   }
   EXPECT_FALSE(fs::exists(dir + "/x.zhbake"));

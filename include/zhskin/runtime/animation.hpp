@@ -19,7 +19,8 @@ void check_pose(const Character& c, const Pose& pose, const std::string& what);
 // Samples a clip at time t (seconds): per component, linear interpolation of
 // translation and scale, shortest-path slerp of rotation between the two keys around t;
 // before the first key / after the last the end key is held (clamped). Components
-// without keys keep the bind value. t is not wrapped (clamp it or wrap it yourself).
+// without keys keep the bind value. t is not wrapped (clamp it or wrap it yourself); a t
+// that is not finite throws Error (bad argument).
 void sample_clip(const Character& c, const Clip& clip, double t, Pose& out);
 Pose sample_clip(const Character& c, const Clip& clip, double t);
 

@@ -1,7 +1,6 @@
 // Binary file primitives shared by every zhskin file format (docs/formats.md):
-// little-endian, 8-byte magic + u32 version header, length-checked reads, and
-// atomic writes (temporary name, flush, fsync, rename) so that no reader ever sees
-// a half-written file.
+// little-endian, 8-byte magic + u32 version header, length-checked reads; the writes
+// through zhskin/runtime/output_file.hpp, so that no reader ever sees a half-written file.
 #pragma once
 
 #include <cstdint>
@@ -11,12 +10,12 @@
 #include <vector>
 
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/output_file.hpp"
 
 namespace zhskin {
 
-// Writes bytes to path atomically: path.tmp.<pid> is written, flushed, fsync'd and
-// renamed over path. Throws Error (naming path) on any failure, full disk included.
-void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes);
+// write_file_atomic (every output: atomic replacement, write-through to devices and FIFOs,
+// refusals) is declared in zhskin/runtime/output_file.hpp.
 
 // ---- reading: every reader opens its input through InputFile -------------------------
 //

@@ -132,7 +132,9 @@ inline constexpr char kModelMagic[9] = "ZHSKMODL";
 // Version 4 adds the target (lobes or SH), the pose code and the coefficient storage.
 // Version 5 admits the i8 storage (int8 values, a float scale per block of 16 vertices and input).
 inline constexpr std::uint32_t kModelVersion = 5;
-void save_model(const std::string& path, const PoseModel& model);  // atomic
+// Writes the model (zhskin/runtime/output_file.hpp) and returns its size in bytes (the size of
+// the file, also when it was written through to a device or a FIFO).
+std::uint64_t save_model(const std::string& path, const PoseModel& model);
 PoseModel load_model(const std::string& path);                     // fully validated
 std::uint64_t model_file_bytes(const std::string& path);
 
