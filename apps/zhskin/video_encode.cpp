@@ -46,9 +46,7 @@ void encode_frames_to_mp4(const std::string& dir, double fps) {
     std::remove(tmp.c_str());
     fail(mp4, "ffmpeg failed to encode the image sequence (the PNG frames are written)");
   }
-  std::error_code ec;
-  fs::rename(tmp, mp4, ec);
-  if (ec) fail(mp4, "cannot rename the encoded video: " + ec.message());
+  commit_temporary(tmp, mp4);
   std::printf("wrote %s\n", mp4.c_str());
 }
 

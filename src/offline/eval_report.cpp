@@ -1,4 +1,6 @@
 // The eval's outputs: JSON (docs/formats.md "Eval JSON"), a Markdown table, gnuplot figures.
+#include <sys/stat.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -102,6 +104,8 @@ std::vector<std::string> write_eval_plots(const EvalReport& r, const std::string
   const std::string name = r.character.empty() ? "character" : r.character;
   const std::string d3 = dir + "/fig3_" + name + ".dat", d5 = dir + "/fig5_" + name + ".dat";
   const std::string p3 = dir + "/fig3_" + name + ".png", p5 = dir + "/fig5_" + name + ".png";
+  // gnuplot writes by name: into exclusive temporaries, then moved into place as any output.
+  const std::string t3 = exclusive_temporary(p3, ".png"), t5 = exclusive_temporary(p5, ".png");
   // Plot data through write_file_atomic: a full disk is reported, not a short .dat.
   auto write_text = [](const std::string& path, const std::string& text) {
     write_file_atomic(path, std::vector<std::uint8_t>(text.begin(), text.end()));
@@ -125,7 +129,7 @@ std::vector<std::string> write_eval_plots(const EvalReport& r, const std::string
   }
   std::ostringstream g;
   g << "set terminal pngcairo size 900,500 noenhanced\n"
-    << "set output '" << p3 << "'\n"
+    << "set output '" << t3 << "'\n"
     << "set title 'Figure 3 (" << name << "): linear fit of plain vs cosine-weighted SH visibility'\n"
     << "set xlabel 'bake frame (points: held out)'\nset ylabel 'visibility error'\nset key top left Left reverse\nset grid\n"
     << "set datafile missing 'nan'\n"
@@ -133,18 +137,32 @@ std::vector<std::string> write_eval_plots(const EvalReport& r, const std::string
     << " '' using 1:3 with lines lw 2 title 'cosine-weighted fit vs v^cos',"
     << " '' using 1:4 with lines lw 2 title 'plain fit convolved (pi M_1 v) vs v^cos',"
     << " '' using 1:5 with points pt 7 ps 0.5 lc rgb 'black' title 'held-out frames'\n"
-    << "set output '" << p5 << "'\n"
+    << "set output '" << t5 << "'\n"
     << "set title 'Figure 5 (" << name << "): held-out visibility error, mean and std over frames'\n"
     << "set xlabel ''\nset ylabel 'visibility error'\nset style fill solid 0.5\nset boxwidth 0.6\n"
     << "set yrange [0:*]\nset xrange [-0.6:" << bars - 0.4 << "]\nunset key\n"
     << "plot '" << d5 << "' using 0:2:3:xtic(1) with boxerrorbars lc rgb '#4477aa'\n";
   FILE* pipe = popen("gnuplot", "w");
-  if (!pipe) throw Error("eval --plots: cannot start gnuplot");
   const std::string script = g.str();
-  std::fwrite(script.data(), 1, script.size(), pipe);
-  if (pclose(pipe) != 0) throw Error("eval --plots: gnuplot failed (script above)");
-  for (const std::string& p : {p3, p5})
-    if (!std::filesystem::exists(p)) fail(p, "gnuplot did not write the plot");
+  if (pipe) std::fwrite(script.data(), 1, script.size(), pipe);
+  if (!pipe || pclose(pipe) != 0) {
+    std::remove(t3.c_str()), std::remove(t5.c_str());
+    throw Error(pipe ? "eval --plots: gnuplot failed (script above)" : "eval --plots: cannot start gnuplot");
+  }
+  for (const auto& [t, p] : {std::pair{t3, p3}, std::pair{t5, p5}}) {
+    struct stat st;
+    if (::stat(t.c_str(), &st) != 0 || st.st_size == 0) {
+      std::remove(t3.c_str()), std::remove(t5.c_str());
+      fail(p, "gnuplot did not write the plot");
+    }
+  }
+  try {
+    commit_temporary(t3, p3);
+  } catch (...) {
+    std::remove(t5.c_str());
+    throw;
+  }
+  commit_temporary(t5, p5);
   return {p3, p5};
 }
 

@@ -13,6 +13,7 @@
 #include <filesystem>
 
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
 
 namespace zhskin {
 namespace {
@@ -251,6 +252,18 @@ std::string exclusive_temporary(const std::string& target, const std::string& su
   std::string tmp;
   ::close(create_temporary(target, target, tmp, suffix));
   return tmp;
+}
+
+void commit_temporary(const std::string& tmp, const std::string& target) {
+  std::vector<std::uint8_t> bytes;
+  try {
+    bytes = read_file(tmp);
+  } catch (...) {
+    ::unlink(tmp.c_str());
+    throw;
+  }
+  ::unlink(tmp.c_str());
+  write_file_atomic(target, bytes);
 }
 
 void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes) {

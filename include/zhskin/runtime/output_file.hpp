@@ -46,6 +46,9 @@ void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>&
 // target under an unpredictable name ending in suffix, for the tool to write and the caller
 // to rename onto target. Throws Error naming target.
 std::string exclusive_temporary(const std::string& target, const std::string& suffix);
+// Moves what the tool wrote in tmp to target by write_file_atomic's rules (so a link, a device
+// or a FIFO there is treated as for any output), and removes tmp, also when that fails.
+void commit_temporary(const std::string& tmp, const std::string& target);
 
 // True when path exists and is written through (a device, a FIFO, a descriptor alias, or a
 // link to one); never throws.
