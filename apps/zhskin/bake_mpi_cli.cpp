@@ -1,5 +1,4 @@
 // `zhskin bake --mpi` / `--batch`: the options, the MPI session and the per-rank threads.
-#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -13,6 +12,7 @@
 #include "zhskin/runtime/error.hpp"
 #ifdef ZHSKIN_HAVE_MPI
 #include "zhskin/mpi/bake_mpi.hpp"
+#include "zhskin/runtime/threads.hpp"
 #endif
 
 namespace zhskin::cli {
@@ -124,7 +124,7 @@ bool run_distributed_bake(const DistributedBakeOptions& o, const BakeArgs& a) {
   with_session([&](const mpi::Session& session) {
     // Each rank's threads: --threads, else this node's cores shared by its ranks.
     const int threads = a.threads > 0 ? a.threads : std::max(1, hardware_threads() / session.local_size());
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    const ThreadLimit limit(threads);
     if (o.batch.empty()) {
       run_bake_mpi(session, a.input, a.settings, a.resume, a.output, false);
       return;

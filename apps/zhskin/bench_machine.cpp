@@ -5,10 +5,10 @@
 #include <algorithm>
 #include <vector>
 
-#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
 #include "bench_support.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 namespace zhskin::cli::bench {
 namespace {
@@ -18,7 +18,7 @@ namespace {
 // machine's own FMA peak for a build without vector code).
 template <class Loop>
 double fma_gflops_with(int threads, int lanes, Loop loop) {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const ThreadLimit gc(threads);
   const long iters = 20'000'000;
   double best = 1e300;
   for (int rep = 0; rep < 3; ++rep) {
@@ -58,7 +58,7 @@ void fma_loop_avx2(long iters) {
 }  // namespace
 
 double stream_triad_gbps(int threads) {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const ThreadLimit gc(threads);
   const std::size_t n = std::size_t(8) << 20;
   std::vector<float> a(n, 0.0f), b(n, 1.0f), c(n, 2.0f);
   double best = 1e300;

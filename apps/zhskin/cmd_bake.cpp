@@ -1,5 +1,4 @@
 // zhskin bake FILE -o OUT: ray-cast SH visibility over a character's animation frames.
-#include <tbb/global_control.h>
 
 #include <chrono>
 #include <cstdio>
@@ -15,6 +14,7 @@
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/runtime/output_file.hpp"
 #include "zhskin/runtime/sub_clip.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 namespace zhskin::cli {
 
@@ -29,8 +29,7 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, 
   add_sub_clips(character, clips);
   BakeSettings settings = settings_in;
   if (settings.animations.empty()) settings.animations = sub_clip_names(clips);  // not their source again
-  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  const ThreadLimit limit(threads);
   BakeRun run;
   if (to_file) run.checkpoint = output + ".partial";
   run.resume = resume;
@@ -58,7 +57,7 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings_in, 
                 bs.augment_rays > 0 ? bs.augment_rays : bs.rays, bs.holdout.c_str(), sum.vertices, bs.rays,
                 bs.rays / 2, result.bake.feature_spec.joints.size());
     std::printf("  %.2f s, %.1f M rays/s on %d threads -> %s\n", sum.seconds, sum.rays_per_second / 1e6,
-                threads > 0 ? threads : hw, output.c_str());
+                limit.threads(), output.c_str());
   }
   return sum;
 }

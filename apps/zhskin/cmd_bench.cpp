@@ -18,7 +18,6 @@
 #include <tuple>
 #include <vector>
 
-#include <tbb/global_control.h>
 #include <tbb/info.h>
 
 #include "bench_lit.hpp"
@@ -34,6 +33,7 @@
 #include "zhskin/runtime/skinning.hpp"
 #include "zhskin/runtime/pose_features.hpp"
 #include "zhskin/offline/fit_settings.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 namespace zhskin::cli {
 namespace {
@@ -42,7 +42,7 @@ using namespace bench;
 
 // Frames of K characters (new poses, light rotation, view and α each frame) for >= seconds.
 CaseResult run_case(ShadeEngine& engine, Scenario& sc, std::size_t K, int threads, double seconds, bool shadows) {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  const ThreadLimit gc(threads);
   std::vector<Eigen::Vector3f> rgb;
   std::vector<std::vector<Eigen::Vector3f>> crowd;
   return time_frames(sc, K, seconds, shadows, Clock::now(), [&](const std::vector<Pose>& poses, const FastShadeFrame& frame) {
@@ -394,7 +394,7 @@ void run_crowd_synthesis(const PoseModel& model, Scenario& sc, const Machine& ma
     std::copy(u.begin(), u.end(), inputs.begin() + k * U);
   }
   for (int threads : {1, all}) {
-    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    const ThreadLimit gc(threads);
     engine.synthesize_crowd(inputs, K, params);  // warm
     double best = 1e300;
     for (int rep = 0; rep < 5; ++rep) {

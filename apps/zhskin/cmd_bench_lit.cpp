@@ -17,7 +17,6 @@
 #include <cstdio>
 #include <random>
 
-#include <tbb/global_control.h>
 
 #include "zhskin/offline/light_shadows.hpp"
 #include "zhskin/runtime/lit_shading.hpp"
@@ -28,6 +27,7 @@
 #include "zhskin/gl/gl_context.hpp"
 #include "zhskin/gl/gpu_shade.hpp"
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/threads.hpp"
 #endif
 
 namespace zhskin::cli {
@@ -239,7 +239,7 @@ nlohmann::json run_lit_bench(const PoseModel& model, const EnvironmentMap& map, 
   ShadeEngine engine(model, ShadeOptions{.storage = {}, .isa = isa});
   std::mt19937 rng(7);
   for (int threads : {1, all_threads}) {
-    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    const ThreadLimit gc(threads);
     std::vector<Eigen::Vector3f> rgb;
     const auto shade = [&](const Pose& pose, const FastShadeFrame& frame) { engine.shade(pose, {}, frame, rgb); };
     const auto [sh, shvis, hyb] = three_cases(shade, b, seconds, rng);

@@ -101,18 +101,12 @@ class Stages {
   std::vector<std::string> reused_;
 };
 
-// What decides a fit's bytes, for the stage key.
-std::string fit_key(const zhskin::FitSettings& s) {
-  std::ostringstream k;
-  k << zhskin::model_kind_name(s.model) << " " << zhskin::model_target_name(s.target) << " holdout " << s.holdout
-    << " synthetic " << s.synthetic_poses << " features "
-    << (s.features ? zhskin::feature_encoding_name(*s.features) : "bake") << " storage " << int(s.storage);
-  if (s.model == zhskin::ModelKind::pose_code)
-    k << " basis " << s.basis << " code " << int(s.code) << " steps " << s.mlp.steps << " batch " << s.mlp.batch
-      << " seed " << s.mlp.seed << " refine " << s.refine_basis;
-  else
-    k << " lobes " << s.lobes << " encoding " << int(s.encoding) << " joints " << int(s.subsets);
-  return k.str();
+// A settings fingerprint as a stage key's word (each settings struct has its fingerprint()).
+template <class Settings>
+std::string key_of(const Settings& s) {
+  char b[24];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(fingerprint(s)));  // found by ADL
+  return b;
 }
 
 std::vector<std::string> pngs_starting(const std::string& dir, const std::string& prefix) {
@@ -144,13 +138,9 @@ Json bake_stage(const DemoOptions& o, Stages& stages, const std::string& bake_pa
   bs.augment = parse_bake_augment(o.augment);
   bs.augment_rays = o.augment_rays;
   bs.holdout = o.holdout;
-  std::ostringstream bake_key;
-  bake_key << "bake " << file_hash(o.character) << " frames " << bs.frames << " rays " << bs.rays << " seed "
-           << bs.seed << " offset " << bs.offset_fraction << " augment " << bs.augment.spec() << " at "
-           << bs.augment_rays << " holdout " << bs.holdout;
-  for (const auto& a : bs.animations) bake_key << " anim " << a;
-  for (const auto& c : o.clips) bake_key << " clip " << c;
-  return stages.run("bake", bake_path, bake_key.str(), [&] {
+  std::string bake_key = "bake " + file_hash(o.character) + " " + key_of(bs);
+  for (const auto& c : o.clips) bake_key += " clip " + c;
+  return stages.run("bake", bake_path, bake_key, [&] {
     const BakeSummary s = run_bake(o.character, bs, 0, false, bake_path, false, o.clips);
     return Json{{"seconds", s.seconds}, {"frames", s.frames}, {"vertices", s.vertices},
                 {"mrays_per_second", s.rays_per_second / 1e6}};
@@ -163,15 +153,15 @@ void fit_stages(const DemoOptions& o, Stages& stages, DemoFiles& f) {
   using namespace zhskin::cli;
   const std::string &bake_path = f.bake_path, &bake_hash = f.bake_hash, &model_path = f.model_path,
                     &paper_path = f.paper_path;
-  FitSettings fs_ = parse_model_kind(o.model) == ModelKind::pose_code ? shipped_fit_settings() : paper_fit_settings();
-  fs_.holdout = o.holdout;
-  FitSettings paper_fs = paper_fit_settings();
-  paper_fs.holdout = o.holdout;
-  f.fit = stages.run("fit", model_path, "fit " + bake_hash + " " + fit_key(fs_), [&] {
+  FitOptions model_options, paper_options;
+  model_options.model = o.model, paper_options.model = "linear";
+  model_options.holdout = paper_options.holdout = o.holdout;
+  const FitSettings fs_ = fit_settings_from(model_options), paper_fs = fit_settings_from(paper_options);
+  f.fit = stages.run("fit", model_path, "fit " + bake_hash + " " + key_of(fs_), [&] {
     const FitSummary s = run_fit(bake_path, fs_, 0, model_path, false);
     return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
   });
-  f.paper_fit = stages.run("fit paper_linear", paper_path, "fit " + bake_hash + " " + fit_key(paper_fs), [&] {
+  f.paper_fit = stages.run("fit paper_linear", paper_path, "fit " + bake_hash + " " + key_of(paper_fs), [&] {
     const FitSummary s = run_fit(bake_path, paper_fs, 0, paper_path, false);
     return Json{{"seconds", s.seconds}, {"model_mb", s.model_mb}};
   });
@@ -225,13 +215,11 @@ void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, co
       const std::string caption = brdf + " at held-out frame " + std::to_string(shown[k]) + " (" +
                                   b.settings.animations.at(f.animation) + ", t = " + std::to_string(f.time).substr(0, 4) +
                                   " s): the paper's linear model | zhskin | ray-traced truth";
+      RenderArgs ra = comparison_args(o, files, brdf, b.settings.animations.at(f.animation), png);
+      ra.time = f.time;
+      ra.rays = o.picture_rays;
       stages.run("picture " + fs::path(png).filename().string(), png,
-                 "compare " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + brdf + " " +
-                     std::to_string(f.time),
-                 [&] {
-                   RenderArgs ra = comparison_args(o, files, brdf, b.settings.animations.at(f.animation), png);
-                   ra.time = f.time;
-                   ra.rays = o.picture_rays;
+                 "compare " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + key_of(ra), [&] {
                    run_render(ra);
                    return Json::object();
                  });
@@ -246,13 +234,13 @@ void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, co
     char name[160];
     std::snprintf(name, sizeof name, "%s/hybrid_phong32_frame%03zu.png", dir.c_str(), frame);
     const std::string png = name;
+    RenderArgs ra = comparison_args(o, files, "phong:32", b.settings.animations.at(f.animation), png);
+    ra.baseline.clear();
+    ra.mode = "hybrid";
+    ra.time = f.time;
+    ra.rays = o.picture_rays;
     stages.run("picture " + fs::path(png).filename().string(), png,
-               "compare hybrid " + model_hash + " " + file_hash(o.env) + " phong:32 " + std::to_string(f.time), [&] {
-                 RenderArgs ra = comparison_args(o, files, "phong:32", b.settings.animations.at(f.animation), png);
-                 ra.baseline.clear();
-                 ra.mode = "hybrid";
-                 ra.time = f.time;
-                 ra.rays = o.picture_rays;
+               "compare hybrid " + model_hash + " " + file_hash(o.env) + " " + key_of(ra), [&] {
                  run_render(ra);
                  return Json::object();
                });
@@ -262,15 +250,13 @@ void picture_stages(const DemoOptions& o, Stages& stages, DemoReport& report, co
                   "lit by the full map"});
   }
   const std::string anim_dir = o.out + "/animation";
+  // The clip that was baked (a sub-clip, say).
+  RenderArgs ra = comparison_args(o, files, "phong:16", b.settings.animations.front(), anim_dir);
+  ra.frames = o.animation_frames;
+  ra.rays = o.animation_rays;
+  ra.width = ra.height = 320;
   stages.run("animation", anim_dir + "/frame_0000.png",
-             "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " frames " +
-                 std::to_string(o.animation_frames),
-             [&] {
-               // The clip that was baked (a sub-clip, say).
-               RenderArgs ra = comparison_args(o, files, "phong:16", b.settings.animations.front(), anim_dir);
-               ra.frames = o.animation_frames;
-               ra.rays = o.animation_rays;
-               ra.width = ra.height = 320;
+             "animation " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + key_of(ra), [&] {
                run_render(ra);
                return Json::object();
              });
@@ -283,13 +269,13 @@ void bench_stage(const DemoOptions& o, Stages& stages, const DemoFiles& f) {
   using namespace zhskin::cli;
   const std::string &bench_path = f.bench_path, &model_path = f.model_path, &paper_path = f.paper_path,
                     &model_hash = f.model_hash, &paper_hash = f.paper_hash;
-  stages.run("bench", bench_path, "bench " + model_hash + " " + paper_hash + " seconds " + std::to_string(o.bench_seconds), [&] {
-    BenchArgs a;
-    a.model = model_path;
-    a.baseline = paper_path;
-    a.json = bench_path;
-    a.env = o.env;
-    a.seconds = o.bench_seconds;
+  BenchArgs a;
+  a.model = model_path;
+  a.baseline = paper_path;
+  a.json = bench_path;
+  a.env = o.env;
+  a.seconds = o.bench_seconds;
+  stages.run("bench", bench_path, "bench " + model_hash + " " + paper_hash + " " + file_hash(o.env) + " " + key_of(a), [&] {
     run_bench(a);
     return Json::object();
   });
@@ -412,7 +398,7 @@ void run_demo(const DemoOptions& o) {
   std::printf("\n== 2/8 lighting: %s\n", o.env.c_str());
   f.light_png = o.out + "/lighting_sh.png";
   const std::string& light_png = f.light_png;
-  stages.run("lighting", light_png, "light " + file_hash(o.env), [&] {
+  stages.run("lighting", light_png, "light " + file_hash(o.env) + " width 512", [&] {
     run_light(o.env, light_png, 512);
     return Json::object();
   });
@@ -425,7 +411,7 @@ void run_demo(const DemoOptions& o) {
   std::printf("\n== 4/8 ambient-visibility picture\n");
   f.ambient_png = o.out + "/bake_ambient.png";
   const std::string& ambient_png = f.ambient_png;
-  stages.run("ambient picture", ambient_png, "ambient " + f.bake_hash, [&] {
+  stages.run("ambient picture", ambient_png, "ambient " + f.bake_hash + " size 400", [&] {
     run_ambient(f.bake_path, ambient_png, {}, 400, 0);
     return Json::object();
   });
@@ -440,12 +426,12 @@ void run_demo(const DemoOptions& o) {
   std::printf("\n== 6/8 evaluation against ray-traced ground truth (held-out frames)\n");
   f.eval_path = o.out + "/eval.json";
   const std::string& eval_path = f.eval_path;
-  stages.run("eval", eval_path,
-             "eval " + model_hash + " " + bake_hash + " " + file_hash(o.env) + " rays " + std::to_string(o.eval_rays) +
-                 " frames " + std::to_string(o.eval_frames),
+  EvalSettings es;
+  es.rays = o.eval_rays;
+  es.shading_frames = o.eval_frames;
+  stages.run("eval", eval_path, "eval " + model_hash + " " + bake_hash + " " + file_hash(o.env) + " " + key_of(es),
              [&] {
-               const EvalSummary s = run_eval(model_path, bake_path, o.env, eval_path, o.out + "/plots", o.eval_rays,
-                                              o.eval_frames, 0, false);
+               const EvalSummary s = run_eval(model_path, bake_path, o.env, eval_path, o.out + "/plots", es, 0, false);
                return Json{{"seconds", s.seconds}};
              });
 

@@ -1,53 +1,38 @@
 // zhskin eval MODEL --bake BAKE: every method against the bake and ray-traced ground truth.
-#include <tbb/global_control.h>
 
 #include <cstdio>
 #include <memory>
 #include <optional>
-#include <thread>
 
 #include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/runtime/error.hpp"
-#include "zhskin/offline/eval.hpp"
+#include "zhskin/offline/pipeline.hpp"
 #include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 namespace zhskin::cli {
 
-namespace {
-}
-
 EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
-                     const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
+                     const std::string& json_path, const std::string& plots_dir, const EvalSettings& settings,
                      int threads, bool quiet, const ShadingModesSettings& modes) {
-  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  const ThreadLimit limit(threads);
   if (!json_path.empty()) check_output_file(json_path);
   if (!plots_dir.empty()) prepare_output_directory(plots_dir);
   const std::string env_file = env_path.empty() ? std::string(kDefaultEnvironmentMap) : env_path;
   const EnvironmentMap env = load_environment(env_file);  // fails first: cheap
   const PoseModel model = load_model(model_path);
-  const Bake bake = evaluation_view(load_bake(bake_path), model.holdout, !quiet && interactive_terminal());
-  EvalSettings s;
-  s.rays = rays;
-  s.shading_frames = shading_frames;
+  EvalSettings s = settings;
   s.progress = !quiet && interactive_terminal();
-  const EvalReport rep = evaluate(model, double(model_file_bytes(model_path)) / 1e6, bake, env, s);
+  // zhskin/offline/pipeline.hpp: evaluation_view, evaluate, the shading modes.
+  const EvalResult result = evaluate_model(model, double(model_file_bytes(model_path)) / 1e6, load_bake(bake_path), env, s, modes);
+  const EvalReport& rep = result.report;
   EvalSummary sum;
   sum.table = eval_table(rep);
-  std::optional<ShadingModesReport> modes_rep;
-  if (!modes.maps.empty()) {
-    ShadingModesSettings ms = modes;
-    ms.rays = rays, ms.shading_frames = shading_frames, ms.progress = s.progress;
-    modes_rep = evaluate_shading_modes(model, bake, ms);
-    sum.table += "\nShading modes (docs/lighting.md):\n" + shading_modes_table(*modes_rep);
-  }
+  if (result.modes) sum.table += "\nShading modes (docs/lighting.md):\n" + shading_modes_table(*result.modes);
   sum.model_mb = rep.model_mb;
   sum.seconds = rep.seconds;
-  if (!json_path.empty()) {
-    const std::string text = modes_rep ? with_shading_modes(eval_json(rep), *modes_rep) : eval_json(rep);
-    write_file_atomic(json_path, std::vector<std::uint8_t>(text.begin(), text.end()));
-  }
+  if (!json_path.empty()) write_file_atomic(json_path, std::vector<std::uint8_t>(result.json.begin(), result.json.end()));
   std::vector<std::string> plots;
   if (!plots_dir.empty()) plots = write_eval_plots(rep, plots_dir);
   if (!quiet) {
@@ -98,7 +83,10 @@ ZHSKIN_COMMAND([](CLI::App& app) {
     if (!(a->modes.size() == 1 && a->modes[0] == "none")) modes.maps = a->modes;
     modes.lights.lights = a->mode_lights;
     modes.lights.max_samples = a->mode_pieces;
-    zhskin::cli::run_eval(a->model, a->bake, a->env, a->json, a->plots, a->rays, a->frames, a->threads, false, modes);
+    zhskin::EvalSettings settings;
+    settings.rays = a->rays;
+    settings.shading_frames = a->frames;
+    zhskin::cli::run_eval(a->model, a->bake, a->env, a->json, a->plots, settings, a->threads, false, modes);
   });
 });
 }  // namespace

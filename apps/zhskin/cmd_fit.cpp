@@ -1,20 +1,16 @@
 // zhskin fit BAKE -o MODEL: per-frame ZH lobes, then the linear pose model.
-#include <tbb/global_control.h>
 
 #include <cstdio>
 #include <memory>
-#include <numeric>
-#include <thread>
+#include <sstream>
 
 #include "command.hpp"
 #include "stages.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/runtime/output_file.hpp"
-#include "zhskin/offline/fit.hpp"
-#include "zhskin/offline/fit_settings.hpp"
-#include "zhskin/offline/lobe_fit.hpp"
-#include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/pipeline.hpp"
 #include "zhskin/runtime/pose_features.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 namespace zhskin::cli {
 
@@ -32,13 +28,6 @@ std::vector<int> parse_widths(const std::string& text) {
     start = comma + 1;
   }
   return out;
-}
-
-ZhAxisEncoding parse_lobe_encoding(const std::string& name) {
-  if (name == "xy") return ZhAxisEncoding::kHemisphereXY;
-  if (name == "xyz") return ZhAxisEncoding::kUnitXYZ;
-  if (name == "band1") return ZhAxisEncoding::kBand1Vector;
-  throw Error("unknown lobe encoding '" + name + "' (expected xy, xyz or band1)");
 }
 
 namespace {
@@ -65,55 +54,29 @@ void print_fit(const std::string& bake_path, const std::string& output, const Fi
   if (model.target == ModelTarget::lobes)
     std::printf("  held-out visibility error %.4f +- %.4f (per-frame lobe fit alone: %.4f); variance share left "
                 "%.3f (vs lobe fits), %.3f (vs baked SH)\n",
-                sum.heldout_error.mean, sum.heldout_error.std, sum.lobe_fit_error.mean, sum.variance_share,
-                sum.variance_share_total);
+                sum.held_out.error.mean, sum.held_out.error.std, sum.held_out.lobe_fit_error.mean,
+                sum.held_out.variance_share, sum.held_out.variance_share_total);
   else
     std::printf("  held-out visibility error %.4f +- %.4f; variance share left %.3f (vs baked SH)\n",
-                sum.heldout_error.mean, sum.heldout_error.std, sum.variance_share_total);
+                sum.held_out.error.mean, sum.held_out.error.std, sum.held_out.variance_share_total);
 }
 
 }  // namespace
 
 FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, int threads, const std::string& output,
                    bool quiet) {
-  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads > 0 ? threads : hw);
+  const ThreadLimit limit(threads);
   check_output_file(output);  // before the fit, not after it
   FitSettings s = settings;
   s.progress = !quiet && interactive_terminal();
-  Bake loaded = load_bake(bake_path);
-  if (!s.synthetic_poses) loaded = without_synthetic_poses(loaded);  // nothing of them is needed
-  if (s.holdout.empty())  // the hold-out the bake drew its synthetic poses under (v3), else the default
-    s.holdout = loaded.settings.holdout.empty() ? kDefaultHoldout : loaded.settings.holdout;
-  // The linear model reads the bake's features (before the perturb:S poses get theirs); the
-  // pose code computes its own from the stored poses.
-  if (s.features && s.model == ModelKind::linear) encode_bake_features(loaded, *s.features);
-  const Bake bake = with_holdout_poses(loaded, s.holdout, s.progress);  // perturb:S poses
-  FitReport rep;
-  const PoseModel model = fit_model(bake, s, &rep);
-  const std::uint64_t model_bytes = save_model(output, model);
-  if (!rep.warning.empty()) std::fprintf(stderr, "zhskin: warning: %s\n", rep.warning.c_str());
-
+  const FitResult fit = fit_bake(load_bake(bake_path), s);  // zhskin/offline/pipeline.hpp
+  const std::uint64_t model_bytes = save_model(output, fit.model);
+  if (!fit.report.warning.empty()) std::fprintf(stderr, "zhskin: warning: %s\n", fit.report.warning.c_str());
   FitSummary sum;
-  sum.seconds = model.fit_seconds;
+  sum.seconds = fit.model.fit_seconds;
   sum.model_mb = double(model_bytes) / 1e6;
-  const std::size_t nv = bake.vertex_count();
-  const auto& held = rep.holdout.heldout;
-  const auto& clip_train = rep.holdout.clip_training;  // the share's mean: over the clip training frames
-  if (!held.empty()) {
-    const std::vector<float> predicted = model_sh(model, bake, held);
-    sum.heldout_error = visibility_error(predicted, bake.visibility, nv, held);
-    sum.variance_share_total = variance_share(predicted, bake.visibility, nv, held, clip_train);
-    sum.variance_share = sum.variance_share_total;
-    if (model.target == ModelTarget::lobes) {  // also against what lobes can do: the per-frame fits
-      std::vector<std::uint32_t> all(bake.frame_count());
-      std::iota(all.begin(), all.end(), 0u);
-      const std::vector<float> lobe_ref = lobe_params_to_sh(rep.lobes.params, nv, s.lobes, s.encoding, all);
-      sum.variance_share = variance_share(predicted, lobe_ref, nv, held, clip_train);
-      sum.lobe_fit_error = visibility_error(select_frames(lobe_ref, nv, held), bake.visibility, nv, held);
-    }
-  }
-  if (!quiet) print_fit(bake_path, output, s, model, rep, sum);
+  sum.held_out = fit.held_out;
+  if (!quiet) print_fit(bake_path, output, fit.settings, fit.model, fit.report, sum);
   return sum;
 }
 
@@ -121,105 +84,85 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
 
 namespace {
 
+// "(default: V)" from the pose code's settings (and the linear model's, where they differ).
+template <class T>
+std::string dflt(const T& shipped, const T& paper) {
+  std::ostringstream o;
+  o << std::boolalpha << " (default: " << shipped;
+  if (!(paper == shipped)) o << "; linear: " << paper;
+  o << ")";
+  return o.str();
+}
+
 ZHSKIN_COMMAND([](CLI::App& app) {
   auto* cmd = app.add_subcommand("fit", "Fit the pose model over a bake: the pose code model (default) or the paper's linear one");
   struct Args {
-    std::string bake, output, features, encoding = "band1", joints = zhskin::joint_subsets_name(zhskin::FitSettings{}.subsets);
-    std::string ridge = zhskin::FitSettings{}.ridge_per_vertex ? "vertex" : "group";
-    zhskin::FitSettings settings = zhskin::shipped_fit_settings();
-    std::string holdout;  // empty: the bake's
-    // The text forms of the shipped settings' choices (the options override them).
-    std::string model = zhskin::model_kind_name(settings.model), targets, code = "mlp", hidden = "256,256",
-                storage = zhskin::coefficient_storage_name(settings.storage);
+    std::string bake, output, hidden;
+    zhskin::FitOptions options;  // unset: the model kind's defaults (zhskin/offline/fit_settings.hpp)
     int threads = 0;
   };
   auto a = std::make_shared<Args>();
+  auto& o = a->options;
+  const zhskin::FitSettings S = zhskin::shipped_fit_settings(), P = zhskin::paper_fit_settings();
+  const auto storage = [](const zhskin::FitSettings& s) { return std::string(zhskin::coefficient_storage_name(s.storage)); };
+  const auto features = [](const zhskin::FitSettings& s) {
+    return std::string(s.features ? zhskin::feature_encoding_name(*s.features) : "the bake's");
+  };
   cmd->add_option("BAKE", a->bake, "Bake file from `zhskin bake`")->required();
   cmd->add_option("-o,--output", a->output, "Model file to write")->required();
-  cmd->add_option("--model", a->model,
-                  "pose-code (mean + U g(x), g a small MLP or kernel ridge: docs/generalisation.md) or linear (the paper)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"pose-code", "linear"}));
-  cmd->add_option("--targets", a->targets, "What the model predicts per vertex: sh (16 coefficients) or lobes "
-                                           "(default: sh for pose-code, lobes for linear)")
-      ->check(CLI::IsMember({"sh", "lobes"}));
-  cmd->add_option("--code", a->code, "pose-code: g is an mlp or kernel ridge")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"mlp", "kernel"}));
-  cmd->add_option("--basis", a->settings.basis, "pose-code: K, the basis columns (code values)")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 4096));
-  cmd->add_option("--hidden", a->hidden, "pose-code MLP: hidden layer widths, comma-separated")->capture_default_str();
-  cmd->add_option("--steps", a->settings.mlp.steps, "pose-code MLP: Adam steps")->capture_default_str()->check(CLI::Range(1, 10000000));
-  cmd->add_option("--batch", a->settings.mlp.batch, "pose-code MLP: minibatch rows")->capture_default_str()->check(CLI::Range(1, 1000000));
-  cmd->add_option("--learning-rate", a->settings.mlp.learning_rate, "pose-code MLP: Adam's initial step")
-      ->capture_default_str()
-      ->check(CLI::Range(1e-8, 1.0));
-  cmd->add_option("--centres", a->settings.kernel.centres, "pose-code kernel: centres M")->capture_default_str()->check(CLI::Range(1, 100000));
-  cmd->add_option("--seed", a->settings.mlp.seed, "pose-code: seed of the basis and the code's training")->capture_default_str();
-  cmd->add_option("--refine-basis", a->settings.refine_basis,
-                  "pose-code: re-solve the basis and mean for the trained code's values (true/false)")
+  cmd->add_option("--model", o.model,
+                  "pose-code (mean + U g(x), g a small MLP or kernel ridge: docs/generalisation.md) or linear (the "
+                  "paper's model); the other options default to its settings")
       ->capture_default_str();
-  cmd->add_option("--synthetic", a->settings.synthetic_poses,
-                  "Train on the bake's synthetic poses too (true), or on its clip frames only (false)")
-      ->capture_default_str();
-  cmd->add_option("--storage", a->storage,
+  cmd->add_option("--targets", o.targets, "What the model predicts per vertex: sh (16 coefficients) or lobes" +
+                                              dflt<std::string>("sh", "lobes"));
+  cmd->add_option("--code", o.code, "pose-code: g is an mlp or kernel ridge (default: mlp)");
+  cmd->add_option("--basis", o.basis, "pose-code: K, the basis columns (code values)" + dflt(S.basis, S.basis));
+  cmd->add_option("--hidden", a->hidden, "pose-code MLP: hidden layer widths, comma-separated (default: 256,256)");
+  cmd->add_option("--steps", o.steps, "pose-code MLP: Adam steps" + dflt(S.mlp.steps, S.mlp.steps));
+  cmd->add_option("--batch", o.batch, "pose-code MLP: minibatch rows" + dflt(S.mlp.batch, S.mlp.batch));
+  cmd->add_option("--learning-rate", o.learning_rate, "pose-code MLP: Adam's initial step" + dflt(S.mlp.learning_rate, S.mlp.learning_rate));
+  cmd->add_option("--centres", o.centres, "pose-code kernel: centres M" + dflt(S.kernel.centres, S.kernel.centres));
+  cmd->add_option("--seed", o.seed, "pose-code: seed of the basis and the code's training" + dflt(S.mlp.seed, S.mlp.seed));
+  cmd->add_option("--refine-basis", o.refine_basis,
+                  "pose-code: re-solve the basis and mean for the trained code's values (true/false)" +
+                      dflt(S.refine_basis, P.refine_basis));
+  cmd->add_option("--synthetic", o.synthetic,
+                  "Train on the bake's synthetic poses too (true), or on its clip frames only (false)" +
+                      dflt(S.synthetic_poses, P.synthetic_poses));
+  cmd->add_option("--storage", o.storage,
                   "Coefficients in the model file: i8 (int8 with a scale per vertex and row, about a quarter of "
-                  "f32), f16 (half) or f32 (docs/runtime.md)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"i8", "f16", "f32"}));
-  cmd->add_option("--lobes", a->settings.lobes, "ZH lobes per vertex (1..3)")->capture_default_str()->check(CLI::Range(1, 3));
-  cmd->add_option("--holdout", a->holdout,
+                  "f32), f16 (half) or f32 (docs/runtime.md)" + dflt(storage(S), storage(P)));
+  cmd->add_option("--lobes", o.lobes, "ZH lobes per vertex (1..3)" + dflt(S.lobes, P.lobes));
+  cmd->add_option("--holdout", o.holdout,
                   "blocks:N | half | animation:NAME | every:K | perturb:S | none (default: the bake's own, "
                   "from zhskin bake --holdout)");
-  cmd->add_option("--joints", a->joints,
+  cmd->add_option("--joints", o.joints,
                   "Per-vertex feature sets: global (the paper), chain (kinematic neighbourhood) or select "
-                  "(forward selection by CV)")
-      ->capture_default_str();
-  cmd->add_option("--max-joints", a->settings.max_joints, "select: at most this many joints per vertex")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 64));
-  cmd->add_option("--min-gain", a->settings.min_gain, "select: add a joint only if it lowers the CV error by this share")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 1.0));
-  cmd->add_option("--clamp", a->settings.clamp_features,
-                  "Clamp features into the training poses' range at runtime (true/false)")
-      ->capture_default_str();
-  cmd->add_option("--ridge", a->ridge, "Ridge weight by CV per vertex or per group of vertices sharing a feature set")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"vertex", "group"}));
-  cmd->add_option("--features", a->features,
-                  "Pose features: axis-angle, quaternion, matrix, geometric (docs/generalisation.md); "
-                  "default: geometric for pose-code, the bake's (axis-angle) for linear");
-  cmd->add_option("--refine-sh", a->settings.sh_refine_iterations,
+                  "(forward selection by CV)" + dflt<std::string>(zhskin::joint_subsets_name(S.subsets), zhskin::joint_subsets_name(P.subsets)));
+  cmd->add_option("--max-joints", o.max_joints, "select: at most this many joints per vertex" + dflt(S.max_joints, P.max_joints));
+  cmd->add_option("--min-gain", o.min_gain, "select: add a joint only if it lowers the CV error by this share" +
+                                                dflt(S.min_gain, P.min_gain));
+  cmd->add_option("--clamp", o.clamp, "Clamp features into the training poses' range at runtime (true/false)" +
+                                          dflt(S.clamp_features, P.clamp_features));
+  cmd->add_option("--ridge", o.ridge, "Ridge weight by CV per vertex or per group of vertices sharing a feature set" +
+                                          dflt<std::string>(S.ridge_per_vertex ? "vertex" : "group", P.ridge_per_vertex ? "vertex" : "group"));
+  cmd->add_option("--features", o.features,
+                  "Pose features: axis-angle, quaternion, matrix, geometric (docs/generalisation.md)" +
+                      dflt(features(S), features(P)));
+  cmd->add_option("--refine-sh", o.refine_sh,
                   "Levenberg-Marquardt iterations per vertex on the SH error of the synthesised lobes after the "
-                  "ridge (0: off; docs/generalisation.md)")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 100));
-  cmd->add_option("--refine-lambda", a->settings.sh_refine_lambda_scale,
-                  "--refine-sh ridge weight, relative to the CV ridge weight in parameter space")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 1e6));
-  cmd->add_option("--encoding", a->encoding, "Lobe axis encoding: xy (a_z >= 0), xyz, band1")->capture_default_str();
-  cmd->add_option("--lobe-ridge", a->settings.lobe_ridge, "Ridge on the g of each per-frame lobe fit")
-      ->capture_default_str();
-  cmd->add_option("--folds", a->settings.cv_folds, "Cross-validation folds for the ridge weight")->capture_default_str();
+                  "ridge (0: off; docs/generalisation.md)" + dflt(S.sh_refine_iterations, P.sh_refine_iterations));
+  cmd->add_option("--refine-lambda", o.refine_lambda,
+                  "--refine-sh ridge weight, relative to the CV ridge weight in parameter space" +
+                      dflt(S.sh_refine_lambda_scale, P.sh_refine_lambda_scale));
+  cmd->add_option("--encoding", o.encoding, "Lobe axis encoding: xy (a_z >= 0), xyz, band1 (default: band1)");
+  cmd->add_option("--lobe-ridge", o.lobe_ridge, "Ridge on the g of each per-frame lobe fit" + dflt(S.lobe_ridge, P.lobe_ridge));
+  cmd->add_option("--folds", o.folds, "Cross-validation folds for the ridge weight" + dflt(S.cv_folds, P.cv_folds));
   cmd->add_option("--threads", a->threads, "Threads (0: all cores)")->capture_default_str();
   cmd->callback([a] {
-    a->settings.encoding = zhskin::cli::parse_lobe_encoding(a->encoding);
-    a->settings.subsets = zhskin::parse_joint_subsets(a->joints);
-    if (!a->features.empty()) a->settings.features = zhskin::parse_feature_encoding(a->features);
-    else if (a->model == "linear") a->settings.features.reset();  // the bake's own
-    a->settings.ridge_per_vertex = a->ridge == "vertex";
-    a->settings.holdout = a->holdout;
-    a->settings.model = zhskin::parse_model_kind(a->model);
-    a->settings.storage = zhskin::parse_coefficient_storage(a->storage);
-    const bool code = a->settings.model == zhskin::ModelKind::pose_code;
-    a->settings.target = (a->targets.empty() ? code : a->targets == "sh") ? zhskin::ModelTarget::sh : zhskin::ModelTarget::lobes;
-    a->settings.code = a->code == "kernel" ? zhskin::PoseCode::Kind::kernel : zhskin::PoseCode::Kind::mlp;
-    a->settings.kernel.seed = a->settings.mlp.seed;
-    a->settings.mlp.hidden = zhskin::cli::parse_widths(a->hidden);
-    zhskin::cli::run_fit(a->bake, a->settings, a->threads, a->output, false);
+    if (!a->hidden.empty()) a->options.hidden = zhskin::cli::parse_widths(a->hidden);
+    zhskin::cli::run_fit(a->bake, zhskin::fit_settings_from(a->options), a->threads, a->output, false);
   });
 });
 

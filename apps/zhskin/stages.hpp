@@ -9,6 +9,8 @@
 #include "zhskin/offline/eval_lighting.hpp"
 #include "zhskin/offline/fit_settings.hpp"
 #include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/pipeline.hpp"
+#include "zhskin/runtime/io.hpp"
 #include "zhskin/runtime/lighting.hpp"
 #include "zhskin/runtime/lights.hpp"
 #include "zhskin/runtime/software_render.hpp"
@@ -38,10 +40,8 @@ BakeSummary run_bake(const std::string& input, const BakeSettings& settings, int
 
 struct FitSummary {
   double seconds = 0, model_mb = 0;
-  ErrorStats heldout_error, lobe_fit_error;
-  double variance_share = 0, variance_share_total = 0;
+  HeldOutFigures held_out;  // zhskin/offline/pipeline.hpp
 };
-ZhAxisEncoding parse_lobe_encoding(const std::string& name);
 std::vector<int> parse_widths(const std::string& text);  // --hidden 256,256
 // zhskin fit: fits and writes the model; prints and returns the held-out figures.
 FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, int threads, const std::string& output,
@@ -52,8 +52,8 @@ FitSummary run_fit(const std::string& bake_path, const FitSettings& settings, in
 void run_ambient(const std::string& bake_path, const std::string& png, std::vector<int> frames, int size, int front);
 
 // zhskin eval (cmd_eval.cpp): evaluates MODEL against BAKE (zhskin/offline/eval.hpp): refits the
-// comparison methods, ray-traces ground truth at up to shading_frames held-out frames with
-// `rays` rays per vertex and kernel; env "" = Blender's forest.exr; json / plots "" = none.
+// comparison methods, ray-traces ground truth at up to settings.shading_frames held-out frames
+// with settings.rays rays per vertex and kernel; env "" = Blender's forest.exr; json / plots "" = none.
 // Prints the error table unless quiet; returns it (Markdown) with the model size and time.
 struct EvalSummary {
   std::string table;
@@ -61,7 +61,7 @@ struct EvalSummary {
 };
 // modes: the shading modes' maps and lights (eval_lighting.hpp); no maps: not measured.
 EvalSummary run_eval(const std::string& model_path, const std::string& bake_path, const std::string& env_path,
-                     const std::string& json_path, const std::string& plots_dir, int rays, int shading_frames,
+                     const std::string& json_path, const std::string& plots_dir, const EvalSettings& settings,
                      int threads, bool quiet, const ShadingModesSettings& modes = {});
 
 // zhskin bench (cmd_bench.cpp): frames per second of the shading paths beside the machine's
@@ -73,6 +73,15 @@ struct BenchArgs {
   std::string paths = "cpu,gpu";   // which shading paths to measure
 };
 void run_bench(const BenchArgs& args);
+// A fingerprint of every field (the demo's bench stage key).
+inline std::uint64_t fingerprint(const BenchArgs& a) {
+  static_assert(sizeof(BenchArgs) == 168, "BenchArgs changed: fingerprint the new field");
+  BinaryWriter w;
+  w.put_string("BenchArgs 1");
+  for (const std::string* s : {&a.model, &a.json, &a.env, &a.baseline, &a.paths}) w.put_string(*s);
+  w.put(a.seconds);
+  return fnv1a64(w.bytes().data(), w.bytes().size());
+}
 
 // zhskin render (cmd_render.cpp): OpenGL (or software) pictures of a model's character with
 // its per-vertex shades; --compare puts unshadowed | zhskin | ray-traced truth side by side.
@@ -94,6 +103,18 @@ struct RenderArgs {
   std::uint64_t seed = 1;
 };
 void run_render(const RenderArgs& args);
+// A fingerprint of every field (the demo's picture stage keys).
+inline std::uint64_t fingerprint(const RenderArgs& a) {
+  static_assert(sizeof(RenderArgs) == 408, "RenderArgs changed: fingerprint the new field");
+  BinaryWriter w;
+  w.put_string("RenderArgs 1");
+  for (const std::string* s : {&a.baseline, &a.model, &a.animation, &a.env, &a.brdf, &a.camera, &a.up, &a.output,
+                               &a.path, &a.mode, &a.light_visibility})
+    w.put_string(*s);
+  w.put(a.time), w.put(a.frames), w.put(a.width), w.put(a.height), w.put(a.compare), w.put(a.no_shadows);
+  w.put(a.software), w.put(a.mode_lights), w.put(a.rays), w.put(a.exposure), w.put(a.fps), w.put(a.seed);
+  return fnv1a64(w.bytes().data(), w.bytes().size());
+}
 
 // --camera EYE_X,EYE_Y,EYE_Z,TGT_X,TGT_Y,TGT_Z[,FOV_Y_DEGREES] of render and shade; `up` is the
 // world up (another axis when the view looks along it). Throws Error naming the problem.

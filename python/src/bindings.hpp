@@ -16,10 +16,10 @@
 #include <string>
 #include <vector>
 
-#include <tbb/global_control.h>
 
 #include "zhskin/runtime/animation.hpp"
 #include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 // A Pose (std::vector<Transform>) is a Python class of its own, passed by reference, never
 // converted to a list (so shading a pose costs no conversion).
@@ -58,17 +58,6 @@ py::array adopt(std::vector<T>&& v, std::vector<py::ssize_t> shape) {
   py::capsule base(owned, [](void* p) { delete static_cast<std::vector<T>*>(p); });
   return py::array(py::dtype::of<T>(), std::move(shape), owned->data(), base);
 }
-
-// tbb::global_control for threads > 0 (0: every core), for the life of the object.
-class ThreadLimit {
- public:
-  explicit ThreadLimit(int threads) {
-    if (threads > 0) limit_.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
-  }
-
- private:
-  std::optional<tbb::global_control> limit_;
-};
 
 // Blender's forest.exr: the CLI's default environment (eval, shade, render).
 

@@ -3,7 +3,6 @@
 // drawn only with progress=True.
 #include <unistd.h>
 
-#include <atomic>
 #include <filesystem>
 
 #include "bindings.hpp"
@@ -14,6 +13,7 @@
 #include "zhskin/offline/fit.hpp"
 #include "zhskin/offline/fit_settings.hpp"
 #include "zhskin/offline/measures.hpp"
+#include "zhskin/offline/pipeline.hpp"
 #include "zhskin/offline/holdout.hpp"
 #include "zhskin/runtime/lighting.hpp"
 #include "zhskin/runtime/animation.hpp"
@@ -115,59 +115,10 @@ py::dict fit_settings_dict(const FitSettings& s) {
   return d;
 }
 
-struct FitOptions {
-  std::optional<std::string> targets, features, storage, holdout, code, joints;
-  std::optional<int> basis, steps, lobes, batch;
-  std::optional<std::vector<int>> hidden;
-  std::optional<bool> synthetic;
-  std::optional<std::uint64_t> seed;
-  std::optional<double> learning_rate;
-};
-
-void check_range(const char* what, long v, long lo, long hi) {
-  if (v < lo || v > hi)
-    throw Error(std::string("fit: ") + what + " = " + std::to_string(v) + " is outside [" + std::to_string(lo) + ", " +
-                std::to_string(hi) + "]");
-}
-
-// model="pose-code": shipped_fit_settings() (zhskin fit's defaults); "linear": paper_fit_settings(),
-// the paper's model; then the fields given. holdout None: the bake's own (as zhskin fit).
-FitSettings fit_settings(const std::string& model, const FitOptions& o) {
-  FitSettings s = parse_model_kind(model) == ModelKind::pose_code ? shipped_fit_settings() : paper_fit_settings();
-  s.holdout = o.holdout.value_or("");
-  if (o.targets) {
-    if (*o.targets != "sh" && *o.targets != "lobes") throw Error("fit: targets '" + *o.targets + "' (expected sh or lobes)");
-    s.target = *o.targets == "sh" ? ModelTarget::sh : ModelTarget::lobes;
-  }
-  if (o.features) s.features = parse_feature_encoding(*o.features);
-  if (o.storage) {
-    s.storage = parse_coefficient_storage(*o.storage);
-  }
-  if (o.code) {
-    if (*o.code != "mlp" && *o.code != "kernel") throw Error("fit: code '" + *o.code + "' (expected mlp or kernel)");
-    s.code = *o.code == "kernel" ? PoseCode::Kind::kernel : PoseCode::Kind::mlp;
-  }
-  if (o.joints) s.subsets = parse_joint_subsets(*o.joints);
-  if (o.lobes) check_range("lobes", *o.lobes, 1, 3), s.lobes = *o.lobes;
-  if (o.basis) check_range("basis", *o.basis, 1, 4096), s.basis = *o.basis;
-  if (o.steps) check_range("steps", *o.steps, 1, 10000000), s.mlp.steps = *o.steps;
-  if (o.batch) check_range("batch", *o.batch, 1, 1000000), s.mlp.batch = *o.batch;
-  if (o.hidden) {
-    if (o.hidden->empty()) throw Error("fit: hidden needs at least one layer width");
-    for (int w : *o.hidden) check_range("a hidden layer width", w, 1, 65536);
-    s.mlp.hidden = *o.hidden;
-  }
-  if (o.learning_rate) {
-    if (!(*o.learning_rate >= 1e-8 && *o.learning_rate <= 1)) throw Error("fit: learning_rate is outside [1e-8, 1]");
-    s.mlp.learning_rate = *o.learning_rate;
-  }
-  if (o.synthetic) s.synthetic_poses = *o.synthetic;
-  if (o.seed) s.mlp.seed = s.kernel.seed = *o.seed;
-  return s;
-}
-
-py::dict fit_report_dict(const FitReport& r) {
+py::dict fit_report_dict(const FitReport& r, const HeldOutFigures& h) {
   py::dict d;
+  d["heldout_error"] = h.error.mean;  // as zhskin fit prints them
+  d["variance_share"] = h.variance_share_total;
   d["trained_frames"] = array_of(r.trained);
   d["heldout_frames"] = array_of(r.holdout.heldout);
   d["lobe_seconds"] = r.lobe_seconds;
@@ -182,24 +133,19 @@ py::dict fit_report_dict(const FitReport& r) {
   return d;
 }
 
-// What zhskin fit does with its bake before fit_model: the clip frames alone without synthetic
-// poses, the bake's own hold-out by default, the perturbed poses of a perturb:S hold-out.
+// zhskin fit's steps (zhskin/offline/pipeline.hpp: fit_bake), on a bake in memory.
 Model run_fit(const Bake& bake, FitSettings s, int threads, bool progress) {
-  FitReport report;
+  FitResult fit;
   Model out;
   {
     py::gil_scoped_release nogil;
     ThreadLimit limit(threads);
     s.progress = progress;
-    if (s.holdout.empty()) s.holdout = bake.settings.holdout.empty() ? kDefaultHoldout : bake.settings.holdout;
-    std::optional<Bake> view;
-    if (!s.synthetic_poses) view = without_synthetic_poses(bake);
-    if (HoldoutSpec::parse(s.holdout).rule == HoldoutSpec::Rule::perturb)
-      view = with_holdout_poses(view ? *view : bake, s.holdout, progress);
-    out.model = fit_model(view ? *view : bake, s, &report);
+    fit = fit_bake(bake, s);
   }
-  warn(report.warning);
-  out.fit_report = fit_report_dict(report);
+  warn(fit.report.warning);
+  out.fit_report = fit_report_dict(fit.report, fit.held_out);
+  out.model = std::move(fit.model);
   return out;
 }
 
@@ -208,28 +154,22 @@ Model run_fit(const Bake& bake, FitSettings s, int threads, bool progress) {
 py::dict run_evaluate(const Model& model, const Bake& bake, const std::optional<FilePath>& env_path, int rays,
                       int frames, int threads, bool progress, const std::vector<FilePath>& modes, int mode_lights) {
   if (frames < 1) throw Error("evaluate: frames must be >= 1");
-  EvalReport rep;
-  std::string text;
+  EvalResult result;
   {
     py::gil_scoped_release nogil;
     ThreadLimit limit(threads);
     const EnvironmentMap env = load_environment(env_path ? env_path->path : std::string(kDefaultEnvironmentMap));  // fails first: cheap
-    const Bake view = evaluation_view(bake, model.model.holdout, progress);
     EvalSettings s;
     s.rays = rays;
     s.shading_frames = frames;
     s.progress = progress;
-    rep = evaluate(model.model, model.model_mb(), view, env, s);
-    text = eval_json(rep);
-    if (!modes.empty()) {  // as zhskin eval --modes: the shading modes sh, lights, hybrid per map
-      ShadingModesSettings ms;
-      for (const FilePath& f : modes) ms.maps.push_back(f.path);
-      ms.lights.lights = mode_lights;
-      ms.rays = rays, ms.shading_frames = frames, ms.progress = progress;
-      text = with_shading_modes(text, evaluate_shading_modes(model.model, view, ms));
-    }
+    ShadingModesSettings ms;  // as zhskin eval --modes: the shading modes sh, lights, hybrid per map
+    for (const FilePath& f : modes) ms.maps.push_back(f.path);
+    ms.lights.lights = mode_lights;
+    result = evaluate_model(model.model, model.model_mb(), bake, env, s, ms);  // zhskin/offline/pipeline.hpp
   }
-  py::dict d = py::module_::import("json").attr("loads")(text);
+  const EvalReport& rep = result.report;
+  py::dict d = py::module_::import("json").attr("loads")(result.json);
   // Beyond the CLI's JSON: the per-frame errors behind its means.
   py::dict per_frame;
   for (const MethodEval& me : rep.methods) per_frame[py::str(me.name)] = me.frame_visibility_error;
@@ -412,9 +352,12 @@ void bind_pipeline(py::module_& m) {
                   const std::optional<std::string>& code, std::optional<bool> synthetic,
                   const std::optional<std::string>& joints, std::optional<std::uint64_t> seed,
                   std::optional<int> batch, std::optional<double> learning_rate, int threads, bool progress) {
-    FitOptions o{targets, features, storage, holdout, code, joints, basis, steps, lobes, batch, hidden, synthetic, seed,
-                 learning_rate};
-    return run_fit(bake, fit_settings(model, o), threads, progress);
+    FitOptions o;
+    o.model = model;
+    o.targets = targets, o.features = features, o.storage = storage, o.holdout = holdout, o.code = code;
+    o.joints = joints, o.basis = basis, o.steps = steps, o.lobes = lobes, o.batch = batch, o.hidden = hidden;
+    o.synthetic = synthetic, o.seed = seed, o.learning_rate = learning_rate;
+    return run_fit(bake, fit_settings_from(o), threads, progress);
   }, py::arg("bake"), py::kw_only(), py::arg("model") = "pose-code", py::arg("targets") = py::none(),
         py::arg("basis") = py::none(), py::arg("steps") = py::none(), py::arg("hidden") = py::none(),
         py::arg("features") = py::none(), py::arg("storage") = py::none(), py::arg("holdout") = py::none(),

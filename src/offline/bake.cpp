@@ -2,7 +2,6 @@
 #include "zhskin/offline/bake.hpp"
 
 #include <tbb/blocked_range.h>
-#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
@@ -20,6 +19,7 @@
 #include "zhskin/offline/raycast.hpp"
 #include "zhskin/runtime/animation.hpp"
 #include "zhskin/runtime/skinning.hpp"
+#include "zhskin/runtime/threads.hpp"
 #include "zhskin/runtime/pose_features.hpp"
 
 namespace zhskin {
@@ -191,13 +191,6 @@ void bake_frame(Bake& bake, const Skinner& skinner, float offset, std::size_t f,
             f < bake.cos_frame_count() ? &bake.visibility_cos[f * nv * kShCoeffs] : nullptr);
 }
 
-// The threads this bake may use: the arena's, as limited by a tbb::global_control (--threads).
-std::size_t threads_available() {
-  const std::size_t arena = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
-  return std::max<std::size_t>(
-      1, std::min(arena, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
-}
-
 }  // namespace
 
 void bake_frames(Bake& bake, const std::vector<std::size_t>& todo, const std::function<bool(std::size_t)>& finished) {
@@ -207,7 +200,7 @@ void bake_frames(Bake& bake, const std::vector<std::size_t>& todo, const std::fu
   // Waves of `width` frames, one per thread, each frame's vertices spread over the threads
   // too (work stealing balances the wave's end); two sets of slots, so one wave bakes while
   // the calling thread reports the one before.
-  const std::size_t width = threads_available();
+  const std::size_t width = threads_available();  // zhskin/runtime/threads.hpp: as limited by --threads
   const std::size_t waves = (todo.size() + width - 1) / width;
   std::vector<FrameSlot> slots(2 * width);
   auto bake_wave = [&](std::size_t w) {

@@ -27,6 +27,20 @@ void write_bake_settings(BinaryWriter& w, const BakeSettings& s) {
   w.put_string(s.holdout);
 }
 
+std::uint64_t fingerprint(const BakeSettings& s) {
+  // A field added to BakeSettings or BakeAugment changes these sizes: put it in the fingerprint
+  // (and in tests/offline/fingerprint_test.cpp), then update them.
+  static_assert(sizeof(BakeSettings) == 136, "BakeSettings changed: fingerprint the new field");
+  static_assert(sizeof(BakeAugment) == 40, "BakeAugment changed: fingerprint the new field");
+  BinaryWriter w;
+  w.put_string("BakeSettings 1");
+  write_bake_settings(w, s);  // what the bake file stores, then the augmentation's numbers exactly
+  const BakeAugment& a = s.augment;
+  w.put(a.blend), w.put(a.mix), w.put(a.perturb), w.put(a.shuffle), w.put(a.box), w.put(a.mix_extend);
+  w.put(a.perturb_radians);
+  return fnv1a64(w.bytes().data(), w.bytes().size());
+}
+
 void save_bake(const std::string& path, const Bake& b) {
   BinaryWriter w;
   w.put_header(kBakeMagic, kBakeVersion);
@@ -45,11 +59,11 @@ void save_bake(const std::string& path, const Bake& b) {
     w.put(f.source[1]);
   }
   // Every baked pose: per frame, per joint translation (3), rotation (w x y z), scale (3).
-  if (b.poses.size() != b.frames.size()) fail("save_bake", "the bake has no stored pose for every frame");
+  if (b.poses.size() != b.frames.size()) fail(ErrorKind::bad_argument, "save_bake", "the bake has no stored pose for every frame");
   std::vector<double> poses;
   poses.reserve(b.frames.size() * b.character.joints.size() * 10);
   for (const Pose& p : b.poses) {
-    if (p.size() != b.character.joints.size()) fail("save_bake", "a stored pose has the wrong joint count");
+    if (p.size() != b.character.joints.size()) fail(ErrorKind::bad_argument, "save_bake", "a stored pose has the wrong joint count");
     for (const Transform& t : p) {
       const double v[10] = {t.translation.x(), t.translation.y(), t.translation.z(), t.rotation.w(), t.rotation.x(),
                             t.rotation.y(), t.rotation.z(), t.scale.x(), t.scale.y(), t.scale.z()};
@@ -60,7 +74,7 @@ void save_bake(const std::string& path, const Bake& b) {
   w.put_vector(b.features);
   w.put_vector(b.visibility);
   if (b.visibility_cos.size() != cos_frames(b) * b.vertex_count() * kShCoeffs)
-    fail("save_bake", "the cosine-weighted visibility does not cover exactly the frames before the first synthetic pose");
+    fail(ErrorKind::bad_argument, "save_bake", "the cosine-weighted visibility does not cover exactly the frames before the first synthetic pose");
   w.put_vector(b.visibility_cos);
   write_checksummed_file_atomic(path, w);
 }

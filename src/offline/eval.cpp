@@ -9,6 +9,7 @@
 #include <functional>
 
 #include "zhskin/runtime/error.hpp"
+#include "zhskin/runtime/io.hpp"
 #include "zhskin/offline/raycast.hpp"
 #include "zhskin/runtime/skinning.hpp"
 #include "zhskin/runtime/pose_features.hpp"
@@ -325,6 +326,14 @@ void shading_measures(const std::vector<Pred>& preds, const Bake& bake, const Ho
 }
 
 }  // namespace
+
+std::uint64_t fingerprint(const EvalSettings& s) {
+  static_assert(sizeof(EvalSettings) == 32, "EvalSettings changed: fingerprint the new field");
+  BinaryWriter w;
+  w.put_string("EvalSettings 1");
+  w.put(s.rays), w.put(s.shading_frames), w.put(s.tau), w.put(s.seed);  // not `progress`
+  return fnv1a64(w.bytes().data(), w.bytes().size());
+}
 
 Bake evaluation_view(const Bake& bake, const std::string& holdout, bool progress) {
   return with_holdout_poses(without_synthetic_poses(bake), holdout, progress);

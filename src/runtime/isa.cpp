@@ -101,9 +101,9 @@ Isa default_isa() {
   const char* env = std::getenv("ZHSKIN_ISA");
   if (env != nullptr && *env != '\0' && std::string_view(env) != "auto") {
     const std::optional<Isa> isa = parse_isa(env);
-    if (!isa) fail("ZHSKIN_ISA", std::string("unknown ISA '") + env + "' (expected auto, scalar, avx2, avx512 or amx)");
+    if (!isa) fail(ErrorKind::bad_argument, "ZHSKIN_ISA", std::string("unknown ISA '") + env + "' (expected auto, scalar, avx2, avx512 or amx)");
     if (!isa_supported(*isa))
-      fail("ZHSKIN_ISA", std::string(env) + (isa_compiled(*isa) ? ": this CPU cannot run it" : ": not compiled into this build"));
+      fail(ErrorKind::bad_argument, "ZHSKIN_ISA", std::string(env) + (isa_compiled(*isa) ? ": this CPU cannot run it" : ": not compiled into this build"));
     return *isa;
   }
   return available_isas().back();

@@ -25,41 +25,41 @@ void PoseModel::validate(const std::string& what) const {
   character.validate(what + ": character");
   const std::size_t nv = vertex_count(), nf = feature_count(), nu = input_count();
   if (target == ModelTarget::sh) {
-    if (params_per_vertex != kShCoeffs) fail(what, "an SH model has 16 parameters per vertex");
+    if (params_per_vertex != kShCoeffs) fail(ErrorKind::bad_argument, what, "an SH model has 16 parameters per vertex");
   } else {
-    if (target != ModelTarget::lobes) fail(what, "unknown model target");
-    if (lobes < 1 || lobes > kZhMaxLobes) fail(what, "lobe count " + std::to_string(lobes) + " is not 1..3");
-    if (params_per_vertex != zh_param_count(lobes, encoding)) fail(what, "parameter count disagrees with lobes");
+    if (target != ModelTarget::lobes) fail(ErrorKind::bad_argument, what, "unknown model target");
+    if (lobes < 1 || lobes > kZhMaxLobes) fail(ErrorKind::bad_argument, what, "lobe count " + std::to_string(lobes) + " is not 1..3");
+    if (params_per_vertex != zh_param_count(lobes, encoding)) fail(ErrorKind::bad_argument, what, "parameter count disagrees with lobes");
   }
   if (is_pose_code()) {
     code.validate(what);
-    if (std::size_t(code.inputs) + 1 != nf) fail(what, "the pose code's inputs disagree with the pose features");
+    if (std::size_t(code.inputs) + 1 != nf) fail(ErrorKind::bad_argument, what, "the pose code's inputs disagree with the pose features");
   }
   for (int j : feature_spec.joints)
-    if (j < 0 || std::size_t(j) >= character.joints.size()) fail(what, "feature joint out of range");
-  if (feature_offsets.size() != nv + 1 || feature_offsets[0] != 0) fail(what, "feature offsets have the wrong size");
+    if (j < 0 || std::size_t(j) >= character.joints.size()) fail(ErrorKind::bad_argument, what, "feature joint out of range");
+  if (feature_offsets.size() != nv + 1 || feature_offsets[0] != 0) fail(ErrorKind::bad_argument, what, "feature offsets have the wrong size");
   for (std::size_t p = 0; p < nv; ++p)
-    if (feature_offsets[p + 1] < feature_offsets[p]) fail(what, "feature offsets are not ascending");
-  if (feature_index.size() != feature_offsets[nv]) fail(what, "feature index count disagrees with offsets");
+    if (feature_offsets[p + 1] < feature_offsets[p]) fail(ErrorKind::bad_argument, what, "feature offsets are not ascending");
+  if (feature_index.size() != feature_offsets[nv]) fail(ErrorKind::bad_argument, what, "feature index count disagrees with offsets");
   for (auto j : feature_index)
-    if (j >= nu) fail(what, "input index out of range");
+    if (j >= nu) fail(ErrorKind::bad_argument, what, "input index out of range");
   if (coefficients.size() != std::size_t(feature_offsets[nv]) * params_per_vertex)
-    fail(what, "coefficient count disagrees with offsets");
+    fail(ErrorKind::bad_argument, what, "coefficient count disagrees with offsets");
   for (float c : coefficients)
-    if (!std::isfinite(c)) fail(what, "non-finite coefficient");
+    if (!std::isfinite(c)) fail(ErrorKind::bad_argument, what, "non-finite coefficient");
   if (storage == CoefficientStorage::i8) {
     if (coefficient_scales.size() != block_row_layout(*this, kI8Block).inputs.size())
-      fail(what, "i8 coefficient scales disagree with the vertex blocks' inputs");
+      fail(ErrorKind::bad_argument, what, "i8 coefficient scales disagree with the vertex blocks' inputs");
     for (float c : coefficient_scales)
-      if (!std::isfinite(c) || c < 0) fail(what, "i8 coefficient scale negative or not finite");
+      if (!std::isfinite(c) || c < 0) fail(ErrorKind::bad_argument, what, "i8 coefficient scale negative or not finite");
   } else if (!coefficient_scales.empty()) {
-    fail(what, "coefficient scales without i8 storage");
+    fail(ErrorKind::bad_argument, what, "coefficient scales without i8 storage");
   }
   if (feature_lo.size() != feature_hi.size() || (!feature_lo.empty() && feature_lo.size() != nf))
-    fail(what, "feature range has the wrong size");
+    fail(ErrorKind::bad_argument, what, "feature range has the wrong size");
   for (std::size_t j = 0; j < feature_lo.size(); ++j)
     if (!(feature_lo[j] <= feature_hi[j]) || !std::isfinite(feature_lo[j]) || !std::isfinite(feature_hi[j]))
-      fail(what, "feature range " + std::to_string(j) + " is empty or not finite");
+      fail(ErrorKind::bad_argument, what, "feature range " + std::to_string(j) + " is empty or not finite");
 }
 
 namespace {

@@ -153,30 +153,30 @@ std::vector<float> transposed(const std::vector<float>& m, std::size_t rows, std
 
 void PoseCode::validate(const std::string& what) const {
   if (empty()) return;
-  if (inputs < 0 || outputs < 0 || outputs > 4096) fail(what, "pose code sizes out of range");
+  if (inputs < 0 || outputs < 0 || outputs > 4096) fail(ErrorKind::bad_argument, what, "pose code sizes out of range");
   if (shift.size() != std::size_t(inputs) || scale.size() != std::size_t(inputs) ||
       out_scale.size() != std::size_t(outputs))
-    fail(what, "pose code standardisation has the wrong size");
-  if (!finite(shift) || !finite(scale) || !finite(out_scale)) fail(what, "pose code standardisation is not finite");
+    fail(ErrorKind::bad_argument, what, "pose code standardisation has the wrong size");
+  if (!finite(shift) || !finite(scale) || !finite(out_scale)) fail(ErrorKind::bad_argument, what, "pose code standardisation is not finite");
   if (kind == Kind::mlp) {
-    if (layers.empty()) fail(what, "pose code MLP has no layers");
+    if (layers.empty()) fail(ErrorKind::bad_argument, what, "pose code MLP has no layers");
     int width = inputs;
     for (const Layer& L : layers) {
-      if (L.in != width || L.out < 1 || L.out > 65536) fail(what, "pose code MLP layer sizes do not chain");
+      if (L.in != width || L.out < 1 || L.out > 65536) fail(ErrorKind::bad_argument, what, "pose code MLP layer sizes do not chain");
       if (L.weights.size() != std::size_t(L.in) * L.out || L.bias.size() != std::size_t(L.out))
-        fail(what, "pose code MLP layer has the wrong number of weights");
-      if (!finite(L.weights) || !finite(L.bias)) fail(what, "pose code MLP weights are not finite");
+        fail(ErrorKind::bad_argument, what, "pose code MLP layer has the wrong number of weights");
+      if (!finite(L.weights) || !finite(L.bias)) fail(ErrorKind::bad_argument, what, "pose code MLP weights are not finite");
       width = L.out;
     }
-    if (width != outputs) fail(what, "pose code MLP's last layer does not give K values");
+    if (width != outputs) fail(ErrorKind::bad_argument, what, "pose code MLP's last layer does not give K values");
   } else if (kind == Kind::kernel) {
     const std::size_t m = centre_count();
     if (m == 0 || centres.size() != m * inputs || alpha.size() != m * outputs)
-      fail(what, "pose code kernel centres and weights disagree");
+      fail(ErrorKind::bad_argument, what, "pose code kernel centres and weights disagree");
     if (!finite(centres) || !finite(alpha) || !(inv_two_width2 > 0) || !std::isfinite(inv_two_width2))
-      fail(what, "pose code kernel is not finite");
+      fail(ErrorKind::bad_argument, what, "pose code kernel is not finite");
   } else {
-    fail(what, "unknown pose code kind");
+    fail(ErrorKind::bad_argument, what, "unknown pose code kind");
   }
 }
 

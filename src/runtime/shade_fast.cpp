@@ -9,17 +9,16 @@
 #include <exception>
 
 #include <tbb/blocked_range.h>
-#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 #include <tbb/partitioner.h>
-#include <tbb/task_arena.h>
 
 #include "crowd_tiles.hpp"
 #include "shade_kernels.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/runtime/shade_fast.hpp"
 #include "zhskin/runtime/sh_axes.hpp"
+#include "zhskin/runtime/threads.hpp"
 #include "zhskin/runtime/animation.hpp"
 #include "zhskin/runtime/skinning.hpp"
 #include "zhskin/runtime/pose_features.hpp"
@@ -49,13 +48,7 @@ const Kernels& kernels(Isa isa) {
 }
 
 std::size_t block_range_count(std::size_t blocks, Threading threading) {
-  std::size_t T = 1;
-  if (threading == Threading::parallel) {
-    T = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
-    T = std::min<std::size_t>(T, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-    T = std::min<std::size_t>(T, blocks / 2);  // at least two blocks per range
-  }
-  return std::max<std::size_t>(T, 1);
+  return threading == Threading::parallel ? ranges_for(blocks, 2) : 1;  // at least two blocks per range
 }
 
 void for_block_ranges(std::size_t blocks, Threading threading,
@@ -305,13 +298,8 @@ void ShadeTables::shade_crowd(ShadeScratch& s, std::span<const Pose> poses, std:
   // The characters' features, pose code and bone matrices on the frame's threads (a pose-code
   // MLP is ~12 us per character: serial, a fifth of a 2-thread crowd frame), T equal ranges, each
   // with its own workspace; the first bad character's error is the one reported, as when serial.
-  std::size_t T = 1;
-  if (threading == Threading::parallel) {
-    T = std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
-    T = std::min<std::size_t>(T, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-    T = std::min<std::size_t>(T, K / 2);  // at least two characters per range
-    T = std::clamp<std::size_t>(T, 1, 64);
-  }
+  // At least two characters per range, at most 64 ranges.
+  const std::size_t T = threading == Threading::parallel ? std::min<std::size_t>(ranges_for(K, 2), 64) : 1;
   if (s.helpers.size() < T - 1) s.helpers.resize(T - 1);
   // A pose code runs in batches of characters (PoseCode::evaluate_batch: bit for bit shade()'s).
   const std::size_t X = model_->feature_count();

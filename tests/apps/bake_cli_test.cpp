@@ -107,7 +107,7 @@ TEST(BakeCli, FitAndBadInput) {
       {"fit " + dir + "/small.zhbake --holdout blocks:50 -o " + dir + "/o.zhmodel", "holds out no frame"},
       {"fit " + tube_file() + " -o " + dir + "/o.zhmodel", "not a zhskin bake file"},
       {"fit " + dir + "/small.zhbake --encoding polar -o " + dir + "/o.zhmodel", "unknown lobe encoding"},
-      {"fit " + dir + "/small.zhbake --refine-sh -1 -o " + dir + "/o.zhmodel", "--refine-sh: Value -1 not in range", 2},
+      {"fit " + dir + "/small.zhbake --refine-sh -1 -o " + dir + "/o.zhmodel", "fit: refine_sh (--refine-sh): -1 is outside [0, 100]", 1},
       {"fit " + dir + "/small.zhbake --features euler -o " + dir + "/o.zhmodel", "unknown pose feature encoding 'euler'"},
   };
   for (const Case& c : cases) {

@@ -103,6 +103,44 @@ def test_fit_equals_the_cli_fit(tube_model, work, cli):
     assert "pose-code" in repr(m)
 
 
+def expect_same_model_file(ours_path, theirs_path):
+    """The same bytes but for the fit's own wall time (a double) and the checksum after it."""
+    ours, theirs = ours_path.read_bytes(), theirs_path.read_bytes()
+    a, b = zhskin.load_model(ours_path), zhskin.load_model(theirs_path)
+    at = ours.find(struct.pack("<d", a.fit_seconds))
+    assert at > 0 and len(ours) == len(theirs), (len(ours), len(theirs))
+    assert theirs[at:at + 8] == struct.pack("<d", b.fit_seconds)
+    assert ours[:at] == theirs[:at] and ours[at + 8:-8] == theirs[at + 8:-8]
+    assert np.array_equal(a.coefficients, b.coefficients)
+
+
+# zhskin fit and zhskin.fit run the same steps (zhskin/offline/pipeline.hpp: fit_bake) from the
+# same settings (fit_settings_from): the linear model of other features than the bake's (once
+# re-encoded only by the CLI) and a perturb:S hold-out (its poses once added only by the CLI).
+@pytest.mark.parametrize("name, cli_args, kwargs", [
+    ("linear_geometric", ["--model", "linear", "--features", "geometric"], dict(model="linear", features="geometric")),
+    ("linear_perturb", ["--model", "linear", "--holdout", "perturb:0.3"], dict(model="linear", holdout="perturb:0.3")),
+    ("code_perturb", ["--holdout", "perturb:0.3", "--synthetic", "false", "--steps", 40, "--basis", 6, "--hidden", 12],
+     dict(holdout="perturb:0.3", synthetic=False, steps=40, basis=6, hidden=[12])),
+])
+def test_fit_agrees_with_the_cli_bit_for_bit(tube, tube_bake, work, cli, name, cli_args, kwargs):
+    bake, bake_file = tube_bake, work / "tube.zhbake"
+    if "perturb" in name:  # blocks:20's held-out frames are perturbed: a bake of 40 frames has some
+        bake_file = work / "perturb.zhbake"
+        if not bake_file.exists():
+            zhskin.bake(tube, frames=40, rays=32, augment="none").save(bake_file)
+        bake = zhskin.load_bake(bake_file)
+    zhskin.fit(bake, threads=1, **kwargs).save(work / ("py_" + name + ".zhmodel"))
+    status, out = run([cli, "fit", bake_file, "-o", work / ("cli_" + name + ".zhmodel"), "--threads", 1] + cli_args)
+    assert status == 0, out
+    expect_same_model_file(work / ("py_" + name + ".zhmodel"), work / ("cli_" + name + ".zhmodel"))
+    m = zhskin.load_model(work / ("cli_" + name + ".zhmodel"))
+    if "features" in kwargs:
+        assert m.feature_encoding == "geometric"
+    if "holdout" in kwargs:
+        assert m.holdout == "perturb:0.3"
+
+
 def test_model_mb_before_saving_is_the_file_size(tube_bake, work):
     m = zhskin.fit(tube_bake, model="linear", lobes=1, storage="f16")
     mb = m.model_mb  # measured by writing the file once

@@ -13,7 +13,10 @@
 #include "zhskin/runtime/brdf.hpp"
 #include "zhskin/runtime/error.hpp"
 #include "zhskin/runtime/io.hpp"
+#include "zhskin/runtime/isa.hpp"
 #include "zhskin/runtime/model.hpp"
+#include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/synthetic_model.hpp"
 
 using namespace zhskin;
 namespace fs = std::filesystem;
@@ -77,4 +80,25 @@ TEST(Error, FailChoosesTheKindFromThePath) {
   EXPECT_EQ(thrown_by([] { fail(ErrorKind::internal, "", "broken invariant"); }).kind(), ErrorKind::internal);
   EXPECT_STREQ(error_kind_name(ErrorKind::io), "I/O");
   EXPECT_STREQ(error_kind_name(ErrorKind::bad_input), "bad input");
+}
+
+// Errors whose "path" is no file (an environment variable, an object handed in by the caller)
+// are bad arguments (issue 35); the same checks on a file's contents stay bad input (BadModel.*).
+TEST(Error, AnUnknownIsaInTheEnvironmentIsABadArgument) {
+  ::setenv("ZHSKIN_ISA", "mmx", 1);
+  const Error e = thrown_by([] { (void)default_isa(); });
+  ::unsetenv("ZHSKIN_ISA");
+  EXPECT_EQ(e.kind(), ErrorKind::bad_argument);
+  EXPECT_EQ(std::string(e.what()).rfind("ZHSKIN_ISA: unknown ISA 'mmx'", 0), 0u) << e.what();
+}
+
+TEST(Error, AnInconsistentModelInMemoryIsABadArgument) {
+  TubeParams p;
+  p.segments = 4;
+  p.rings = 4;
+  PoseModel m = synthetic_model(make_bending_tube(p).character);
+  m.params_per_vertex += 1;  // no longer the coefficients' layout
+  const Error in_memory = thrown_by([&] { m.validate("model"); });
+  EXPECT_EQ(in_memory.kind(), ErrorKind::bad_argument) << in_memory.what();
+  EXPECT_EQ(std::string(in_memory.what()).rfind("model: ", 0), 0u) << in_memory.what();
 }

@@ -77,6 +77,9 @@ struct BakeSettings {
   std::string holdout = "none";
   int rays_for(const BakeFrame& f) const;  // rays, or augment_rays for a synthetic pose
 };
+// A fingerprint of every field of the settings (the bake's bytes follow from them and the
+// character): a change to any field changes it (tests/offline/fingerprint_test.cpp).
+std::uint64_t fingerprint(const BakeSettings& settings);
 
 // Where a baked pose comes from. heldout_perturb poses are made in memory for the
 // perturb:S hold-out (never written by zhskin bake).

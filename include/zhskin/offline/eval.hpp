@@ -102,6 +102,8 @@ struct EvalSettings {
   std::uint64_t seed = 7;
   bool progress = false;
 };
+// A fingerprint of every field that decides an evaluation (all but `progress`).
+std::uint64_t fingerprint(const EvalSettings& settings);
 
 struct MethodEval {
   std::string name;

@@ -88,4 +88,35 @@ FitSettings shipped_fit_settings();
 // baseline eval (paper_linear), bench and render --compare set beside the shipped model.
 FitSettings paper_fit_settings();
 
+// The defaults of a model kind: pose_code: shipped_fit_settings(); linear: paper_fit_settings().
+FitSettings fit_defaults(ModelKind kind);
+
+// What a front end was given for a fit (zhskin fit's options, Python's fit() keywords, the
+// demo's): every unset field keeps fit_defaults(model)'s value.
+struct FitOptions {
+  std::string model = "pose-code";                               // pose-code | linear
+  std::optional<std::string> targets;                            // sh | lobes (default: sh for pose-code)
+  std::optional<std::string> features;                           // a FeatureEncoding name
+  std::optional<std::string> storage;                            // i8 | f16 | f32
+  std::optional<std::string> holdout;                            // a HoldoutSpec; "" or unset: the bake's
+  std::optional<std::string> code;                               // mlp | kernel
+  std::optional<std::string> joints;                             // global | chain | select
+  std::optional<std::string> encoding;                           // lobe axes: xy | xyz | band1
+  std::optional<std::string> ridge;                              // vertex | group
+  std::optional<int> basis, steps, batch, lobes, centres, max_joints, folds, refine_sh;
+  std::optional<std::vector<int>> hidden;
+  std::optional<bool> synthetic, refine_basis, clamp;
+  std::optional<std::uint64_t> seed;                             // the basis's, the MLP's and the kernel's
+  std::optional<double> learning_rate, min_gain, refine_lambda, lobe_ridge;
+};
+// fit_defaults(options.model) with the given fields, each checked (Error, bad argument, naming
+// the option and its range).
+FitSettings fit_settings_from(const FitOptions& options);
+
+ZhAxisEncoding parse_lobe_encoding(const std::string& name);  // xy | xyz | band1
+
+// A fingerprint of every field that decides a fit's model (all but `progress`): equal settings
+// give equal fingerprints, and a change to any field changes it (tests/offline/fingerprint_test).
+std::uint64_t fingerprint(const FitSettings& settings);
+
 }  // namespace zhskin
