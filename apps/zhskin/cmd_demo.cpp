@@ -16,6 +16,7 @@
 
 #include "command.hpp"
 #include "demo_report.hpp"
+#include "peak_memory.hpp"
 #include "stages.hpp"
 #include "zhskin/offline/bake.hpp"
 #include "zhskin/runtime/error.hpp"
@@ -84,13 +85,17 @@ class Stages {
       return figures.empty() ? Json::object() : Json::parse(figures, nullptr, false);
     }
     const auto t0 = std::chrono::steady_clock::now();
+    zhskin::cli::reset_peak_resident();
     Json j = work();
     const double s = seconds_since(t0);
+    const double peak_gb = double(zhskin::cli::peak_resident_bytes()) / 1e9;
     j["stage_seconds"] = s;
+    j["stage_peak_gb"] = peak_gb;
+    std::printf("%s: %.1f s, peak resident %.2f GB\n", name.c_str(), s, peak_gb);
     const std::string text = key + "\n" + j.dump() + "\n";
     zhskin::write_file_atomic(output + ".key", std::vector<std::uint8_t>(text.begin(), text.end()));
     char b[64];
-    std::snprintf(b, sizeof b, "ran in %.1f s", s);
+    std::snprintf(b, sizeof b, "ran in %.1f s, peak %.2f GB", s, peak_gb);
     report_.stages.push_back({name, b});
     return j;
   }
@@ -337,10 +342,12 @@ void print_summary(const DemoOptions& o, const Stages& stages, const DemoReport&
     if (pictures) list += ", " + std::to_string(pictures) + " comparison pictures";
     std::printf("  reused stages:   %s (delete their outputs to redo them)\n", list.c_str());
   }
-  std::printf("  bake:            %d frames x %d rays in %.1f s (%.1f M rays/s)        paper: 1-10 hours\n",
-              bake.value("frames", 0), o.rays, report.bake_seconds, report.bake_mrays_per_second);
-  std::printf("  fit:             %.1f s                                          paper: < 5 minutes\n",
-              report.fit_seconds);
+  const Json& fit = f.fit;
+  std::printf("  bake:            %d frames x %d rays in %.1f s (%.1f M rays/s), peak resident %.2f GB   paper: 1-10 hours\n",
+              bake.value("frames", 0), o.rays, report.bake_seconds, report.bake_mrays_per_second,
+              bake.value("stage_peak_gb", 0.0));
+  std::printf("  fit:             %.1f s, peak resident %.2f GB                      paper: < 5 minutes\n",
+              report.fit_seconds, fit.value("stage_peak_gb", 0.0));
   std::printf("  model:           %.2f MB (%s; the paper's linear model %.2f MB)       paper: 4.6-11.2 MB\n",
               report.model_mb, eval.value("model_kind", std::string("?")).c_str(), paper_fit.value("model_mb", 0.0));
   const auto& ve = zhc["visibility_error"];

@@ -35,6 +35,9 @@ int main(int argc, char** argv) {
   // is removed (zhskin/runtime/output_file.hpp).
   std::signal(SIGXFSZ, SIG_IGN);
   std::signal(SIGPIPE, SIG_IGN);
+  // Each line as it is printed, also into a redirected log: a killed run still says how far it
+  // got (progress bars go to a terminal's standard error).
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   CLI::App app{"zhskin: real-time self-shadowing of skinned characters with 1D BRDFs"};
   app.require_subcommand(1);
   for (auto& setup : zhskin::cli::command_registry()) setup(app);

@@ -133,6 +133,9 @@ void bind_character(py::module_& m) {
       .def("sample_clip", [](const Character& c, const Clip& clip, double t) { return sample_clip(c, clip, t); },
            py::arg("clip"), py::arg("t"))
       .def("rest_pose", [](const Character& c) { return rest_pose(c); })
+      .def("subdivided", [](const Character& c, int levels) { return subdivide(c, levels); }, py::arg("levels"),
+           "The same surface with each triangle split in four per level, weights blended (the scale tests' "
+           "characters; the first vertices stay this character's)")
       .def("add_clip", [](Character& c, const std::string& spec) { return add_sub_clip(c, parse_sub_clip(spec)); },
            py::arg("spec"), "Appends the sub-clip NAME=CLIP:START-END (seconds, or ticks with t), as `--clip`")
       .def("save", [](const Character& c, const FilePath& path) {

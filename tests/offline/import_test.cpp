@@ -18,6 +18,7 @@
 #include "zhskin/runtime/animation.hpp"
 #include "zhskin/runtime/character.hpp"
 #include "zhskin/runtime/character_file.hpp"
+#include "zhskin/runtime/procedural.hpp"
 #include "zhskin/runtime/pose_features.hpp"
 #include "zhskin/runtime/skinning.hpp"
 #include "zhskin/offline/import.hpp"
@@ -230,6 +231,17 @@ TEST(Import, DefaultCharacterCountsAndClip) {
   EXPECT_GT(clip.key_count(), 0u);
   EXPECT_DOUBLE_EQ(clip.ticks_per_second, 4800.0);
   EXPECT_NO_THROW(c.validate());
+}
+
+TEST(Import, DefaultCharacterSubdividedHasTheSizesOfTheScaleIssue) {
+  // The characters of issue 34 (zhskin/runtime/procedural.hpp, subdivide): 10,578 and 41,652
+  // vertices, measured there by a split of its own.
+  const Character c = import_character(model(kDefault)).character;
+  const Character one = subdivide(c, 1), two = subdivide(one, 1);
+  EXPECT_EQ(one.vertex_count(), 10578u);
+  EXPECT_EQ(two.vertex_count(), 41652u);
+  EXPECT_EQ(two.triangle_count(), 16 * c.triangle_count());
+  EXPECT_NO_THROW(two.validate());
 }
 
 TEST(Import, WeldKeepsSplitPositionsAndNormals) {

@@ -66,4 +66,13 @@ struct CavityBox {
 };
 CavityBox make_cavity_box(double outer_half = 1.0, double inner_half = 0.5, int subdivisions = 2);
 
+// Characters of today's size from any character (src/runtime/subdivide.cpp): each level splits
+// every triangle in four at its edge midpoints. The surface is the same (a flat split) and so
+// are the shadows; only the vertex count grows (about 4x a level). Vertices 0..n-1 stay the
+// input's, in order, so errors can be compared at the input's own vertices; a midpoint gets the
+// mean position and normalised mean normal of its edge's ends, and their blended weights (0.5
+// each, merged per bone, at most 4 influences kept, renormalised). Joints, bones and clips are
+// unchanged. levels = 0 returns c.
+Character subdivide(const Character& c, int levels);
+
 }  // namespace zhskin
