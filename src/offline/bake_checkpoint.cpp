@@ -17,7 +17,9 @@ namespace zhskin {
 namespace {
 
 constexpr char kCheckpointMagic[9] = "ZHSKPART";
-constexpr std::uint32_t kCheckpointVersion = 1;
+// Version 2: a synthetic pose's record holds no cosine-weighted block (version 1 padded it
+// with zeros, which made the checkpoint twice the bake file).
+constexpr std::uint32_t kCheckpointVersion = 2;
 constexpr std::size_t kHeaderBytes = 8 + 4 + 8 * 4;
 
 void write_all(int fd, const std::uint8_t* p, std::size_t n, const std::string& path) {
@@ -57,8 +59,8 @@ BakeCheckpoint::~BakeCheckpoint() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-std::size_t BakeCheckpoint::record_bytes() const {
-  return 4 + feature_width_ * 8 + vertices_ * kShCoeffs * 4 * 2 + 8;
+std::size_t BakeCheckpoint::record_bytes(bool with_cos) const {
+  return 4 + feature_width_ * 8 + vertices_ * kShCoeffs * 4 * (with_cos ? 2 : 1) + 8;
 }
 
 void BakeCheckpoint::start() {
@@ -88,26 +90,31 @@ std::size_t BakeCheckpoint::resume(Bake& bake, std::vector<bool>& done) {
   const std::vector<std::uint8_t> bytes = read_file(path_);  // refuses what is not a regular file
   BinaryReader r(bytes, path_);
   const std::uint32_t version = r.expect_header(kCheckpointMagic, "zhskin bake checkpoint");
+  if (version < kCheckpointVersion)
+    fail(path_, "checkpoint version " + std::to_string(version) + " was made by an older zhskin; run without --resume "
+                "to start over");
   r.expect_version(version, kCheckpointVersion, kCheckpointVersion, "checkpoint");
   const auto fp = r.get<std::uint64_t>();
   const auto nf = r.get<std::uint64_t>(), nv = r.get<std::uint64_t>(), fw = r.get<std::uint64_t>();
   if (fp != fingerprint_ || nf != frames_ || nv != vertices_ || fw != feature_width_)
     fail(path_, "checkpoint was made with other settings or another character; refusing to resume "
                 "(run without --resume to start over)");
-  const std::size_t rb = record_bytes();
-  std::vector<float> unused_cos(nv * kShCoeffs);
   std::size_t good = kHeaderBytes, count = 0;
-  while (r.remaining() >= rb) {
+  while (r.remaining() >= 4) {
     const std::uint8_t* rec = bytes.data() + r.position();
-    const std::uint64_t sum = fnv1a64(rec, rb - 8);
-    const auto frame = r.get<std::uint32_t>();
+    std::uint32_t frame;
+    std::memcpy(&frame, rec, 4);
+    if (frame >= frames_) break;  // a damaged record: stop here
+    const bool with_cos = frame < bake.cos_frame_count();  // a synthetic pose has no cosine-weighted block
+    const std::size_t rb = record_bytes(with_cos);
+    if (r.remaining() < rb) break;  // torn
     std::uint64_t stored;
     std::memcpy(&stored, rec + rb - 8, 8);
-    if (stored != sum || frame >= frames_) break;  // torn or damaged record: stop here
+    if (stored != fnv1a64(rec, rb - 8)) break;  // torn or damaged
+    (void)r.get<std::uint32_t>();
     r.get_array(&bake.features[frame * fw], fw);
     r.get_array(&bake.visibility[frame * nv * kShCoeffs], nv * kShCoeffs);
-    if (frame < bake.cos_frame_count()) r.get_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
-    else r.get_array(unused_cos.data(), nv * kShCoeffs);  // a synthetic pose: no cosine-weighted visibility
+    if (with_cos) r.get_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
     (void)r.get<std::uint64_t>();
     if (!done[frame]) ++count;
     done[frame] = true;
@@ -127,7 +134,6 @@ void BakeCheckpoint::append(const Bake& bake, std::size_t frame) {
   w.put_array(&bake.features[frame * fw], fw);
   w.put_array(&bake.visibility[frame * nv * kShCoeffs], nv * kShCoeffs);
   if (frame < bake.cos_frame_count()) w.put_array(&bake.visibility_cos[frame * nv * kShCoeffs], nv * kShCoeffs);
-  else w.bytes().resize(w.bytes().size() + nv * kShCoeffs * sizeof(float), 0);  // fixed-size records
   w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
   write_all(fd_, w.bytes().data(), w.bytes().size(), path_);
   if (::fsync(fd_) != 0) fail(path_, std::string("cannot sync checkpoint: ") + std::strerror(errno));

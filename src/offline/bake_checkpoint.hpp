@@ -35,7 +35,7 @@ class BakeCheckpoint {
   void remove();                                     // after the bake file is in place
 
  private:
-  std::size_t record_bytes() const;
+  std::size_t record_bytes(bool with_cos) const;  // a frame's record: with its cosine-weighted block or not
   std::string path_;
   std::uint64_t fingerprint_;
   std::size_t frames_, vertices_, feature_width_;

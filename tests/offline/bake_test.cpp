@@ -16,6 +16,7 @@
 #include "zhskin/runtime/animation.hpp"
 #include "zhskin/runtime/skinning.hpp"
 #include "zhskin/runtime/procedural.hpp"
+#include "zhskin/runtime/threads.hpp"
 
 using namespace zhskin;
 
@@ -250,6 +251,33 @@ TEST(Bake, StopAndResumeIsBitIdentical) {
   BakeSettings other = settings(6, 256);
   other.augment_rays = 128;
   EXPECT_THROW(bake_visibility(tube.character, other, run), Error);
+}
+
+TEST(Bake, StopAndResumeWithSyntheticPosesIsBitIdenticalAndTheirRecordsHoldNoCosineBlock) {
+  const Tube tube = small_tube(true);
+  const std::string dir = zhskin::test::temp_dir();
+  const BakeResult full = bake_visibility(tube.character, augmented_settings());  // 4 clip frames + 3 poses
+  save_bake(dir + "/aug_full.zhbake", full.bake);
+  BakeRun run;
+  run.checkpoint = dir + "/aug.partial";
+  const ThreadLimit serial(1);  // one frame at a time: a stop after `stop_at` frames leaves exactly those
+  std::size_t stop_at = 0;
+  run.on_frame = [&](std::size_t done, std::size_t) { return done < stop_at; };
+  for (stop_at = 1; stop_at <= 6; stop_at += 5) {  // one clip frame, then every frame but one
+    run.resume = stop_at > 1;
+    EXPECT_FALSE(bake_visibility(tube.character, augmented_settings(), run).complete);
+  }
+  // The records: features (8 bytes each), the visibility and, for a clip frame only, the
+  // cosine-weighted block (16 floats per vertex each), a frame index and a checksum.
+  const std::size_t nv = full.bake.vertex_count(), fw = full.bake.feature_spec.size();
+  const std::size_t clip = 4 + fw * 8 + 2 * nv * 64 + 8, pose = 4 + fw * 8 + nv * 64 + 8;
+  EXPECT_EQ(file_bytes(run.checkpoint).size(), 8 + 4 + 8 * 4 + 4 * clip + 2 * pose);
+  run.on_frame = nullptr;
+  run.resume = true;
+  const BakeResult resumed = bake_visibility(tube.character, augmented_settings(), run);
+  EXPECT_EQ(resumed.resumed_frames, 6u);
+  save_bake(dir + "/aug_resumed.zhbake", resumed.bake);
+  EXPECT_EQ(file_bytes(dir + "/aug_full.zhbake"), file_bytes(dir + "/aug_resumed.zhbake"));
 }
 
 TEST(Bake, BadSettingsAndFiles) {
