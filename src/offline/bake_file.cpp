@@ -72,21 +72,22 @@ void save_bake(const std::string& path, const Bake& b) {
   }
   w.put_vector(poses);
   w.put_vector(b.features);
-  w.put_vector(b.visibility);
   if (b.visibility_cos.size() != cos_frames(b) * b.vertex_count() * kShCoeffs)
     fail(ErrorKind::bad_argument, "save_bake", "the cosine-weighted visibility does not cover exactly the frames before the first synthetic pose");
-  w.put_vector(b.visibility_cos);
-  write_checksummed_file_atomic(path, w);
+  // The two visibility arrays (all but a few MB of the file) straight from the bake: no copy of
+  // them in memory (a 40,000-vertex bake's are gigabytes).
+  ChecksummedOutput out(path);
+  out.write(w);
+  out.write_vector(b.visibility);
+  out.write_vector(b.visibility_cos);
+  out.commit();
 }
 
-Bake load_bake(const std::string& path) {
-  const std::vector<std::uint8_t> bytes =
-      read_checksummed_file(path, kBakeMagic, "zhskin bake file", 1, kBakeVersion);
-  BinaryReader body = open_checksummed_body(bytes, path);
-  std::uint32_t version = 0;
-  std::memcpy(&version, bytes.data() + 8, 4);
+namespace {
 
-  Bake b;
+// Everything of a bake file up to its visibility arrays, parsed from the reader over the file's
+// head; returns the position where the visibility arrays start.
+std::size_t read_bake_head(BinaryReader& body, std::uint32_t version, Bake& b) {
   BakeSettings& s = b.settings;
   s.frames = body.get<std::int32_t>();
   s.rays = body.get<std::int32_t>();
@@ -174,22 +175,49 @@ Bake load_bake(const std::string& path) {
     for (std::size_t f = 0; f < nf; ++f)
       b.poses.push_back(sample_clip(b.character, b.character.clip(b.animation_of(f)), b.frames[f].time));
   }
-  const std::size_t nv = b.character.vertex_count(), fw = b.feature_spec.size();
+  const std::size_t fw = b.feature_spec.size();
   b.features = body.get_vector<double>(nf * fw);
-  b.visibility = body.get_vector<float>(nf * nv * kShCoeffs);
-  // Version 3: the cosine-weighted visibility of the frames before the first synthetic pose.
-  const std::size_t nc = version >= 3 ? cos_frames(b) : nf;
-  b.visibility_cos = body.get_vector<float>(nc * nv * kShCoeffs);
-  if (b.features.size() != nf * fw || b.visibility.size() != nf * nv * kShCoeffs ||
-      b.visibility_cos.size() != nc * nv * kShCoeffs)
-    body.corrupt("array sizes disagree with frames x vertices");
-  if (body.remaining() != 0) body.corrupt("trailing bytes");
+  if (b.features.size() != nf * fw) body.corrupt("array sizes disagree with frames x vertices");
   for (double v : b.features)
     if (!std::isfinite(v)) body.corrupt("non-finite pose feature");
+  return body.position();
+}
+
+}  // namespace
+
+Bake load_bake(const std::string& path) {
+  // The head (settings, character, frames, poses, features: megabytes) is parsed in memory, the
+  // visibility arrays read straight into the bake, so that loading holds one copy of them.
+  ChecksummedInput in(path, kBakeMagic, "zhskin bake file", 1, kBakeVersion);
+  Bake b;
+  try {
+    std::size_t at = 0;
+    for (std::size_t n = std::size_t(64) << 20;; n *= 4) {  // a head larger than 64 MB: read more
+      BinaryReader body = in.head(n);
+      try {
+        b = Bake{};
+        at = read_bake_head(body, in.version(), b);
+        break;
+      } catch (const Error&) {
+        if (n >= in.body_bytes()) throw;  // the whole file was there: the error is the file's
+      }
+    }
+    in.continue_at(at);
+    const std::size_t nf = b.frame_count(), nv = b.character.vertex_count();
+    b.visibility = in.get_vector<float>(nf * nv * kShCoeffs);
+    // Version 3: the cosine-weighted visibility of the frames before the first synthetic pose.
+    b.visibility_cos = in.get_vector<float>((in.version() >= 3 ? cos_frames(b) : nf) * nv * kShCoeffs);
+    in.finish();
+  } catch (const Error&) {
+    // A damaged file is reported as such, whatever its parse met first (as when the checksum
+    // was checked before parsing).
+    if (!in.checksum_matches()) fail(path, "corrupt file: checksum mismatch (the file is truncated or damaged)");
+    throw;
+  }
   for (float v : b.visibility)
-    if (!std::isfinite(v)) body.corrupt("non-finite visibility coefficient");
+    if (!std::isfinite(v)) fail(path, "corrupt file: non-finite visibility coefficient");
   for (float v : b.visibility_cos)
-    if (!std::isfinite(v)) body.corrupt("non-finite visibility coefficient");
+    if (!std::isfinite(v)) fail(path, "corrupt file: non-finite visibility coefficient");
   return b;
 }
 

@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
@@ -164,6 +165,92 @@ BinaryReader open_checksummed_body(const std::vector<std::uint8_t>& bytes, const
   (void)body.get<std::uint64_t>();  // magic, checked by read_checksummed_file
   (void)body.get<std::uint32_t>();  // version
   return body;
+}
+
+void ChecksummedOutput::write(const void* data, std::size_t n) {
+  hash_ = fnv1a64(data, n, hash_);
+  out_.write(data, n);
+}
+
+void ChecksummedOutput::commit() {
+  out_.write(&hash_, 8);
+  out_.commit();
+}
+
+namespace {
+
+// n bytes at offset, all of them (a file that shrank meanwhile reads short: false).
+bool read_at(int fd, void* out, std::size_t n, std::uint64_t offset) {
+  auto* p = static_cast<std::uint8_t*>(out);
+  while (n > 0) {
+    const ssize_t k = ::pread(fd, p, std::min<std::size_t>(n, std::size_t(1) << 30), off_t(offset));
+    if (k < 0 && errno == EINTR) continue;
+    if (k <= 0) return false;
+    p += k, n -= std::size_t(k), offset += std::uint64_t(k);
+  }
+  return true;
+}
+
+}  // namespace
+
+ChecksummedInput::ChecksummedInput(const std::string& path, const char (&magic)[9], const char* what,
+                                   std::uint32_t min_version, std::uint32_t max_version)
+    : file_(path), path_(path) {
+  const std::uint64_t size = file_.size();
+  std::uint8_t header[12] = {};
+  const std::size_t got = size >= 12 && read_at(file_.fd(), header, 12, 0) ? 12 : 0;
+  BinaryReader r(header, got, path);
+  version_ = r.expect_header(magic, what);
+  r.expect_version(version_, min_version, max_version, what);
+  if (size < 20) r.truncated();
+  body_ = size - 8;
+}
+
+BinaryReader ChecksummedInput::head(std::size_t n) {
+  n = std::size_t(std::min<std::uint64_t>(n, body_));
+  head_.resize(n);
+  if (!read_at(file_.fd(), head_.data(), n, 0)) fail(ErrorKind::io, path_, "read failed (the file changed while read)");
+  hash_ = fnv1a64(head_.data(), n);
+  hashed_ = pos_ = n;
+  BinaryReader r(head_.data(), n, path_);
+  (void)r.get<std::uint64_t>();  // magic and version, checked at construction
+  (void)r.get<std::uint32_t>();
+  return r;
+}
+
+void ChecksummedInput::continue_at(std::size_t at) { pos_ = std::min<std::uint64_t>(at, head_.size()); }
+
+void ChecksummedInput::read(void* out, std::size_t n) {
+  if (n > body_ - pos_) fail(path_, "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(body_) + ")");
+  auto* p = static_cast<std::uint8_t*>(out);
+  if (pos_ < head_.size()) {  // what the head holds already (hashed with it)
+    const std::size_t k = std::min<std::size_t>(n, head_.size() - pos_);
+    std::memcpy(p, head_.data() + pos_, k);
+    p += k, n -= k, pos_ += k;
+  }
+  if (n == 0) return;
+  if (!read_at(file_.fd(), p, n, pos_)) fail(ErrorKind::io, path_, "read failed (the file changed while read)");
+  hash_ = fnv1a64(p, n, hash_);  // the file is read in order past the head: pos_ == hashed_ here
+  pos_ += n, hashed_ += n;
+}
+
+void ChecksummedInput::finish() {
+  if (pos_ != body_) fail(path_, "corrupt file: trailing bytes");
+  std::uint64_t stored = 0;
+  if (!read_at(file_.fd(), &stored, 8, body_)) fail(ErrorKind::io, path_, "read failed (the file changed while read)");
+  if (hashed_ != body_ || stored != hash_) fail(path_, "corrupt file: checksum mismatch (the file is truncated or damaged)");
+}
+
+bool ChecksummedInput::checksum_matches() {
+  std::vector<std::uint8_t> chunk(std::size_t(8) << 20);
+  std::uint64_t h = 1469598103934665603ull, at = 0, stored = 0;
+  while (at < body_) {
+    const std::size_t k = std::size_t(std::min<std::uint64_t>(chunk.size(), body_ - at));
+    if (!read_at(file_.fd(), chunk.data(), k, at)) return false;
+    h = fnv1a64(chunk.data(), k, h);
+    at += k;
+  }
+  return read_at(file_.fd(), &stored, 8, body_) && stored == h;
 }
 
 std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t h) {

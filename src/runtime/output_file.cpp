@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <algorithm>
 #include <climits>
 #include <cstdlib>
 #include <cstring>
@@ -93,74 +94,6 @@ int create_temporary(const std::string& path, const std::string& target, std::st
     refuse(path, "cannot write in directory " + directory_of(target) + ": " + errno_text(errno));
   }
   refuse(path, "cannot create a temporary file in " + directory_of(target) + " (32 names taken)");
-}
-
-// Writes all bytes to fd; returns 0 or the errno of the failure.
-int write_all(int fd, const std::vector<std::uint8_t>& bytes) {
-  std::size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      if (errno == EAGAIN) {  // a non-blocking descriptor (an inherited standard output)
-        pollfd p{fd, POLLOUT, 0};
-        (void)::poll(&p, 1, -1);
-        continue;
-      }
-      return errno;
-    }
-    done += static_cast<std::size_t>(w);
-  }
-  return 0;
-}
-
-void write_through(const OutputTarget& out, const std::vector<std::uint8_t>& bytes) {
-  int fd;
-  if (out.descriptor >= 0) fd = ::fcntl(out.descriptor, F_DUPFD_CLOEXEC, 0);
-  else
-    do fd = ::open(out.target.c_str(), O_WRONLY | O_NOCTTY | O_CLOEXEC);  // no O_CREAT: it exists
-    while (fd < 0 && errno == EINTR);
-  if (fd < 0) refuse(out.path, "cannot write: " + errno_text(errno));
-  struct stat st;
-  if (::fstat(fd, &st) == 0 && (S_ISDIR(st.st_mode) || S_ISBLK(st.st_mode))) {  // swapped since resolved
-    ::close(fd);
-    refuse_type(out.path, st.st_mode, "");
-  }
-  int e = write_all(fd, bytes);
-  if (::close(fd) != 0 && e == 0 && errno != EINTR) e = errno;
-  if (e != 0) refuse(out.path, "write failed: " + errno_text(e));
-}
-
-void write_replacing(const OutputTarget& out, const std::vector<std::uint8_t>& bytes) {
-  struct stat before;
-  const bool existed = ::lstat(out.target.c_str(), &before) == 0 && S_ISREG(before.st_mode);
-  std::string tmp;
-  const int fd = create_temporary(out.path, out.target, tmp);
-  auto give_up = [&](const std::string& problem) {
-    ::unlink(tmp.c_str());
-    refuse(out.path, problem);
-  };
-  if (existed) (void)::fchmod(fd, before.st_mode & 0777);  // keep the replaced file's permissions
-  int e = write_all(fd, bytes);
-  if (e == 0 && ::fsync(fd) != 0 && errno != EINVAL) e = errno;
-  if (::close(fd) != 0 && e == 0 && errno != EINTR) e = errno;
-  if (e != 0) give_up("write failed: " + errno_text(e));
-  // The target may have changed since it was resolved: never rename over what is not a file.
-  struct stat now;
-  if (::lstat(out.target.c_str(), &now) == 0 && !S_ISREG(now.st_mode)) {
-    ::unlink(tmp.c_str());
-    if (S_ISLNK(now.st_mode)) refuse(out.path, "cannot write: " + out.target + " became a symbolic link");
-    refuse_type(out.path, now.st_mode, "");
-    refuse(out.path, "cannot write: " + out.target + " is no longer a regular file");
-  }
-  if (::rename(tmp.c_str(), out.target.c_str()) != 0)
-    give_up("cannot rename temporary file into place: " + errno_text(errno));
-  // The rename itself survives a power cut only once the directory is synced.
-  const int dfd = ::open(directory_of(out.target).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    (void)::fsync(dfd);  // best effort: some file systems refuse fsync on directories
-    ::close(dfd);
-  }
 }
 
 }  // namespace
@@ -266,10 +199,103 @@ void commit_temporary(const std::string& tmp, const std::string& target) {
   write_file_atomic(target, bytes);
 }
 
+OutputFileWriter::OutputFileWriter(const std::string& path) : out_(resolve_output_file(path)) {
+  if (out_.kind == OutputTarget::Kind::replace) {
+    struct stat before;
+    if (::lstat(out_.target.c_str(), &before) == 0 && S_ISREG(before.st_mode)) mode_ = before.st_mode & 0777;
+    fd_ = create_temporary(out_.path, out_.target, tmp_);
+    if (mode_ >= 0) (void)::fchmod(fd_, mode_t(mode_));  // keep the replaced file's permissions
+    return;
+  }
+  if (out_.descriptor >= 0) fd_ = ::fcntl(out_.descriptor, F_DUPFD_CLOEXEC, 0);
+  else
+    do fd_ = ::open(out_.target.c_str(), O_WRONLY | O_NOCTTY | O_CLOEXEC);  // no O_CREAT: it exists
+    while (fd_ < 0 && errno == EINTR);
+  if (fd_ < 0) refuse(out_.path, "cannot write: " + errno_text(errno));
+  struct stat st;
+  if (::fstat(fd_, &st) == 0 && (S_ISDIR(st.st_mode) || S_ISBLK(st.st_mode))) {  // swapped since resolved
+    ::close(fd_);
+    fd_ = -1;
+    refuse_type(out_.path, st.st_mode, "");
+  }
+}
+
+OutputFileWriter::~OutputFileWriter() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!tmp_.empty()) ::unlink(tmp_.c_str());  // not committed
+}
+
+void OutputFileWriter::fail_write(int e) {
+  ::close(fd_);
+  fd_ = -1;
+  if (!tmp_.empty()) ::unlink(tmp_.c_str()), tmp_.clear();
+  refuse(out_.path, "write failed: " + errno_text(e));
+}
+
+void OutputFileWriter::write(const void* data, std::size_t n) {
+  if (fd_ < 0) refuse(out_.path, "write after the file was committed");
+  const auto* p = static_cast<const std::uint8_t*>(data);
+  std::size_t done = 0;
+  while (done < n) {
+    const ssize_t w = ::write(fd_, p + done, std::min<std::size_t>(n - done, std::size_t(1) << 30));
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      if (errno == EAGAIN) {  // a non-blocking descriptor (an inherited standard output)
+        pollfd pf{fd_, POLLOUT, 0};
+        (void)::poll(&pf, 1, -1);
+        continue;
+      }
+      fail_write(errno);
+    }
+    done += static_cast<std::size_t>(w);
+  }
+  written_ += n;
+}
+
+void OutputFileWriter::commit() {
+  if (fd_ < 0) refuse(out_.path, "committed twice");
+  if (tmp_.empty()) {  // written through
+    const int fd = fd_;
+    fd_ = -1;
+    if (::close(fd) != 0 && errno != EINTR) refuse(out_.path, "write failed: " + errno_text(errno));
+    return;
+  }
+  int e = 0;
+  if (::fsync(fd_) != 0 && errno != EINVAL) e = errno;
+  if (e != 0) fail_write(e);
+  const int fd = fd_;
+  fd_ = -1;
+  if (::close(fd) != 0 && errno != EINTR) {
+    e = errno;
+    ::unlink(tmp_.c_str()), tmp_.clear();
+    refuse(out_.path, "write failed: " + errno_text(e));
+  }
+  auto give_up = [&](const std::string& problem) {
+    ::unlink(tmp_.c_str()), tmp_.clear();
+    refuse(out_.path, problem);
+  };
+  // The target may have changed since it was resolved: never rename over what is not a file.
+  struct stat now;
+  if (::lstat(out_.target.c_str(), &now) == 0 && !S_ISREG(now.st_mode)) {
+    ::unlink(tmp_.c_str()), tmp_.clear();
+    if (S_ISLNK(now.st_mode)) refuse(out_.path, "cannot write: " + out_.target + " became a symbolic link");
+    refuse_type(out_.path, now.st_mode, "");
+    refuse(out_.path, "cannot write: " + out_.target + " is no longer a regular file");
+  }
+  if (::rename(tmp_.c_str(), out_.target.c_str()) != 0) give_up("cannot rename temporary file into place: " + errno_text(errno));
+  tmp_.clear();
+  // The rename itself survives a power cut only once the directory is synced.
+  const int dfd = ::open(directory_of(out_.target).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);  // best effort: some file systems refuse fsync on directories
+    ::close(dfd);
+  }
+}
+
 void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes) {
-  const OutputTarget out = resolve_output_file(path);
-  if (out.kind == OutputTarget::Kind::write_through) write_through(out, bytes);
-  else write_replacing(out, bytes);
+  OutputFileWriter out(path);
+  out.write(bytes.data(), bytes.size());
+  out.commit();
 }
 
 bool writes_through(const std::string& path) {

@@ -99,3 +99,15 @@ def test_a_bad_file_raises_zhskin_error_naming_it(work):
                  zhskin.load_environment, zhskin.project_environment):
         with pytest.raises(zhskin.Error, match="corrupt.zhchar"):
             load(str(corrupt))
+
+
+def test_subdivided_keeps_the_surface_and_the_first_vertices(default_character, work):
+    c = default_character
+    s = c.subdivided(1)
+    assert s.vertex_count == 10578 and c.vertex_count == 2730  # the scale issue's sizes (issue 34)
+    assert np.array_equal(s.rest_positions[:c.vertex_count], c.rest_positions)
+    assert s.triangles.shape[0] == 4 * c.triangles.shape[0]
+    s.save(work / "subdivided.zhchar")
+    assert zhskin.load_character(work / "subdivided.zhchar").vertex_count == 10578
+    with pytest.raises(zhskin.Error, match="levels"):
+        c.subdivided(-1)

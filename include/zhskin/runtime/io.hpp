@@ -170,6 +170,71 @@ std::vector<std::uint8_t> read_checksummed_file(const std::string& path, const c
                                                 std::uint32_t min_version, std::uint32_t max_version);
 BinaryReader open_checksummed_body(const std::vector<std::uint8_t>& bytes, const std::string& path);
 
+// Large checksummed files (a bake of today's characters) without a second copy in memory:
+// ChecksummedOutput writes the head (a BinaryWriter's bytes, magic and version first) and then
+// arrays straight from their vectors, hashing as it goes, and commits with the FNV-1a trailer;
+// ChecksummedInput reads the head into memory to parse with a BinaryReader and then arrays
+// straight into their vectors, in file order, and finish() checks the trailer. The bytes are
+// those of write_checksummed_file_atomic / read_checksummed_file.
+class ChecksummedOutput {
+ public:
+  explicit ChecksummedOutput(const std::string& path) : out_(path) {}
+  void write(const void* data, std::size_t n);
+  void write(const BinaryWriter& w) { write(w.bytes().data(), w.bytes().size()); }
+  template <class T>
+  void write_vector(const std::vector<T>& v) {  // u64 count, then the elements (BinaryWriter::put_vector)
+    static_assert(std::is_trivially_copyable_v<T>);
+    const std::uint64_t n = v.size();
+    write(&n, 8);
+    write(v.data(), v.size() * sizeof(T));
+  }
+  void commit();
+
+ private:
+  OutputFileWriter out_;
+  std::uint64_t hash_ = 1469598103934665603ull;
+};
+
+class ChecksummedInput {
+ public:
+  // Opens path and checks its magic, its version and that it can hold a checksum.
+  ChecksummedInput(const std::string& path, const char (&magic)[9], const char* what, std::uint32_t min_version,
+                   std::uint32_t max_version);
+  std::uint32_t version() const { return version_; }
+  std::uint64_t body_bytes() const { return body_; }  // the file less its 8-byte trailer
+  // A reader over the file's first min(n, body_bytes()) bytes, past the magic and version.
+  BinaryReader head(std::size_t n);
+  // The arrays after the head: reading continues at byte `at` (a head reader's position).
+  void continue_at(std::size_t at);
+  template <class T>
+  std::vector<T> get_vector(std::uint64_t expected) {  // a u64 count that must be `expected`, then the elements
+    static_assert(std::is_trivially_copyable_v<T>);
+    std::uint64_t n = 0;
+    read(&n, 8);
+    if (n > expected)  // BinaryReader::get_vector's words
+      fail(path_, "corrupt file: array of " + std::to_string(n) + " elements exceeds limit " + std::to_string(expected));
+    if (n < expected) fail(path_, "corrupt file: array sizes disagree with frames x vertices");
+    if (n > (body_ - pos_) / sizeof(T)) fail(path_, "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(body_) + ")");
+    std::vector<T> v(n);
+    read(v.data(), n * sizeof(T));
+    return v;
+  }
+  // Every byte read, and it matches the trailer; else the Error a damaged file gets.
+  void finish();
+  // Whether the whole file's FNV-1a matches its trailer (read again, in pieces): for telling a
+  // damaged file from a bad one when parsing failed.
+  bool checksum_matches();
+
+ private:
+  void read(void* out, std::size_t n);
+  InputFile file_;
+  std::string path_;
+  std::uint32_t version_ = 0;
+  std::uint64_t body_ = 0, pos_ = 0, hashed_ = 0;  // pos_: next byte; hashed_: bytes [0, hashed_) are in hash_
+  std::uint64_t hash_ = 1469598103934665603ull;
+  std::vector<std::uint8_t> head_;
+};
+
 // 64-bit FNV-1a, used for settings fingerprints and cache keys.
 std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t seed = 1469598103934665603ull);
 

@@ -38,6 +38,28 @@ void check_output_file(const std::string& path);
 // link) or not writable (probed with an exclusive temporary).
 void prepare_output_directory(const std::string& path);
 
+// The same, written in pieces (a bake's arrays straight from where they are): the output is
+// resolved and its temporary created (or the device opened) at construction; commit() makes it
+// the file; destroyed without commit, the temporary is removed and nothing is replaced.
+class OutputFileWriter {
+ public:
+  explicit OutputFileWriter(const std::string& path);  // throws Error naming path
+  ~OutputFileWriter();
+  OutputFileWriter(const OutputFileWriter&) = delete;
+  OutputFileWriter& operator=(const OutputFileWriter&) = delete;
+  void write(const void* data, std::size_t n);  // throws Error (the temporary removed) on failure
+  void commit();
+  std::uint64_t written() const { return written_; }
+
+ private:
+  [[noreturn]] void fail_write(int e);
+  OutputTarget out_;
+  std::string tmp_;  // the temporary while not committed ("" when written through)
+  int fd_ = -1;
+  int mode_ = -1;    // the replaced file's permission bits
+  std::uint64_t written_ = 0;
+};
+
 // Writes bytes to path as described above. Throws Error naming path on any failure, a full
 // disk (ENOSPC, EFBIG) and a closed reader (EPIPE) included; no partial file is left behind.
 void write_file_atomic(const std::string& path, const std::vector<std::uint8_t>& bytes);
