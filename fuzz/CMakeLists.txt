@@ -9,7 +9,7 @@ endif()
 set(ZHSKIN_FUZZ_READER_SOURCES
   src/runtime/animation.cpp src/runtime/brdf.cpp src/runtime/brdf_kernel.cpp src/runtime/brdf_phong.cpp
   src/runtime/brdf_table_io.cpp src/runtime/character.cpp src/runtime/pose_features.cpp
-  src/runtime/character_io.cpp src/runtime/image.cpp src/runtime/io.cpp src/runtime/lighting.cpp
+  src/runtime/character_io.cpp src/runtime/image.cpp src/runtime/io.cpp src/runtime/output_file.cpp src/runtime/lighting.cpp
   src/runtime/model.cpp src/runtime/pose_code.cpp src/runtime/sh.cpp src/runtime/sh_axes.cpp src/runtime/zh.cpp
   src/offline/bake_file.cpp src/offline/bake_augment_spec.cpp src/offline/bake_checkpoint.cpp src/offline/holdout.cpp
   src/offline/import.cpp src/offline/import_weld.cpp src/offline/import_isolated.cpp)
