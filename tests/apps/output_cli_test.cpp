@@ -302,6 +302,9 @@ TEST(Output, PlantedLinkAtTheOldTemporaryNameIsNeverWrittenThrough) {
     std::vector<std::string> words = {zhskin::test::cli_path()};
     std::istringstream ss(substitute(c.args, out));
     for (std::string w; ss >> w;) words.push_back(w);
+    std::vector<char*> argv;  // made before the fork: the child only reads, waits and execs
+    for (auto& w : words) argv.push_back(w.data());
+    argv.push_back(nullptr);
     int go[2];
     ASSERT_EQ(::pipe(go), 0);
     const pid_t pid = ::fork();
@@ -312,9 +315,6 @@ TEST(Output, PlantedLinkAtTheOldTemporaryNameIsNeverWrittenThrough) {
       if (::read(go[0], &b, 1) != 1) ::_exit(99);
       const int null = ::open("/dev/null", O_WRONLY);
       ::dup2(null, 1), ::dup2(null, 2);
-      std::vector<char*> argv;
-      for (auto& w : words) argv.push_back(w.data());
-      argv.push_back(nullptr);
       ::execv(argv[0], argv.data());
       ::_exit(98);
     }
