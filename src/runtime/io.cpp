@@ -141,9 +141,11 @@ void BinaryReader::expect_version(std::uint32_t version, std::uint32_t min_versi
                     std::to_string(min_version) + ".." + std::to_string(max_version) + ")");
 }
 
-void write_checksummed_file_atomic(const std::string& path, BinaryWriter& w) {
-  w.put(fnv1a64(w.bytes().data(), w.bytes().size()));
-  write_file_atomic(path, w.bytes());
+std::uint64_t write_checksummed_file_atomic(const std::string& path, const BinaryWriter& w) {
+  ChecksummedOutput out(path);
+  out.write(w);
+  out.commit();
+  return w.bytes().size() + 8;
 }
 
 std::vector<std::uint8_t> read_checksummed_file(const std::string& path, const char (&magic)[9], const char* what,
@@ -193,9 +195,11 @@ bool read_at(int fd, void* out, std::size_t n, std::uint64_t offset) {
 
 }  // namespace
 
+void ChecksummedInput::changed() const { fail(ErrorKind::io, file_.path(), "read failed (the file changed while read)"); }
+
 ChecksummedInput::ChecksummedInput(const std::string& path, const char (&magic)[9], const char* what,
                                    std::uint32_t min_version, std::uint32_t max_version)
-    : file_(path), path_(path) {
+    : file_(path) {
   const std::uint64_t size = file_.size();
   std::uint8_t header[12] = {};
   const std::size_t got = size >= 12 && read_at(file_.fd(), header, 12, 0) ? 12 : 0;
@@ -209,10 +213,10 @@ ChecksummedInput::ChecksummedInput(const std::string& path, const char (&magic)[
 BinaryReader ChecksummedInput::head(std::size_t n) {
   n = std::size_t(std::min<std::uint64_t>(n, body_));
   head_.resize(n);
-  if (!read_at(file_.fd(), head_.data(), n, 0)) fail(ErrorKind::io, path_, "read failed (the file changed while read)");
+  if (!read_at(file_.fd(), head_.data(), n, 0)) changed();
   hash_ = fnv1a64(head_.data(), n);
-  hashed_ = pos_ = n;
-  BinaryReader r(head_.data(), n, path_);
+  pos_ = n;
+  BinaryReader r(head_.data(), n, file_.path());
   (void)r.get<std::uint64_t>();  // magic and version, checked at construction
   (void)r.get<std::uint32_t>();
   return r;
@@ -221,7 +225,7 @@ BinaryReader ChecksummedInput::head(std::size_t n) {
 void ChecksummedInput::continue_at(std::size_t at) { pos_ = std::min<std::uint64_t>(at, head_.size()); }
 
 void ChecksummedInput::read(void* out, std::size_t n) {
-  if (n > body_ - pos_) fail(path_, "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(body_) + ")");
+  if (n > body_ - pos_) fail(file_.path(), "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(body_) + ")");
   auto* p = static_cast<std::uint8_t*>(out);
   if (pos_ < head_.size()) {  // what the head holds already (hashed with it)
     const std::size_t k = std::min<std::size_t>(n, head_.size() - pos_);
@@ -229,21 +233,21 @@ void ChecksummedInput::read(void* out, std::size_t n) {
     p += k, n -= k, pos_ += k;
   }
   if (n == 0) return;
-  if (!read_at(file_.fd(), p, n, pos_)) fail(ErrorKind::io, path_, "read failed (the file changed while read)");
-  hash_ = fnv1a64(p, n, hash_);  // the file is read in order past the head: pos_ == hashed_ here
-  pos_ += n, hashed_ += n;
+  if (!read_at(file_.fd(), p, n, pos_)) changed();
+  hash_ = fnv1a64(p, n, hash_);  // past the head, in file order: bytes [pos_, pos_ + n)
+  pos_ += n;
 }
 
 void ChecksummedInput::finish() {
-  if (pos_ != body_) fail(path_, "corrupt file: trailing bytes");
+  if (pos_ != body_) fail(file_.path(), "corrupt file: trailing bytes");
   std::uint64_t stored = 0;
-  if (!read_at(file_.fd(), &stored, 8, body_)) fail(ErrorKind::io, path_, "read failed (the file changed while read)");
-  if (hashed_ != body_ || stored != hash_) fail(path_, "corrupt file: checksum mismatch (the file is truncated or damaged)");
+  if (!read_at(file_.fd(), &stored, 8, body_)) changed();
+  if (stored != hash_) fail(file_.path(), "corrupt file: checksum mismatch (the file is truncated or damaged)");
 }
 
 bool ChecksummedInput::checksum_matches() {
   std::vector<std::uint8_t> chunk(std::size_t(8) << 20);
-  std::uint64_t h = 1469598103934665603ull, at = 0, stored = 0;
+  std::uint64_t h = kFnvOffsetBasis, at = 0, stored = 0;
   while (at < body_) {
     const std::size_t k = std::size_t(std::min<std::uint64_t>(chunk.size(), body_ - at));
     if (!read_at(file_.fd(), chunk.data(), k, at)) return false;

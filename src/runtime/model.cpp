@@ -280,8 +280,7 @@ std::uint64_t save_model(const std::string& path, const PoseModel& m) {
   w.put_vector(m.feature_hi);
   w.put<std::int32_t>(static_cast<std::int32_t>(m.target));  // version 4
   write_pose_code(w, m.code);
-  write_checksummed_file_atomic(path, w);
-  return w.bytes().size();
+  return write_checksummed_file_atomic(path, w);
 }
 
 PoseModel load_model(const std::string& path) {

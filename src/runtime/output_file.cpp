@@ -67,6 +67,13 @@ void refuse_type(const std::string& path, mode_t mode, const std::string& via_li
   if (S_ISBLK(mode)) refuse(path, "cannot write: a block device" + what + " (zhskin never writes to one)");
 }
 
+// What a symbolic link says it points to ("?" when it cannot be read).
+std::string link_text(const std::string& path) {
+  char buf[PATH_MAX];
+  const ssize_t n = ::readlink(path.c_str(), buf, sizeof buf - 1);
+  return n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "?";
+}
+
 std::string random_suffix() {
   unsigned char raw[8];
   if (::getrandom(raw, sizeof raw, 0) != static_cast<ssize_t>(sizeof raw)) {
@@ -96,6 +103,13 @@ int create_temporary(const std::string& path, const std::string& target, std::st
   refuse(path, "cannot create a temporary file in " + directory_of(target) + " (32 names taken)");
 }
 
+// Whether a temporary beside target can be made (the directory exists and may be written).
+void probe_temporary(const std::string& path, const std::string& target) {
+  std::string tmp;
+  ::close(create_temporary(path, target, tmp));
+  ::unlink(tmp.c_str());
+}
+
 }  // namespace
 
 OutputTarget resolve_output_file(const std::string& path) {
@@ -119,9 +133,7 @@ OutputTarget resolve_output_file(const std::string& path) {
   std::string link_target;
   struct stat st = ls;
   if (S_ISLNK(ls.st_mode)) {
-    char buf[PATH_MAX];
-    const ssize_t n = ::readlink(path.c_str(), buf, sizeof buf - 1);
-    link_target = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "?";
+    link_target = link_text(path);
     if (::stat(path.c_str(), &st) != 0) {
       const int e = errno;
       if (e == ELOOP) refuse(path, "cannot write: a symbolic link loop");
@@ -147,11 +159,7 @@ OutputTarget resolve_output_file(const std::string& path) {
 
 void check_output_file(const std::string& path) {
   const OutputTarget out = resolve_output_file(path);
-  if (out.kind != OutputTarget::Kind::replace) return;
-  std::string tmp;
-  const int fd = create_temporary(path, out.target, tmp);
-  ::close(fd);
-  ::unlink(tmp.c_str());
+  if (out.kind == OutputTarget::Kind::replace) probe_temporary(path, out.target);
 }
 
 void prepare_output_directory(const std::string& path) {
@@ -160,11 +168,8 @@ void prepare_output_directory(const std::string& path) {
   if (::lstat(path.c_str(), &ls) == 0 && S_ISLNK(ls.st_mode)) {
     struct stat st;
     if (::stat(path.c_str(), &st) != 0) {
-      char buf[PATH_MAX];
-      const ssize_t n = ::readlink(path.c_str(), buf, sizeof buf - 1);
-      const std::string to = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "?";
       if (errno == ELOOP) refuse(path, "cannot write: a symbolic link loop");
-      refuse(path, "a dangling symbolic link (to " + to + "); zhskin does not create a link's target");
+      refuse(path, "a dangling symbolic link (to " + link_text(path) + "); zhskin does not create a link's target");
     }
   }
   std::error_code ec;
@@ -174,11 +179,7 @@ void prepare_output_directory(const std::string& path) {
     fs::create_directories(path, ec);
     if (ec) refuse(path, "cannot create the output directory: " + ec.message());
   }
-  const std::string probe_target = (fs::path(path) / ".zhskin-probe").string();
-  std::string tmp;
-  const int fd = create_temporary(path, probe_target, tmp);
-  ::close(fd);
-  ::unlink(tmp.c_str());
+  probe_temporary(path, (fs::path(path) / ".zhskin-probe").string());
 }
 
 std::string exclusive_temporary(const std::string& target, const std::string& suffix) {
@@ -222,13 +223,18 @@ OutputFileWriter::OutputFileWriter(const std::string& path) : out_(resolve_outpu
 
 OutputFileWriter::~OutputFileWriter() {
   if (fd_ >= 0) ::close(fd_);
-  if (!tmp_.empty()) ::unlink(tmp_.c_str());  // not committed
+  discard_temporary();  // not committed
+}
+
+void OutputFileWriter::discard_temporary() {
+  if (!tmp_.empty()) ::unlink(tmp_.c_str());
+  tmp_.clear();
 }
 
 void OutputFileWriter::fail_write(int e) {
   ::close(fd_);
   fd_ = -1;
-  if (!tmp_.empty()) ::unlink(tmp_.c_str()), tmp_.clear();
+  discard_temporary();
   refuse(out_.path, "write failed: " + errno_text(e));
 }
 
@@ -249,7 +255,6 @@ void OutputFileWriter::write(const void* data, std::size_t n) {
     }
     done += static_cast<std::size_t>(w);
   }
-  written_ += n;
 }
 
 void OutputFileWriter::commit() {
@@ -260,29 +265,27 @@ void OutputFileWriter::commit() {
     if (::close(fd) != 0 && errno != EINTR) refuse(out_.path, "write failed: " + errno_text(errno));
     return;
   }
-  int e = 0;
-  if (::fsync(fd_) != 0 && errno != EINVAL) e = errno;
-  if (e != 0) fail_write(e);
+  if (::fsync(fd_) != 0 && errno != EINVAL) fail_write(errno);
   const int fd = fd_;
   fd_ = -1;
   if (::close(fd) != 0 && errno != EINTR) {
-    e = errno;
-    ::unlink(tmp_.c_str()), tmp_.clear();
+    const int e = errno;
+    discard_temporary();
     refuse(out_.path, "write failed: " + errno_text(e));
   }
-  auto give_up = [&](const std::string& problem) {
-    ::unlink(tmp_.c_str()), tmp_.clear();
-    refuse(out_.path, problem);
-  };
   // The target may have changed since it was resolved: never rename over what is not a file.
   struct stat now;
   if (::lstat(out_.target.c_str(), &now) == 0 && !S_ISREG(now.st_mode)) {
-    ::unlink(tmp_.c_str()), tmp_.clear();
+    discard_temporary();
     if (S_ISLNK(now.st_mode)) refuse(out_.path, "cannot write: " + out_.target + " became a symbolic link");
     refuse_type(out_.path, now.st_mode, "");
     refuse(out_.path, "cannot write: " + out_.target + " is no longer a regular file");
   }
-  if (::rename(tmp_.c_str(), out_.target.c_str()) != 0) give_up("cannot rename temporary file into place: " + errno_text(errno));
+  if (::rename(tmp_.c_str(), out_.target.c_str()) != 0) {
+    const int e = errno;
+    discard_temporary();
+    refuse(out_.path, "cannot rename temporary file into place: " + errno_text(e));
+  }
   tmp_.clear();
   // The rename itself survives a power cut only once the directory is synced.
   const int dfd = ::open(directory_of(out_.target).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);

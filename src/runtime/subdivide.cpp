@@ -35,7 +35,6 @@ void append_blended_weights(const SkinWeights& in, std::uint32_t a, std::uint32_
 
 Character subdivide_once(const Character& c) {
   Character s = c;
-  const std::size_t n = c.vertex_count();
   std::unordered_map<std::uint64_t, std::uint32_t> midpoint;  // edge (lo, hi) -> its new vertex
   midpoint.reserve(c.triangles.size());
   auto mid = [&](std::uint32_t a, std::uint32_t b) {
@@ -60,7 +59,6 @@ Character subdivide_once(const Character& c) {
   }
   if (s.rest_positions.size() >= (std::size_t(1) << 26))
     fail("subdivide: " + std::to_string(s.rest_positions.size()) + " vertices exceed the 2^26 that the formats allow");
-  s.rest_tangents.resize(n);
   compute_rest_tangents(s);
   return s;
 }

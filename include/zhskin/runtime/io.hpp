@@ -159,8 +159,8 @@ class BinaryReader {
 };
 
 // Checksummed files (bake, model): the writer's bytes followed by their u64 FNV-1a,
-// written atomically.
-void write_checksummed_file_atomic(const std::string& path, BinaryWriter& w);
+// written atomically (ChecksummedOutput). Returns the bytes written, the checksum included.
+std::uint64_t write_checksummed_file_atomic(const std::string& path, const BinaryWriter& w);
 
 // Reads a checksummed file: checks the magic, that the version is in [min, max], and the
 // trailing checksum (so a truncated or bit-flipped file is refused as such), then returns
@@ -176,6 +176,9 @@ BinaryReader open_checksummed_body(const std::vector<std::uint8_t>& bytes, const
 // ChecksummedInput reads the head into memory to parse with a BinaryReader and then arrays
 // straight into their vectors, in file order, and finish() checks the trailer. The bytes are
 // those of write_checksummed_file_atomic / read_checksummed_file.
+// FNV-1a's offset basis: the hash of no bytes, where every running hash starts.
+inline constexpr std::uint64_t kFnvOffsetBasis = 1469598103934665603ull;
+
 class ChecksummedOutput {
  public:
   explicit ChecksummedOutput(const std::string& path) : out_(path) {}
@@ -192,7 +195,7 @@ class ChecksummedOutput {
 
  private:
   OutputFileWriter out_;
-  std::uint64_t hash_ = 1469598103934665603ull;
+  std::uint64_t hash_ = kFnvOffsetBasis;
 };
 
 class ChecksummedInput {
@@ -212,9 +215,9 @@ class ChecksummedInput {
     std::uint64_t n = 0;
     read(&n, 8);
     if (n > expected)  // BinaryReader::get_vector's words
-      fail(path_, "corrupt file: array of " + std::to_string(n) + " elements exceeds limit " + std::to_string(expected));
-    if (n < expected) fail(path_, "corrupt file: array sizes disagree with frames x vertices");
-    if (n > (body_ - pos_) / sizeof(T)) fail(path_, "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(body_) + ")");
+      fail(file_.path(), "corrupt file: array of " + std::to_string(n) + " elements exceeds limit " + std::to_string(expected));
+    if (n < expected) fail(file_.path(), "corrupt file: array sizes disagree with frames x vertices");
+    if (n > (body_ - pos_) / sizeof(T)) fail(file_.path(), "truncated file (at byte " + std::to_string(pos_) + " of " + std::to_string(body_) + ")");
     std::vector<T> v(n);
     read(v.data(), n * sizeof(T));
     return v;
@@ -227,15 +230,16 @@ class ChecksummedInput {
 
  private:
   void read(void* out, std::size_t n);
+  [[noreturn]] void changed() const;  // a short read: the file changed while it was read
   InputFile file_;
-  std::string path_;
   std::uint32_t version_ = 0;
-  std::uint64_t body_ = 0, pos_ = 0, hashed_ = 0;  // pos_: next byte; hashed_: bytes [0, hashed_) are in hash_
-  std::uint64_t hash_ = 1469598103934665603ull;
+  // pos_: the next byte. Reads are in file order, so hash_ holds bytes [0, max(pos_, head_'s size)).
+  std::uint64_t body_ = 0, pos_ = 0;
+  std::uint64_t hash_ = kFnvOffsetBasis;
   std::vector<std::uint8_t> head_;
 };
 
 // 64-bit FNV-1a, used for settings fingerprints and cache keys.
-std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t seed = 1469598103934665603ull);
+std::uint64_t fnv1a64(const void* data, std::size_t n, std::uint64_t seed = kFnvOffsetBasis);
 
 }  // namespace zhskin

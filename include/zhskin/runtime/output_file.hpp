@@ -49,15 +49,14 @@ class OutputFileWriter {
   OutputFileWriter& operator=(const OutputFileWriter&) = delete;
   void write(const void* data, std::size_t n);  // throws Error (the temporary removed) on failure
   void commit();
-  std::uint64_t written() const { return written_; }
 
  private:
+  void discard_temporary();
   [[noreturn]] void fail_write(int e);
   OutputTarget out_;
   std::string tmp_;  // the temporary while not committed ("" when written through)
   int fd_ = -1;
   int mode_ = -1;    // the replaced file's permission bits
-  std::uint64_t written_ = 0;
 };
 
 // Writes bytes to path as described above. Throws Error naming path on any failure, a full
